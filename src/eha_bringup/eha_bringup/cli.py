@@ -1,0 +1,51 @@
+"""The ``eha`` command-line tool: ``eha {sim,run,compare,score,replay} ...``.
+
+Thin dispatcher: each subcommand lives in its own module under
+:mod:`eha_bringup.commands`, imported only when it is used.
+"""
+
+import argparse
+import importlib
+import sys
+
+from eha_bringup.commands import COMMANDS, UsageError
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr and exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
+def build_parser():
+    parser = _Parser(prog='eha', description='EHA fault-tolerant control reference (Phan & Ahn 2022).')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND', parser_class=_Parser)
+    sub.required = True
+    for name, (module, helptext) in COMMANDS.items():
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+            continue  # subcommand not part of this build
+        p = sub.add_parser(name, help=helptext, description=(mod.__doc__ or helptext).strip())
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except UsageError as exc:
+        print(f'eha {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

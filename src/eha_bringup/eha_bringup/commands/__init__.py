@@ -1,0 +1,19 @@
+"""Subcommands of the ``eha`` command-line tool, one module each.
+
+Each module provides ``add_arguments(parser)`` and ``run(args) -> int``. A module raises
+:class:`UsageError` for bad input; the tool prints its message as one line and exits 2.
+"""
+
+COMMANDS = {
+    # name: (module, one-line help)
+    'sim': ('eha_bringup.commands.sim', 'run scenarios in-process with the numerical core'),
+    'run': ('eha_bringup.commands.run', 'run one scenario through the five ROS 2 nodes'),
+    'compare': ('eha_bringup.commands.compare',
+                'run every controller x trajectory x case through the nodes and report'),
+    'score': ('eha_bringup.commands.score', 'score recorded bags like the paper\'s Tables 2-3'),
+    'replay': ('eha_bringup.commands.replay', 'republish a recorded bag with its timing'),
+}
+
+
+class UsageError(Exception):
+    """Bad command-line input or an unusable input file: exit code 2, one-line message."""
