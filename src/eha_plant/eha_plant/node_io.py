@@ -1,0 +1,119 @@
+"""The ROS interface every EHA node shares: topic names, vector layouts, QoS, conversion.
+
+Every sample message is a ``sensor_msgs/JointState`` stamped with the plant's sample time
+t_k = k * Ts (seconds from the start of the run, in both timing modes). ``/eha/state`` uses
+the joint convention (joint ``piston``: position z [m], velocity v [m/s], effort F = A P_L [N]);
+every other topic is a stamped named vector: ``name`` lists the quantities, ``position`` holds
+their values, ``velocity`` and ``effort`` stay empty (the convention topic_based_ros2_control
+uses for joint-less quantities).
+"""
+
+import math
+
+from builtin_interfaces.msg import Time
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+# Topic names (absolute, so a namespace on the command line does not split the graph).
+STATE = '/eha/state'
+REFERENCE = '/eha/reference'
+TRUTH = '/eha/plant/truth'
+SIGMA1 = '/eha/observer/sigma1'
+SIGMA2 = '/eha/observer/sigma2'
+DESIRED_FORCE = '/eha/position_loop/desired_force'
+COMMAND = '/eha/force_loop/command'
+CLOCK = '/clock'
+DIAGNOSTICS = '/diagnostics'
+INJECT_FAULT = '/eha/plant/inject_fault'
+
+JOINT = 'piston'
+
+# Named-vector layouts: topic -> quantity names (units in the README's topic table).
+LAYOUTS = {
+    REFERENCE: ('z_d', 'z_d_dot', 'z_d_ddot', 'z_d_dddot'),
+    TRUTH: ('sigma1', 'sigma2', 'cf', 'p_l', 'fault_active'),
+    SIGMA1: ('sigma1_hat',),
+    SIGMA2: ('sigma2_hat',),
+    DESIRED_FORCE: ('alpha2', 'alpha2_dot', 's', 'e1'),
+    COMMAND: ('u', 'e3', 'wa_norm', 'wc_norm'),
+}
+
+# The sampled topics: one message per control step each (plus /clock in lockstep).
+SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAND)
+
+# Control chain: reliable (no sample may be lost), volatile, a queue deep enough that a
+# consumer a few steps behind loses nothing.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+# Recorder: reliable with a deep queue, so a recorder that lags seconds behind drops nothing.
+RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+
+class BadMessage(ValueError):
+    """A sample message that is malformed (wrong names or sizes) or non-finite."""
+
+
+def stamp_of(t):
+    """builtin_interfaces/Time for a sample time t [s] (exact for t = k * 1 ms)."""
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def time_of(stamp):
+    """Sample time [s] of a builtin_interfaces/Time."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def step_of(stamp, ts):
+    """Integer step index k of a stamp for control period ts [s]."""
+    return int(round((stamp.sec * 1_000_000_000 + stamp.nanosec) / round(ts * 1e9)))
+
+
+def state_msg(t, z, v, f):
+    msg = JointState()
+    msg.header.stamp = stamp_of(t)
+    msg.name = [JOINT]
+    msg.position = [float(z)]
+    msg.velocity = [float(v)]
+    msg.effort = [float(f)]
+    return msg
+
+
+def parse_state(msg):
+    """(z, v, F) of an /eha/state message; raises BadMessage if malformed or non-finite."""
+    if (len(msg.position) != 1 or len(msg.velocity) != 1 or len(msg.effort) != 1
+            or list(msg.name) != [JOINT]):
+        raise BadMessage(f'expected joint {JOINT!r} with one position, velocity and effort')
+    values = (msg.position[0], msg.velocity[0], msg.effort[0])
+    if not all(math.isfinite(x) for x in values):
+        raise BadMessage('non-finite state')
+    return values
+
+
+def vector_msg(topic, t, values):
+    """Stamped named vector for ``topic`` (layout LAYOUTS[topic])."""
+    names = LAYOUTS[topic]
+    if len(values) != len(names):
+        raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
+    msg = JointState()
+    msg.header.stamp = stamp_of(t)
+    msg.name = list(names)
+    msg.position = [float(x) for x in values]
+    return msg
+
+
+def parse_vector(topic, msg):
+    """Values of a stamped named vector, in LAYOUTS[topic] order; raises BadMessage."""
+    names = LAYOUTS[topic]
+    if tuple(msg.name) != names or len(msg.position) != len(names):
+        raise BadMessage(f'{topic} expects names {list(names)} with one position each')
+    values = tuple(msg.position)
+    if not all(math.isfinite(x) for x in values):
+        raise BadMessage(f'non-finite value on {topic}')
+    return values
