@@ -1,0 +1,93 @@
+"""Baseline controllers of Section 4.1, each split into an outer and an inner part.
+
+The scraped paper lost every minus sign; the signs below are those of standard backstepping
+(each decision is listed in docs/paper-mapping.md).
+
+DBC (direct backstepping, no observers), ref. [41]:
+    e1 = z - z_d;  x2d = z_d' - k1 e1;  e2 = v - x2d
+    alpha2 = m x2d' - f2 - e1 - k2 e2                 (zeta_3d)
+    u = (1/g3) (alpha2_dot - f3 - k3 e3 - e2)
+BSMCDO (backstepping sliding mode with both DOs), ref. [42]:
+    s = m e1' + eta e1
+    alpha2 = -k1 e1' + m z_d'' - f2 - k2 s - sigma1_hat
+    u = (1/g3) (-f3 + alpha2_dot - sigma2_hat - k3 e3 - s)
+k2 = gamma1 (Section 4.1). The outer parts pass their coupling variable (e2 for the DBC, s for
+BSMCDO) in OuterOutput.s. alpha2_dot is analytic with v' from the model (plus sigma1_hat for
+BSMCDO, held constant).
+"""
+
+from eha_plant.dynamics import f3
+
+from eha_controller.actor_critic import InnerOutput, input_gain, saturate
+from eha_controller.ntsmc import OuterOutput, check_finite, ref_values
+
+
+class _Base:
+    def __init__(self, gains, params, Ts):
+        self.gains = gains.validate()
+        self.params = params
+        self.Ts = float(Ts)
+
+    def reset(self):
+        pass
+
+
+class DBCOuter(_Base):
+    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+        zd, zd1, zd2, zd3 = ref_values(ref)
+        z, v, F = float(z), float(v), float(F)
+        check_finite('DBC position loop', t, z, v, F, float(sigma1_hat_prev), zd, zd1, zd2, zd3)
+        g, p = self.gains, self.params
+        m, kb, k1, k2 = p.m, p.kb, g.k1, g.k2
+        e1 = z - zd
+        e1d = v - zd1
+        x2d = zd1 - k1 * e1
+        x2d_dot = zd2 - k1 * e1d
+        e2 = v - x2d
+        alpha2 = m * x2d_dot + kb * v - e1 - k2 * e2
+        vdot = (-kb * v + F) / m  # no observer: the model only
+        e1dd = vdot - zd2
+        x2d_ddot = zd3 - k1 * e1dd
+        e2d = vdot - x2d_dot
+        alpha2_dot = m * x2d_ddot + kb * vdot - e1d - k2 * e2d
+        return OuterOutput(alpha2, alpha2_dot, e2, e1)
+
+
+class DBCInner(_Base):
+    def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
+        alpha2, alpha2_dot, e2 = (float(x) for x in outer_prev[:3])
+        z, v, F = float(z), float(v), float(F)
+        check_finite('DBC force loop', t, z, v, F, float(sigma2_hat_prev), alpha2, alpha2_dot, e2)
+        g, p = self.gains, self.params
+        e3 = F - alpha2
+        w = alpha2_dot - f3(v, F, p) - g.k3 * e3 - e2
+        return InnerOutput(saturate(w / input_gain(F, w, p), g.u_max), e3, 0.0, 0.0)
+
+
+class BSMCDOOuter(_Base):
+    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+        zd, zd1, zd2, zd3 = ref_values(ref)
+        z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
+        check_finite('BSMCDO position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
+        g, p = self.gains, self.params
+        m, kb, k1, k2, eta = p.m, p.kb, g.k1, g.k2, g.eta
+        e1 = z - zd
+        e1d = v - zd1
+        s = m * e1d + eta * e1
+        alpha2 = -k1 * e1d + m * zd2 + kb * v - k2 * s - d
+        vdot = (-kb * v + F + d) / m
+        e1dd = vdot - zd2
+        sdot = m * e1dd + eta * e1d
+        alpha2_dot = -k1 * e1dd + m * zd3 + kb * vdot - k2 * sdot
+        return OuterOutput(alpha2, alpha2_dot, s, e1)
+
+
+class BSMCDOInner(_Base):
+    def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
+        alpha2, alpha2_dot, s = (float(x) for x in outer_prev[:3])
+        z, v, F, d = float(z), float(v), float(F), float(sigma2_hat_prev)
+        check_finite('BSMCDO force loop', t, z, v, F, d, alpha2, alpha2_dot, s)
+        g, p = self.gains, self.params
+        e3 = F - alpha2
+        w = -f3(v, F, p) + alpha2_dot - d - g.k3 * e3 - s
+        return InnerOutput(saturate(w / input_gain(F, w, p), g.u_max), e3, 0.0, 0.0)

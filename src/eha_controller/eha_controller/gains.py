@@ -1,0 +1,111 @@
+"""Controller gains: Section 4.1 of the paper, Remark 3, the NN configuration and the choices
+the paper leaves open (each documented in docs/paper-mapping.md).
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    # Position loop, eq. (11), (15) (Section 4.1).
+    k1: float = 50.0  # switching gain [N]
+    gamma1: float = 20.0  # exponential reaching gain [1/s]
+    gamma2: float = 1.5  # power reaching gain
+    eta: float = 10.0  # manifold gain
+    lam: float = 3.0 / 5.0  # lambda = lambda1/lambda2 = 3/5
+    theta: float = 0.5  # power of the reaching term sig(s)^theta (not given: 0 < theta < 1)
+    # Remark 3 (nonsingular switch): quadratic branch for |e1| <= eta_s.
+    eta_s: float = 1e-5  # [m]
+    nu: float = 3.0 / 5.0  # nu = lambda makes phi(e1) C^1 at |e1| = eta_s
+    s_floor: float = 1e-2  # |s| floor in d/dt sig(s)^theta for alpha2_dot [N]
+    # Force loop, eq. (31)-(34).
+    k3: float = 25.0  # [1/s]
+    beta_a: float = 5.5
+    beta_c: float = 23.0
+    # Disturbance observers, eq. (13), (20).
+    kappa1: float = 60.0  # [1/s]
+    kappa2: float = 5.5  # [1/s]
+    # RBF networks: one node count for actor and critic (eq. 34 subtracts their weights).
+    n_nodes: int = 25
+    centre_min: float = -2.5
+    centre_max: float = 2.5
+    width: float = 0.5
+    wc0: float = 0.04
+    wa0: float = 4.0
+    # NN input normalisation: x_in = [z / z_scale, v / v_scale, e3 / e3_scale].
+    z_scale: float = 0.02  # [m]
+    v_scale: float = 0.05  # [m/s]
+    e3_scale: float = 10.0  # [N]
+    use_actor_critic: bool = True
+    alpha2_feedforward: bool = True  # add alpha2_dot in eq. (33) (standard backstepping)
+    u_max: float = 10.0  # valve input saturation [V]
+
+    @property
+    def k2(self):
+        """The baselines' second gain ("k2 = gamma1", Section 4.1)."""
+        return self.gamma1
+
+    def validate(self):
+        """Raise ValueError naming the offending field."""
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.type in (bool, 'bool'):
+                if not isinstance(value, bool):
+                    raise ValueError(f'gain {f.name} must be a bool, got {value!r}')
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f'gain {f.name} must be a number, got {value!r}')
+            if not math.isfinite(value):
+                raise ValueError(f'gain {f.name} must be finite, got {value!r}')
+        positive = ('k1', 'gamma1', 'gamma2', 'eta', 'eta_s', 's_floor', 'k3', 'beta_a',
+                    'beta_c', 'kappa1', 'kappa2', 'width', 'z_scale', 'v_scale', 'e3_scale',
+                    'u_max')
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'gain {name} must be > 0, got {getattr(self, name)!r}')
+        for name in ('lam', 'theta', 'nu'):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise ValueError(f'gain {name} must lie in (0, 1), got {getattr(self, name)!r}')
+        if not isinstance(self.n_nodes, int) or self.n_nodes < 1:
+            raise ValueError(f'gain n_nodes must be an integer >= 1, got {self.n_nodes!r}')
+        if not self.centre_min <= self.centre_max:
+            raise ValueError('gain centre_min must not exceed centre_max')
+        return self
+
+    def replace(self, **changes):
+        return dataclasses.replace(self, **changes).validate()
+
+    def with_overrides(self, pairs):
+        """Apply 'NAME=VALUE' strings (CLI --set); raises ValueError for bad names/values."""
+        types = {f.name: f.type for f in dataclasses.fields(self)}
+        changes = {}
+        for pair in pairs:
+            name, sep, text = pair.partition('=')
+            name = name.strip()
+            if not sep or not name:
+                raise ValueError(f'--set expects NAME=VALUE, got {pair!r}')
+            if name not in types:
+                raise ValueError(f'unknown gain {name!r}')
+            kind = types[name]
+            text = text.strip()
+            if kind in (bool, 'bool'):
+                low = text.lower()
+                if low in ('1', 'true', 'yes', 'on'):
+                    changes[name] = True
+                elif low in ('0', 'false', 'no', 'off'):
+                    changes[name] = False
+                else:
+                    raise ValueError(f'gain {name} expects a boolean, got {text!r}')
+            elif kind in (int, 'int'):
+                try:
+                    changes[name] = int(text)
+                except ValueError:
+                    raise ValueError(f'gain {name} expects an integer, got {text!r}') from None
+            else:
+                try:
+                    changes[name] = float(text)
+                except ValueError:
+                    raise ValueError(f'gain {name} expects a number, got {text!r}') from None
+        return self.replace(**changes)

@@ -1,0 +1,45 @@
+"""Nonsingular terminal sliding manifold, eq. (11) with Remark 3.
+
+    s = m e1' + phi(e1)
+    phi(e1) = eta sig(e1)^lambda                      for |e1| > eta_s
+            = eta (k1s e1 + k2s e1 |e1|)              for |e1| <= eta_s
+    k1s = (2 - nu) eta_s^(nu - 1),  k2s = (nu - 1) eta_s^(nu - 2).
+
+With nu = lambda, phi and phi' are continuous at |e1| = eta_s. The paper also selects the
+terminal branch when s_bar = 0; that set has measure zero and the terminal branch is singular
+in phi' at e1 = 0, so the switch here depends on |e1| only (documented in paper-mapping.md).
+"""
+
+
+
+class SlidingManifold:
+    def __init__(self, m, eta, lam, eta_s, nu):
+        self.m = float(m)
+        self.eta = float(eta)
+        self.lam = float(lam)
+        self.eta_s = float(eta_s)
+        self.nu = float(nu)
+        self.k1s = (2.0 - self.nu) * self.eta_s ** (self.nu - 1.0)
+        self.k2s = (self.nu - 1.0) * self.eta_s ** (self.nu - 2.0)
+
+    def phi(self, e1):
+        """(phi, phi', phi'') at e1."""
+        a = abs(e1)
+        sg = 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
+        eta, lam = self.eta, self.lam
+        if a > self.eta_s:
+            p = eta * a ** lam * sg
+            dp = eta * lam * a ** (lam - 1.0)
+            ddp = eta * lam * (lam - 1.0) * a ** (lam - 2.0) * sg
+        else:
+            p = eta * (self.k1s * e1 + self.k2s * e1 * a)
+            dp = eta * (self.k1s + 2.0 * self.k2s * a)
+            ddp = eta * 2.0 * self.k2s * sg
+        return p, dp, ddp
+
+    def s(self, e1, e1_dot):
+        return self.m * e1_dot + self.phi(e1)[0]
+
+    def s_dot(self, e1, e1_dot, e1_ddot):
+        """ds/dt = m e1'' + phi'(e1) e1'."""
+        return self.m * e1_ddot + self.phi(e1)[1] * e1_dot

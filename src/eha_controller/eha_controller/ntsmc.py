@@ -1,0 +1,84 @@
+"""Outer (position) loop of the proposed controller: NTSMC desired force, eq. (15).
+
+    alpha2 = -f2 - sigma1_hat + m z_d'' - phi'(e1) e1' - gamma1 s - gamma2 sig(s)^theta
+             - k1 sign(s)
+
+alpha2_dot is analytic: v' from the model with the latest estimate,
+v' = (f2 + F + sigma1_hat) / m, the estimate itself held (sigma1_hat' = 0), the derivative of
+the discontinuous k1 sign(s) taken as 0, and |s| floored at gains.s_floor inside
+d/dt sig(s)^theta = theta |s|^(theta-1) s'.
+"""
+
+import math
+from collections import namedtuple
+
+from eha_controller.manifold import SlidingManifold
+
+OuterOutput = namedtuple('OuterOutput', 'alpha2 alpha2_dot s e1')
+ZERO_OUTER = OuterOutput(0.0, 0.0, 0.0, 0.0)
+
+
+def sign(x):
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+def sig(x, a):
+    """sig(x)^a = |x|^a sign(x)."""
+    return abs(x) ** a * sign(x)
+
+
+def check_finite(where, *values):
+    for x in values:
+        if not math.isfinite(x):
+            raise ValueError(f'{where}: non-finite input {x!r}')
+
+
+def ref_values(ref):
+    values = tuple(float(x) for x in ref)
+    if len(values) != 4:
+        raise ValueError('reference must hold (z_d, z_d_dot, z_d_ddot, z_d_dddot)')
+    return values
+
+
+class NTSMCOuter:
+    """Position loop of the proposed controller (eq. 11, 15, Remark 3)."""
+
+    def __init__(self, gains, params, Ts):
+        self.gains = gains.validate()
+        self.params = params
+        self.Ts = float(Ts)
+        self._manifold_key = None
+        self._manifold = None
+
+    @property
+    def manifold(self):
+        """The manifold of the current .gains and .params (they may be replaced at run time)."""
+        g = self.gains
+        key = (self.params.m, g.eta, g.lam, g.eta_s, g.nu)
+        if key != self._manifold_key:
+            self._manifold = SlidingManifold(*key)
+            self._manifold_key = key
+        return self._manifold
+
+    def reset(self):
+        pass
+
+    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+        zd, zd1, zd2, zd3 = ref_values(ref)
+        z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
+        check_finite('position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
+        g, p = self.gains, self.params
+        m, kb = p.m, p.kb
+        e1 = z - zd
+        e1d = v - zd1
+        phi, dphi, ddphi = self.manifold.phi(e1)
+        s = m * e1d + phi
+        alpha2 = (kb * v - d + m * zd2 - dphi * e1d - g.gamma1 * s
+                  - g.gamma2 * sig(s, g.theta) - g.k1 * sign(s))
+        vdot = (-kb * v + F + d) / m
+        e1dd = vdot - zd2
+        sdot = m * e1dd + dphi * e1d
+        pw = g.theta * max(abs(s), g.s_floor) ** (g.theta - 1.0)
+        alpha2_dot = (kb * vdot + m * zd3 - ddphi * e1d * e1d - dphi * e1dd
+                      - g.gamma1 * sdot - g.gamma2 * pw * sdot)
+        return OuterOutput(alpha2, alpha2_dot, s, e1)
