@@ -474,7 +474,7 @@ def load_bag(path, reader='rosbags', check_counts=True):
                 diagnostics[status.name] = {kv.key: _diag_value(kv.value)
                                             for kv in status.values}
             continue
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        t = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / 1e9
         if topic == node_io.STATE:
             if len(msg.position) != 1 or len(msg.velocity) != 1 or len(msg.effort) != 1:
                 raise BagError(f'{bag.mcap}: malformed {topic} message at t={t:.6f} s')

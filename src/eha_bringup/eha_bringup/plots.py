@@ -1,0 +1,162 @@
+"""Headless figures of recorded runs, like the paper's Figures 3-8.
+
+Per (trajectory, case) group of runs: reference and response, tracking error per controller
+side by side, observer estimates against the true disturbances, actor and critic weight norms.
+The fault onset (first sample with fault_active = 1) is marked in every figure.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from eha_bringup.scoring import CASES, CONTROLLERS, TRAJECTORIES, join  # noqa: E402
+from eha_plant import node_io  # noqa: E402
+
+COLORS = {'proposed': 'tab:red', 'bsmcdo': 'tab:blue', 'dbc': 'tab:green'}
+LABELS = {'proposed': 'proposed (NTSMC + AC)', 'bsmcdo': 'BSMCDO', 'dbc': 'DBC'}
+
+
+def _order(runs):
+    key = {c: i for i, c in enumerate(CONTROLLERS)}
+    return sorted(runs, key=lambda r: (key.get(r[0]['controller'], 99), r[0]['label']))
+
+
+def _mark_fault(ax, t_fault):
+    if t_fault is not None:
+        ax.axvline(t_fault, color='k', ls='--', lw=0.9, label='fault onset')
+
+
+def _label(score):
+    return LABELS.get(score['controller'], score['controller'])
+
+
+def _color(score):
+    return COLORS.get(score['controller'])
+
+
+def _fault(runs):
+    return next((s['t_fault'] for s, _ in runs if s['t_fault'] is not None), None)
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def fig_response(runs, title, path):
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    ref_done = False
+    for score, data in runs:
+        st, ref = data.series.get(node_io.STATE), data.series.get(node_io.REFERENCE)
+        if ref is not None and not ref_done:
+            ax.plot(ref['t'], ref['z_d'] * 1e3, color='k', lw=2.2, alpha=0.35,
+                    label='reference $z_d$')
+            ref_done = True
+        if st is not None:
+            ax.plot(st['t'], st['z'] * 1e3, color=_color(score), lw=1.0, label=_label(score))
+    _mark_fault(ax, _fault(runs))
+    ax.set(xlabel='time t [s]', ylabel='position z [mm]', title=f'{title}: reference and response')
+    ax.grid(alpha=0.3)
+    ax.legend(loc='best', fontsize=8)
+    return _save(fig, path)
+
+
+def fig_error(runs, title, path):
+    n = len(runs)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), sharey=True, squeeze=False)
+    t_fault = _fault(runs)
+    for ax, (score, data) in zip(axes[0], runs):
+        st, ref = data.series.get(node_io.STATE), data.series.get(node_io.REFERENCE)
+        if st is not None and ref is not None:
+            ia, (z_d,) = join(st, ref, 'z_d')
+            ax.plot(st['t'][ia], (st['z'][ia] - z_d) * 1e3, color=_color(score), lw=0.9,
+                    label=f'$e_1$ {_label(score)}')
+        _mark_fault(ax, t_fault)
+        ax.set(xlabel='time t [s]', title=_label(score))
+        ax.grid(alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    axes[0][0].set_ylabel('tracking error $e_1 = z - z_d$ [mm]')
+    fig.suptitle(f'{title}: tracking error')
+    return _save(fig, path)
+
+
+def fig_observers(runs, title, path):
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    t_fault = _fault(runs)
+    truth_done = False
+    for score, data in runs:
+        truth = data.series.get(node_io.TRUTH)
+        if truth is not None and not truth_done:
+            a1.plot(truth['t'], truth['sigma1'], color='k', lw=2.0, alpha=0.35,
+                    label=r'true $\sigma_1$')
+            a2.plot(truth['t'], truth['sigma2'], color='k', lw=2.0, alpha=0.35,
+                    label=r'true $\sigma_2$')
+            truth_done = True
+        s1, s2 = data.series.get(node_io.SIGMA1), data.series.get(node_io.SIGMA2)
+        if s1 is not None and np.any(s1['sigma1_hat'] != 0):
+            a1.plot(s1['t'], s1['sigma1_hat'], color=_color(score), lw=0.9,
+                    label=rf'$\hat\sigma_1$ {_label(score)}')
+        if s2 is not None and np.any(s2['sigma2_hat'] != 0):
+            a2.plot(s2['t'], s2['sigma2_hat'], color=_color(score), lw=0.9,
+                    label=rf'$\hat\sigma_2$ {_label(score)}')
+    for ax in (a1, a2):
+        _mark_fault(ax, t_fault)
+        ax.grid(alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    a1.set(ylabel=r'mismatched disturbance $\sigma_1$ [N]',
+           title=f'{title}: disturbance observers')
+    a2.set(xlabel='time t [s]', ylabel=r'matched disturbance $\sigma_2$ [N/s]')
+    return _save(fig, path)
+
+
+def fig_weights(runs, title, path):
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    t_fault = _fault(runs)
+    for score, data in runs:
+        cmd = data.series.get(node_io.COMMAND)
+        if cmd is None:
+            continue
+        a1.plot(cmd['t'], cmd['wa_norm'], color=_color(score), lw=1.0, label=_label(score))
+        a2.plot(cmd['t'], cmd['wc_norm'], color=_color(score), lw=1.0, label=_label(score))
+    for ax in (a1, a2):
+        _mark_fault(ax, t_fault)
+        ax.grid(alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    a1.set(ylabel=r'actor weight norm $\|w_a\|$ [-]', title=f'{title}: actor-critic weights')
+    a2.set(xlabel='time t [s]', ylabel=r'critic weight norm $\|w_c\|$ [-]')
+    return _save(fig, path)
+
+
+FIGURES = (('response', fig_response), ('error', fig_error), ('observers', fig_observers),
+           ('weights', fig_weights))
+
+
+def write_plots(runs, out_dir):
+    """runs: [(score dict, BagData)]; writes PNGs per (trajectory, case); returns the paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    groups = {}
+    for score, data in runs:
+        groups.setdefault((score['trajectory'], score['case']), []).append((score, data))
+
+    def gkey(k):
+        t, c = k
+        return (TRAJECTORIES.index(t) if t in TRAJECTORIES else 9,
+                CASES.index(c) if c in CASES else 9, t, c)
+    paths = []
+    for traj, case in sorted(groups, key=gkey):
+        group = _order(groups[(traj, case)])
+        title = f'{traj} / {case}'
+        for name, func in FIGURES:
+            if name == 'weights' and not any(node_io.COMMAND in d.series for _, d in group):
+                continue
+            paths.append(func(group, title, out_dir / f'{traj}_{case}_{name}.png'))
+    return paths

@@ -1,0 +1,277 @@
+"""Scores of recorded runs and the side-by-side tables of the paper's Tables 2-3.
+
+A run's tracking error is e_k = z_k - z_d(t_k), joined per sample on header.stamp (t_k) of
+/eha/state and /eha/reference; the fault onset is the first sample whose truth has
+fault_active = 1. Metrics come from :func:`eha_bringup.metrics.tracking_metrics` (mm).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import re
+import warnings
+
+import numpy as np
+
+from eha_bringup import bag as bagmod
+from eha_bringup.metrics import tracking_metrics
+from eha_plant import node_io
+
+CONTROLLERS = ('proposed', 'bsmcdo', 'dbc')
+TRAJECTORIES = ('vfs', 'ramp')
+CASES = ('case1', 'case2', 'case2-severe')
+MODES = ('lockstep', 'realtime')
+WINDOWS = ('full', 'from_1s', 'pre_fault', 'post_fault')
+METRICS = (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax'))
+#: Order of the timing keys the plant publishes (others follow alphabetically).
+TIMING_KEYS = ('mode', 'steps', 'speed_factor', 'period_jitter_p50_us', 'period_jitter_p99_us',
+               'latency_p50_us', 'latency_p99_us', 'late_commands', 'missed_commands',
+               'watchdog_trips', 'on_time_fraction')
+
+
+def _rms(x):
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x))) if x.size else float('nan')
+
+
+def _stamps_ns(t):
+    return np.round(np.asarray(t) * 1e9).astype(np.int64)
+
+
+def join(a, b, *fields_b):
+    """Values of ``fields_b`` of series b at the samples of series a (matched on t_k)."""
+    ka, kb = _stamps_ns(a['t']), _stamps_ns(b['t'])
+    _, ia, ib = np.intersect1d(ka, kb, assume_unique=False, return_indices=True)
+    return ia, [b[f][ib] for f in fields_b]
+
+
+def run_info(data):
+    """controller / trajectory / case / mode of a run: params.yaml, else the bag's name."""
+    params = data.params or {}
+    info = {k: params.get(k) for k in ('controller', 'trajectory', 'case', 'mode')}
+    tokens = re.split(r'[_/]', data.label)
+    for key, choices in (('controller', CONTROLLERS), ('trajectory', TRAJECTORIES),
+                         ('case', CASES), ('mode', MODES)):
+        if not info[key]:
+            info[key] = next((tok for tok in tokens if tok in choices), None)
+    return {k: (str(v) if v is not None else '?') for k, v in info.items()}
+
+
+def plant_timing(diagnostics):
+    """Key-values of the plant's last diagnostics status, in TIMING_KEYS order."""
+    for name, values in diagnostics.items():
+        if 'plant' in name:
+            keys = [k for k in TIMING_KEYS if k in values]
+            keys += sorted(k for k in values if k not in TIMING_KEYS)
+            return {k: values[k] for k in keys}
+    return {}
+
+
+def score_data(data):
+    """Score one decoded bag (:class:`eha_bringup.bag.BagData`) -> a JSON-able dict."""
+    series = data.series
+    notes = list(data.warnings)
+    out = {'bag': str(data.path), 'label': data.label, **run_info(data),
+           'finalized': data.finalized, 'missing_topics': list(data.missing),
+           'counts': dict(data.counts)}
+    state = series.get(node_io.STATE)
+    ref = series.get(node_io.REFERENCE)
+    truth = series.get(node_io.TRUTH)
+    t_fault = None
+    if truth is not None:
+        active = np.nonzero(truth['fault_active'] >= 0.5)[0]
+        if active.size:
+            t_fault = float(truth['t'][active[0]])
+    out['t_fault'] = t_fault
+    out['tracking'] = None
+    out['samples'] = 0
+    if state is not None and ref is not None:
+        ia, (z_d,) = join(state, ref, 'z_d')
+        t, e = state['t'][ia], state['z'][ia] - z_d
+        if ia.size < max(state['t'].size, ref['t'].size):
+            notes.append(f'{data.path}: /eha/state and /eha/reference share {ia.size} of '
+                         f'{state["t"].size} / {ref["t"].size} samples')
+        out['samples'] = int(ia.size)
+        out['duration'] = float(t[-1]) if t.size else 0.0
+        out['tracking'] = tracking_metrics(t, e, t_fault)
+    else:
+        notes.append(f'{data.path}: no tracking metrics (needs /eha/state and /eha/reference)')
+    out['observer_rms'] = {}
+    for topic, est, true in ((node_io.SIGMA1, 'sigma1_hat', 'sigma1'),
+                             (node_io.SIGMA2, 'sigma2_hat', 'sigma2')):
+        if truth is not None and topic in series:
+            ia, (val,) = join(series[topic], truth, true)
+            out['observer_rms'][true] = _rms(series[topic][est][ia] - val)
+    cmd = series.get(node_io.COMMAND)
+    if cmd is not None:
+        out['u_rms'] = _rms(cmd['u'])
+        out['wa_norm_final'] = float(cmd['wa_norm'][-1])
+        out['wc_norm_final'] = float(cmd['wc_norm'][-1])
+    out['timing'] = plant_timing(data.diagnostics)
+    out['warnings'] = notes
+    return out
+
+
+def score_bag(path, reader='rosbags'):
+    """Load and score one bag; BagError for unusable bags, warnings in the result."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', bagmod.BagWarning)
+        data = bagmod.load_bag(path, reader=reader)
+    return score_data(data), data
+
+
+# --------------------------------------------------------------------------- tables
+
+def _fmt(x, digits=4):
+    if x is None:
+        return '-'
+    if isinstance(x, float):
+        if math.isnan(x):
+            return 'n/a'
+        return f'{x:.{digits}g}'
+    return str(x)
+
+
+def _columns(scores):
+    """Unique column labels: the controller, with the bag label if ambiguous."""
+    labels = []
+    for s in scores:
+        same = [o for o in scores if (o['controller'], o['trajectory'], o['case'])
+                == (s['controller'], s['trajectory'], s['case'])]
+        labels.append(s['controller'] if len(same) == 1 else f'{s["controller"]} ({s["label"]})')
+    return labels
+
+
+def _order(values, preferred):
+    return sorted(set(values), key=lambda v: (preferred.index(v) if v in preferred
+                                              else len(preferred), v))
+
+
+def tables(scores, window='full'):
+    """{case: (columns, rows)} with rows [(trajectory, metric, [value per column])]."""
+    result = {}
+    labels = dict(zip((id(s) for s in scores), _columns(scores)))
+    for case in _order([s['case'] for s in scores], CASES):
+        group = [s for s in scores if s['case'] == case]
+        columns = []
+        for ctl in _order([s['controller'] for s in group], CONTROLLERS):
+            for s in group:
+                if s['controller'] == ctl and labels[id(s)] not in columns:
+                    columns.append(labels[id(s)])
+        rows = []
+        for traj in _order([s['trajectory'] for s in group], TRAJECTORIES):
+            for key, name in METRICS:
+                values = []
+                for col in columns:
+                    match = [s for s in group if s['trajectory'] == traj
+                             and labels[id(s)] == col]
+                    tr = match[0]['tracking'] if match else None
+                    values.append(tr[window][key] if tr and window in tr else None)
+                rows.append((traj, f'{name} [mm]', values))
+        result[case] = (columns, rows)
+    return result
+
+
+def detail_rows(s):
+    """(quantity, value) pairs of one score for the per-bag details."""
+    rows = []
+    for window in WINDOWS:
+        if s['tracking'] and window in s['tracking']:
+            for key, name in METRICS:
+                rows.append((f'{name} {window} [mm]', s['tracking'][window][key]))
+    for true, value in s['observer_rms'].items():
+        unit = 'N' if true == 'sigma1' else 'N/s'
+        rows.append((f'RMS({true}_hat - {true}) [{unit}]', value))
+    if 'u_rms' in s:
+        rows += [('RMS(u) [V]', s['u_rms']), ('norm(wa) final', s['wa_norm_final']),
+                 ('norm(wc) final', s['wc_norm_final'])]
+    rows.append(('fault onset [s]', s['t_fault']))
+    for key, value in s['timing'].items():
+        rows.append((f'timing: {key}', value))
+    return rows
+
+
+def markdown(scores, window='full'):
+    out = []
+    for case, (columns, rows) in tables(scores, window).items():
+        out.append(f'### {case}: tracking error, window {window}\n')
+        out.append('| trajectory | metric | ' + ' | '.join(columns) + ' |')
+        out.append('|---|---|' + '---|' * len(columns))
+        for traj, metric, values in rows:
+            out.append(f'| {traj} | {metric} | ' + ' | '.join(_fmt(v) for v in values) + ' |')
+        out.append('')
+    out.append('### per run\n')
+    labels = [s['label'] for s in scores]
+    out.append('| quantity | ' + ' | '.join(labels) + ' |')
+    out.append('|---|' + '---|' * len(labels))
+    quantities = []
+    for s in scores:
+        for q, _ in detail_rows(s):
+            if q not in quantities:
+                quantities.append(q)
+    per = [dict(detail_rows(s)) for s in scores]
+    for q in ['controller', 'trajectory', 'case', 'mode']:
+        out.append(f'| {q} | ' + ' | '.join(s[q] for s in scores) + ' |')
+    for q in quantities:
+        out.append(f'| {q} | ' + ' | '.join(_fmt(p.get(q)) for p in per) + ' |')
+    return '\n'.join(out) + '\n'
+
+
+def to_csv(scores):
+    """Long format: one row per bag x quantity."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator='\n')
+    writer.writerow(['bag', 'controller', 'trajectory', 'case', 'mode', 'quantity', 'value'])
+    for s in scores:
+        for q, v in detail_rows(s):
+            writer.writerow([s['label'], s['controller'], s['trajectory'], s['case'], s['mode'],
+                             q, '' if v is None else (repr(v) if isinstance(v, float) else v)])
+    return buf.getvalue()
+
+
+def table_csv(scores, window='full'):
+    """The Tables 2-3 layout as CSV: case, trajectory, metric, one column per controller."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator='\n')
+    for case, (columns, rows) in tables(scores, window).items():
+        writer.writerow(['case', 'trajectory', 'metric', *columns])
+        for traj, metric, values in rows:
+            writer.writerow([case, traj, metric, *('' if v is None else repr(v)
+                                                   for v in values)])
+    return buf.getvalue()
+
+
+def _jsonable(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def to_json(scores):
+    return json.dumps(_jsonable(scores), indent=2)
+
+
+def winners(scores, window='from_1s', metric='erms'):
+    """[(case, trajectory, best controller, value, runner-up controller, value)]."""
+    out = []
+    for case in _order([s['case'] for s in scores], CASES):
+        for traj in _order([s['trajectory'] for s in scores if s['case'] == case],
+                           TRAJECTORIES):
+            ranked = sorted(
+                (s['tracking'][window][metric], s['controller']) for s in scores
+                 if s['case'] == case and s['trajectory'] == traj and s['tracking']
+                 and window in s['tracking']
+                 and math.isfinite(s['tracking'][window][metric]))
+            if ranked:
+                runner = ranked[1] if len(ranked) > 1 else (float('nan'), '-')
+                out.append((case, traj, ranked[0][1], ranked[0][0], runner[1], runner[0]))
+    return out
