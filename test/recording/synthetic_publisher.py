@@ -47,7 +47,7 @@ def main():
         delay = target - time.monotonic()
         if delay > 0:
             time.sleep(delay)
-        for pub, data in zip(pubs, payloads):
+        for pub, data in zip(pubs, payloads, strict=False):
             pub.publish(data[k])
     elapsed = time.monotonic() - start
     print(f'done {n} {elapsed:.3f}', flush=True)

@@ -87,7 +87,8 @@ def _rosbags_qos(profile):
     return Qos(QosHistory(int(profile.history)), int(profile.depth),
                QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
                dur(profile.deadline), dur(profile.lifespan), QosLiveliness(int(profile.liveliness)),
-               dur(profile.liveliness_lease_duration), bool(profile.avoid_ros_namespace_conventions))
+               dur(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
 
 
 # --------------------------------------------------------------------------- writing

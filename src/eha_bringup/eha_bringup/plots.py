@@ -73,7 +73,7 @@ def fig_error(runs, title, path):
     n = len(runs)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), sharey=True, squeeze=False)
     t_fault = _fault(runs)
-    for ax, (score, data) in zip(axes[0], runs):
+    for ax, (score, data) in zip(axes[0], runs, strict=False):
         st, ref = data.series.get(node_io.STATE), data.series.get(node_io.REFERENCE)
         if st is not None and ref is not None:
             ia, (z_d,) = join(st, ref, 'z_d')

@@ -153,7 +153,7 @@ def _order(values, preferred):
 def tables(scores, window='full'):
     """{case: (columns, rows)} with rows [(trajectory, metric, [value per column])]."""
     result = {}
-    labels = dict(zip((id(s) for s in scores), _columns(scores)))
+    labels = dict(zip((id(s) for s in scores), _columns(scores), strict=False))
     for case in _order([s['case'] for s in scores], CASES):
         group = [s for s in scores if s['case'] == case]
         columns = []
