@@ -1,0 +1,123 @@
+"""Run scenarios in-process with the numerical core and print the tracking metrics (mm).
+
+eha sim --controller proposed --trajectory vfs --case case1 [--duration S] [--json]
+        [--set NAME=VALUE ...]
+eha sim --table    all controllers x trajectories x cases, markdown like the paper's Tables 2-3
+"""
+
+import json
+import math
+from multiprocessing import Pool
+
+from eha_bringup.commands import UsageError
+
+CONTROLLERS = ('dbc', 'bsmcdo', 'proposed')
+LABELS = {'dbc': 'DBC', 'bsmcdo': 'BSMCDO', 'proposed': 'Proposed'}
+
+
+def add_arguments(parser):
+    parser.add_argument('--controller', default='proposed', help='proposed, bsmcdo or dbc')
+    parser.add_argument('--trajectory', default='vfs', help='vfs or ramp')
+    parser.add_argument('--case', default='case1', help='case1, case2 or case2-severe')
+    parser.add_argument('--duration', type=str, default=None, help='seconds (default 30)')
+    parser.add_argument('--json', action='store_true', help='print the metrics as JSON')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='override a controller gain (repeatable)')
+    parser.add_argument('--table', action='store_true',
+                        help='run every controller x trajectory x case and print tables')
+    parser.add_argument('--workers', type=int, default=2, help='processes for --table')
+
+
+def _duration(text):
+    if text is None:
+        return None
+    try:
+        d = float(text)
+    except ValueError:
+        raise UsageError(f'--duration must be a number, got {text!r}') from None
+    if not math.isfinite(d) or d <= 0:
+        raise UsageError(f'--duration must be finite and > 0, got {text!r}')
+    return d
+
+
+def _gains(pairs):
+    from eha_controller.gains import ControllerGains
+    try:
+        return ControllerGains().with_overrides(pairs)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _run_one(job):
+    from eha_bringup.engine import run_in_process
+    from eha_bringup.scenarios import get_scenario
+    controller, trajectory, case, gains, duration = job
+    result = run_in_process(controller, get_scenario(trajectory, case), gains, duration)
+    return job[:3], result.metrics()
+
+
+def _check(controller, trajectory, case):
+    from eha_bringup.scenarios import CASES, TRAJECTORIES
+    if controller not in CONTROLLERS:
+        raise UsageError(f'unknown controller {controller!r} '
+                         f'(choose from {", ".join(CONTROLLERS)})')
+    if trajectory not in TRAJECTORIES:
+        raise UsageError(f'unknown trajectory {trajectory!r} '
+                         f'(choose from {", ".join(TRAJECTORIES)})')
+    if case not in CASES:
+        raise UsageError(f'unknown case {case!r} (choose from {", ".join(CASES)})')
+
+
+def format_tables(results, window='full'):
+    """Markdown tables like the paper's Tables 2-3 from {(ctrl, traj, case): metrics}."""
+    from eha_bringup.scenarios import CASES, TRAJECTORIES
+    lines = []
+    for case in CASES:
+        lines.append(f'### {case} (window: {window}, mm)')
+        lines.append('')
+        lines.append('| Trajectory | Metric | DBC | BSMCDO | Proposed |')
+        lines.append('|---|---|---|---|---|')
+        for traj in TRAJECTORIES:
+            for metric, label in (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax')):
+                cells = []
+                for c in CONTROLLERS:
+                    m = results.get((c, traj, case))
+                    cells.append('-' if m is None else f'{m[window][metric]:.4f}')
+                lines.append(f'| {traj} | {label} | ' + ' | '.join(cells) + ' |')
+        lines.append('')
+    return '\n'.join(lines)
+
+
+def run_table(gains, duration, workers=2):
+    from eha_bringup.scenarios import CASES, TRAJECTORIES
+    jobs = [(c, t, k, gains, duration) for k in CASES for t in TRAJECTORIES for c in CONTROLLERS]
+    if workers > 1:
+        with Pool(workers) as pool:
+            out = pool.map(_run_one, jobs)
+    else:
+        out = [_run_one(j) for j in jobs]
+    return dict(out)
+
+
+def run(args):
+    duration = _duration(args.duration)
+    gains = _gains(args.set)
+    if args.workers < 1:
+        raise UsageError('--workers must be >= 1')
+    if args.table:
+        results = run_table(gains, duration, args.workers)
+        if args.json:
+            print(json.dumps({'|'.join(k): v for k, v in results.items()}, indent=1))
+        else:
+            print(format_tables(results))
+        return 0
+    _check(args.controller, args.trajectory, args.case)
+    _, metrics = _run_one((args.controller, args.trajectory, args.case, gains, duration))
+    if args.json:
+        print(json.dumps({'controller': args.controller, 'trajectory': args.trajectory,
+                          'case': args.case, 'metrics': metrics}, indent=1))
+    else:
+        print(f'{LABELS[args.controller]} {args.trajectory} {args.case} (mm)')
+        for window, m in metrics.items():
+            print(f'  {window:10s} eRMS {m["erms"]:.4f}  ea {m["ea"]:.4f}  emax {m["emax"]:.4f}')
+    return 0
