@@ -1,0 +1,98 @@
+"""Run every controller x trajectory x case through the ROS 2 nodes and report.
+
+Each run goes through the real nodes in lockstep (bringup.run_scenario), recorded to a bag
+under OUT/bags; then every bag is scored and OUT gets report.md (summary, tables, figures),
+table.csv, scores.csv/json and figures/. --bags builds the report from existing bags instead.
+"""
+
+import sys
+import time
+from pathlib import Path
+
+from eha_bringup.commands import UsageError
+
+CONTROLLERS = ('proposed', 'bsmcdo', 'dbc')
+TRAJECTORIES = ('vfs', 'ramp')
+CASES = ('case1', 'case2', 'case2-severe')
+DEFAULT_CASES = ('case1', 'case2', 'case2-severe')
+
+
+def add_arguments(parser):
+    parser.add_argument('--out', metavar='DIR',
+                        help='report directory (default: reports/compare_<time>)')
+    parser.add_argument('--duration', type=float, metavar='S',
+                        help='simulated seconds per run (default: the scenario\'s, 30 s)')
+    parser.add_argument('--controllers', nargs='+', default=list(CONTROLLERS),
+                        choices=CONTROLLERS, metavar='C', help='default: all three')
+    parser.add_argument('--trajectories', nargs='+', default=list(TRAJECTORIES),
+                        choices=TRAJECTORIES, metavar='T', help='default: vfs ramp')
+    parser.add_argument('--cases', nargs='+', default=list(DEFAULT_CASES), choices=CASES,
+                        metavar='CASE', help='default: case1 case2 case2-severe')
+    parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
+                        help='timing mode of the runs (default: lockstep)')
+    parser.add_argument('--bags', nargs='+', metavar='BAG',
+                        help='do not run: build the report from these recorded bags')
+
+
+def _score_all(paths, warn):
+    from eha_bringup.commands.score import load_scores
+    return load_scores(paths, 'rosbags', warn)
+
+
+def run(args):
+    def warn(text):
+        print(f'eha compare: warning: {text}', file=sys.stderr)
+    if args.duration is not None and not args.duration > 0:
+        raise UsageError(f'--duration must be > 0, got {args.duration}')
+    out = Path(args.out or f'reports/compare_{time.strftime("%Y%m%d-%H%M%S")}')
+    if args.bags:
+        runs = _score_all(args.bags, warn)
+        failures = []
+        notes = [f'Built from {len(runs)} recorded bags.']
+    else:
+        if out.exists() and any(out.iterdir()):
+            raise UsageError(f'{out}: exists and is not empty (choose another --out)')
+        from eha_bringup.bag import BagError
+        from eha_bringup.bringup import run_scenario
+        from eha_bringup.scoring import score_bag
+        bags_dir = out / 'bags'
+        combos = [(c, t, k) for k in args.cases for t in args.trajectories
+                  for c in args.controllers]
+        runs, failures = [], []
+        t0 = time.monotonic()
+        for i, (ctl, traj, case) in enumerate(combos, 1):
+            name = f'{ctl}_{traj}_{case}'
+            print(f'eha compare: [{i}/{len(combos)}] {name}', file=sys.stderr)
+            outcome = run_scenario(ctl, traj, case, mode=args.mode, duration=args.duration,
+                                   record=True, bag_name=name, bags_dir=str(bags_dir),
+                                   progress=True)
+            if outcome.returncode == 130:
+                print('eha compare: interrupted', file=sys.stderr)
+                return 130
+            if outcome.returncode != 0:
+                failures.append((name, getattr(outcome, 'message', '') or
+                                 f'exit code {outcome.returncode}'))
+            if outcome.bag_path is None or not Path(outcome.bag_path).exists():
+                if outcome.returncode == 0:
+                    failures.append((name, 'no bag recorded'))
+                continue
+            try:
+                score, data = score_bag(outcome.bag_path)
+            except BagError as exc:
+                failures.append((name, str(exc)))
+                continue
+            for text in score['warnings']:
+                warn(text)
+            runs.append((score, data))
+            print(f'eha compare: {name}: {outcome.wall_time:.1f} s wall for '
+                  f'{outcome.sim_time:.2f} s simulated', file=sys.stderr)
+        notes = [f'{len(combos)} runs ({args.mode}, duration '
+                 f'{args.duration if args.duration else "scenario default"} s), '
+                 f'{time.monotonic() - t0:.0f} s wall time; bags in `bags/`.']
+    from eha_bringup.report import write_report
+    path = write_report(runs, out, failures=failures, notes=notes)
+    print(f'eha compare: report written to {path}', file=sys.stderr)
+    for name, message in failures:
+        print(f'eha compare: failed: {name}: {message.splitlines()[0] if message else ""}',
+              file=sys.stderr)
+    return 1 if failures else 0

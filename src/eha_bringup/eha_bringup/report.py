@@ -1,0 +1,82 @@
+"""The comparison report: tables (markdown + CSV), figures and a summary of who wins where.
+
+Layout of a report directory:
+
+- ``report.md``: summary, the Tables 2-3 layout (full run and t >= 1 s), per-run details,
+  links to the figures, failed runs if any;
+- ``table.csv``: the side-by-side tables (case, trajectory, metric, one column per controller);
+- ``scores.csv`` / ``scores.json``: every quantity of every run;
+- ``figures/*.png``: per (trajectory, case) response, error, observers, weights.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from eha_bringup import scoring
+
+
+def summary_lines(scores, window='from_1s'):
+    """Plain sentences: best controller per case x trajectory by eRMS, and overall wins."""
+    lines = []
+    wins = {}
+    for case, traj, best, val, runner, rval in scoring.winners(scores, window):
+        wins[best] = wins.get(best, 0) + 1
+        if runner != '-' and math.isfinite(rval) and rval > 0:
+            gain = 100.0 * (rval - val) / rval
+            lines.append(f'- {case} / {traj}: **{best}** wins (eRMS {val:.4g} mm), '
+                         f'{gain:.1f}% below the runner-up {runner} ({rval:.4g} mm).')
+        else:
+            lines.append(f'- {case} / {traj}: **{best}** (eRMS {val:.4g} mm), no competitor.')
+    if wins:
+        total = sum(wins.values())
+        order = sorted(wins.items(), key=lambda kv: -kv[1])
+        lines.append('')
+        lines.append('Wins by eRMS (t >= 1 s): ' + ', '.join(f'{c} {n}/{total}'
+                                                            for c, n in order) + '.')
+    post = [s for s in scores if s['tracking'] and 'post_fault' in s['tracking']
+            and math.isfinite(s['tracking']['post_fault']['erms'])]
+    if post:
+        lines.append('')
+        lines.append('After the fault onset (eRMS post-fault, mm): ' + '; '.join(
+            f'{s["controller"]} {s["trajectory"]}/{s["case"]} '
+            f'{s["tracking"]["post_fault"]["erms"]:.4g}' for s in post) + '.')
+    return lines
+
+
+def write_report(runs, out_dir, *, failures=(), title='EHA controller comparison', notes=()):
+    """runs: [(score, BagData)]; failures: [(run name, message)]. Returns report.md's path."""
+    from eha_bringup.plots import write_plots
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scores = [s for s, _ in runs]
+    figures = write_plots(runs, out / 'figures') if runs else []
+    (out / 'table.csv').write_text(scoring.table_csv(scores, 'full') if scores else '')
+    (out / 'scores.csv').write_text(scoring.to_csv(scores))
+    (out / 'scores.json').write_text(scoring.to_json(scores) + '\n')
+    md = [f'# {title}', '']
+    md += list(notes) + ([''] if notes else [])
+    md += ['## Summary', '']
+    md += summary_lines(scores) if scores else ['No run produced a usable bag.']
+    md.append('')
+    if failures:
+        md += ['## Failed runs', '']
+        md += [f'- {name}: {message.splitlines()[0] if message else "failed"}'
+               for name, message in failures]
+        md.append('')
+    warnings = [w for s in scores for w in s['warnings']]
+    if warnings:
+        md += ['## Warnings', ''] + [f'- {w}' for w in warnings] + ['']
+    if scores:
+        md += ['## Tracking error (layout of the paper\'s Tables 2-3)', '']
+        md.append(scoring.markdown(scores, 'full').split('### per run')[0].rstrip())
+        md.append('')
+        md.append(scoring.markdown(scores, 'from_1s').split('### per run')[0].rstrip())
+        md += ['', '## Per run', '']
+        md.append(scoring.markdown(scores, 'full').split('### per run\n')[1].rstrip())
+        md += ['', '## Figures', '']
+        md += [f'![{p.stem}](figures/{p.name})' for p in figures]
+    path = out / 'report.md'
+    path.write_text('\n'.join(md) + '\n')
+    return path
