@@ -12,7 +12,7 @@ TS = 1e-3
 
 
 def test_one_step_updates_match_printed_laws():
-    g = ControllerGains(n_nodes=5)
+    g = ControllerGains(n_nodes=5, alpha2_feedforward=True)
     _, inner = make_controller('proposed', g, P, TS)
     rng = np.random.default_rng(1)
     inner.wa = rng.uniform(0, 5, 5)

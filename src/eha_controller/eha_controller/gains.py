@@ -39,7 +39,7 @@ class ControllerGains:
     v_scale: float = 0.05  # [m/s]
     e3_scale: float = 10.0  # [N]
     use_actor_critic: bool = True
-    alpha2_feedforward: bool = True  # add alpha2_dot in eq. (33) (standard backstepping)
+    alpha2_feedforward: bool = False  # add alpha2_dot in eq. (33); off: measured (ablation)
     u_max: float = 10.0  # valve input saturation [V]
 
     @property
