@@ -24,18 +24,24 @@ from eha_plant.dynamics import f3, g3
 
 class MatchedObserver:
     def __init__(self, kappa2, params, Ts):
-        kappa2 = float(kappa2)
         Ts = float(Ts)
-        if not math.isfinite(kappa2) or kappa2 <= 0.0:
-            raise ValueError(f'kappa2 must be finite and > 0, got {kappa2!r}')
         if not math.isfinite(Ts) or Ts <= 0.0:
             raise ValueError(f'Ts must be finite and > 0, got {Ts!r}')
-        self.kappa2 = kappa2
-        self.params = params
         self.Ts = Ts
-        self._a = math.exp(-kappa2 * Ts)
-        self._b = (1.0 - self._a) / kappa2
+        self.retune(kappa2, params)
         self.reset()
+
+    def retune(self, kappa2, params=None):
+        """Change the gain (and the nominal model) keeping the observer's state; the next
+        update uses them. Raises ValueError (and changes nothing) for a bad gain."""
+        kappa2 = float(kappa2)
+        if not math.isfinite(kappa2) or kappa2 <= 0.0:
+            raise ValueError(f'kappa2 must be finite and > 0, got {kappa2!r}')
+        self.kappa2 = kappa2
+        if params is not None:
+            self.params = params
+        self._a = math.exp(-kappa2 * self.Ts)
+        self._b = (1.0 - self._a) / kappa2
 
     def reset(self):
         self.chi = None

@@ -23,18 +23,24 @@ def _finite(*xs):
 
 class MismatchedObserver:
     def __init__(self, kappa1, params, Ts):
-        kappa1 = float(kappa1)
         Ts = float(Ts)
-        if not math.isfinite(kappa1) or kappa1 <= 0.0:
-            raise ValueError(f'kappa1 must be finite and > 0, got {kappa1!r}')
         if not math.isfinite(Ts) or Ts <= 0.0:
             raise ValueError(f'Ts must be finite and > 0, got {Ts!r}')
-        self.kappa1 = kappa1
-        self.params = params
         self.Ts = Ts
-        self._a = math.exp(-kappa1 * Ts)
-        self._b = (1.0 - self._a) / kappa1
+        self.retune(kappa1, params)
         self.reset()
+
+    def retune(self, kappa1, params=None):
+        """Change the gain (and the nominal model) keeping the observer's state; the next
+        update uses them. Raises ValueError (and changes nothing) for a bad gain."""
+        kappa1 = float(kappa1)
+        if not math.isfinite(kappa1) or kappa1 <= 0.0:
+            raise ValueError(f'kappa1 must be finite and > 0, got {kappa1!r}')
+        self.kappa1 = kappa1
+        if params is not None:
+            self.params = params
+        self._a = math.exp(-kappa1 * self.Ts)
+        self._b = (1.0 - self._a) / kappa1
 
     def reset(self):
         self.chi = None

@@ -41,18 +41,21 @@ LAYOUTS = {
 # The sampled topics: one message per control step each (plus /clock in lockstep).
 SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAND)
 
-# Control chain: reliable (no sample may be lost), volatile, a queue deep enough that a
-# consumer a few steps behind loses nothing.
+# Control chain: reliable (no sample may be lost), a queue deep enough that a consumer a few
+# steps behind loses nothing, and transient-local durability so that a reader whose match
+# completes just after the first samples were published still receives them (DDS discovery
+# is asymmetric: the plant seeing every endpoint does not prove every pair has matched).
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-# Recorder: reliable with a deep queue, so a recorder that lags seconds behind drops nothing.
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Recorder: reliable with a deep queue, so a recorder that lags seconds behind drops nothing;
+# transient-local to receive the publishers' history on a late match.
 RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
                           reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class BadMessage(ValueError):

@@ -1,0 +1,266 @@
+"""Starting the whole system: the five nodes (and the recorder) as separate processes.
+
+:func:`run_scenario` is what ``eha run`` and ``eha compare`` call. It
+
+- picks its own ROS_DOMAIN_ID (a free one, held with a lock file so two runs on one machine
+  never share it; overridable) and keeps discovery on localhost;
+- starts the recorder first (when recording), then the nodes, each with the common and the
+  scenario's parameter files from ``eha_bringup/config`` plus an overrides file;
+- shows progress (sim time / duration, speed factor) from the plant's log;
+- when the plant finishes (or fails, or on Ctrl-C) stops the nodes with SIGINT, the
+  recorder last so that it drains and finalises the bag, and checks every exit code.
+"""
+
+import contextlib
+import dataclasses
+import fcntl
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import yaml
+
+from eha_bringup import system
+
+LOCK_DIR = Path(tempfile.gettempdir()) / 'eha-domain-locks'
+_PROGRESS = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s.*\(([0-9.]+)x real time\)')
+
+
+@dataclasses.dataclass
+class RunOutcome:
+    returncode: int
+    bag_path: Path | None
+    wall_time: float
+    sim_time: float
+    exit_codes: dict
+    log_dir: Path
+    message: str = ''
+
+
+class DomainLease:
+    """An exclusive ROS_DOMAIN_ID on this machine, held until :meth:`release`."""
+
+    def __init__(self, domain_id=None):
+        LOCK_DIR.mkdir(parents=True, exist_ok=True)
+        candidates = [domain_id] if domain_id is not None else \
+            random.Random(os.getpid() ^ time.time_ns()).sample(range(1, 101), 100)
+        for d in candidates:
+            fd = os.open(LOCK_DIR / f'{d}.lock', os.O_CREAT | os.O_RDWR, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                if domain_id is not None:
+                    raise RuntimeError(f'ROS_DOMAIN_ID {d} is in use by another eha run') from None
+                continue
+            self.domain_id, self._fd = d, fd
+            return
+        raise RuntimeError('no free ROS_DOMAIN_ID in 1-100')
+
+    def release(self):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def executable(spec):
+    """``<prefix>/lib/<package>/<executable>``, the path ``ros2 run`` uses."""
+    from ament_index_python.packages import get_package_prefix
+    return Path(get_package_prefix(spec.package)) / 'lib' / spec.package / spec.executable
+
+
+def node_command(spec, *, mode, controller, param_files, extra=()):
+    cmd = [str(executable(spec)), '--ros-args', '-r', f'__node:={spec.name}']
+    for f in param_files:
+        cmd += ['--params-file', str(f)]
+    cmd += ['-p', f'mode:={mode}', '-p', f'controller:={controller}']
+    if spec.sim_time and mode == 'lockstep':
+        cmd += ['-p', 'use_sim_time:=true']
+    for name, value in extra:
+        cmd += ['-p', f'{name}:={value}']
+    return cmd
+
+
+class _Proc:
+    def __init__(self, spec, cmd, env, log_path, on_line=None):
+        self.spec = spec
+        self.log_path = log_path
+        self._log = open(log_path, 'w')  # noqa: SIM115 - closed in wait()
+        self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      start_new_session=True, text=True, bufsize=1)
+        self._reader = threading.Thread(target=self._pump, args=(on_line,), daemon=True)
+        self._reader.start()
+
+    def _pump(self, on_line):
+        for line in self.popen.stdout:
+            self._log.write(line)
+            self._log.flush()
+            if on_line is not None:
+                on_line(line)
+
+    def alive(self):
+        return self.popen.poll() is None
+
+    def signal(self, sig):
+        if self.alive():
+            with contextlib.suppress(ProcessLookupError):
+                self.popen.send_signal(sig)
+
+    def wait(self, timeout):
+        try:
+            code = self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+        self._reader.join(2.0)
+        self._log.close()
+        return code
+
+    def tail(self, n=8):
+        try:
+            return ''.join(Path(self.log_path).read_text().splitlines(keepends=True)[-n:])
+        except OSError:
+            return ''
+
+
+def _stop(procs, sig=signal.SIGINT, timeout=10.0):
+    """Signal, wait, escalate; return {name: exit code}."""
+    codes = {}
+    for p in procs:
+        p.signal(sig)
+    for p in procs:
+        code = p.wait(timeout)
+        if code is None:
+            p.signal(signal.SIGTERM)
+            code = p.wait(3.0)
+        if code is None:
+            p.signal(signal.SIGKILL)
+            code = p.wait(3.0)
+            code = 'killed' if code is None else code
+        codes[p.spec.name] = code
+    return codes
+
+
+def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None, record=True,
+                 bag_name=None, bags_dir='bags', overrides=None, progress=True,
+                 domain_id=None, out=sys.stderr):
+    """Run one scenario through the ROS 2 nodes; see the module docstring."""
+    t_start = time.monotonic()
+    overrides = dict(overrides or {})
+    cfg = system.config_dir()
+    files = [cfg / f for f in system.COMMON_FILES] + [cfg / system.scenario_file(trajectory, case)]
+    for f in files:
+        if not f.is_file():
+            raise FileNotFoundError(f'parameter file {f} not found (run ./eha to build)')
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    name = bag_name or f'{controller}_{trajectory}_{case}_{mode}_{stamp}'
+    bag_path = (Path(bags_dir) / name).resolve() if record else None
+    if bag_path is not None and bag_path.exists():
+        raise FileExistsError(f'bag {bag_path} exists already (choose another --bag name)')
+    log_dir = Path(tempfile.mkdtemp(prefix=f'eha-{name}-'))
+    run_params = {}
+    if duration is not None:
+        run_params['duration'] = float(duration)
+    plant_extra = {'startup.extra_subscribers': 1 if record else 0}
+    over_file = log_dir / 'overrides.yaml'
+    over_file.write_text(yaml.safe_dump(
+        {'/**': {'ros__parameters': overrides},
+         'plant': {'ros__parameters': {**run_params, **plant_extra}}}))
+    param_files = [*files, over_file]
+
+    lease = DomainLease(domain_id)
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(lease.domain_id)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+    env['PYTHONUNBUFFERED'] = '1'
+
+    sim_total = float(duration) if duration is not None else \
+        yaml.safe_load(files[-1].read_text())['plant']['ros__parameters']['duration']
+    state = {'sim': 0.0, 'speed': 0.0, 'shown': 0.0}
+    tty = progress and hasattr(out, 'isatty') and out.isatty()
+
+    def on_plant_line(line):
+        m = _PROGRESS.search(line)
+        if m:
+            state['sim'], state['speed'] = float(m.group(1)), float(m.group(2))
+            if progress:
+                text = (f'{name}: sim {state["sim"]:6.2f} / {sim_total:g} s, '
+                        f'{state["speed"]:.2f}x real time')
+                if tty:
+                    out.write('\r' + text + '   ')
+                    out.flush()
+                elif time.monotonic() - state['shown'] > 5.0:
+                    out.write(text + '\n')
+                    state['shown'] = time.monotonic()
+        elif ' ERROR]' in line or '[ERROR]' in line:
+            out.write(line)
+
+    procs, recorder = [], None
+    message = ''
+    plant_code = None
+    interrupted = False
+    previous = signal.getsignal(signal.SIGINT)
+
+    def on_sigint(signum, frame):
+        nonlocal interrupted
+        interrupted = True
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, on_sigint)
+        signal.signal(signal.SIGTERM, on_sigint)
+    try:
+        if record:
+            bag_path.parent.mkdir(parents=True, exist_ok=True)
+            cmd = node_command(system.RECORDER, mode=mode, controller=controller,
+                               param_files=[], extra=[('bag_path', str(bag_path))])
+            if mode == 'lockstep':
+                cmd += ['-p', 'use_sim_time:=true']
+            recorder = _Proc(system.RECORDER, cmd, env, log_dir / 'recorder.log')
+        for spec in system.NODES:
+            cmd = node_command(spec, mode=mode, controller=controller, param_files=param_files)
+            procs.append(_Proc(spec, cmd, env, log_dir / f'{spec.name}.log',
+                               on_line=on_plant_line if spec.name == 'plant' else None))
+        plant = procs[0]
+        while not interrupted:
+            plant_code = plant.wait(0.1)
+            if plant_code is not None:
+                break
+        if interrupted and plant_code is None:
+            message = 'interrupted'
+            plant_code = _stop([plant])['plant']
+    finally:
+        codes = {'plant': plant_code} if procs else {}
+        codes.update(_stop(procs[1:]))
+        if recorder is not None:
+            codes.update(_stop([recorder], timeout=60.0))
+        if tty:
+            out.write('\n')
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, previous)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        lease.release()
+
+    if bag_path is not None and bag_path.is_dir():
+        (bag_path / 'params.yaml').write_text(yaml.safe_dump({
+            'controller': controller, 'trajectory': trajectory, 'case': case, 'mode': mode,
+            'duration': sim_total, 'domain_id': lease.domain_id, 'overrides': overrides,
+            'parameter_files': {f.name: yaml.safe_load(f.read_text()) for f in param_files},
+        }, sort_keys=False))
+    ok = all(c == 0 for c in codes.values())
+    if not ok and not message:
+        bad = {k: v for k, v in codes.items() if v != 0}
+        message = f'processes exited with {bad}'
+        if plant_code not in (0, None):
+            message += '\nplant log:\n' + procs[0].tail()
+    rc = 0 if ok and not interrupted else (130 if interrupted else 1)
+    return RunOutcome(returncode=rc, bag_path=bag_path if record else None,
+                      wall_time=time.monotonic() - t_start, sim_time=state['sim'],
+                      exit_codes=codes, log_dir=log_dir, message=message)

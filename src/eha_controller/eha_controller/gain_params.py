@@ -1,0 +1,65 @@
+"""ROS parameter rows for :class:`~eha_controller.gains.ControllerGains` (``gains.<field>``).
+
+Both loop nodes declare every gain, so one YAML entry under ``/**`` serves the whole system.
+"""
+
+import dataclasses
+
+from eha_controller.gains import ControllerGains
+from eha_plant.node_params import ParamSpec
+
+_DESCRIPTIONS = {
+    'k1': 'Switching gain k1 [N] of eq. (15); DBC: first backstepping gain [1/s].',
+    'gamma1': 'Exponential reaching gain gamma1 [1/s] of eq. (15); baselines: k2 = gamma1.',
+    'gamma2': 'Power reaching gain gamma2 of eq. (15).',
+    'eta': 'Manifold gain eta of eq. (11).',
+    'lam': 'Terminal exponent lambda = lambda1/lambda2 of eq. (11), 0 < lambda < 1.',
+    'theta': 'Exponent theta of sig(s)^theta in eq. (15), 0 < theta < 1.',
+    'eta_s': 'Remark 3: half-width [m] of the nonsingular quadratic branch around e1 = 0.',
+    'nu': 'Remark 3: exponent nu of the nonsingular branch, 0 < nu < 1.',
+    's_floor': 'Floor on |s| in d/dt sig(s)^theta when computing alpha2_dot.',
+    'k3': 'Force-loop gain k3 [1/s] of eq. (33).',
+    'beta_a': 'Actor learning rate beta_a of eq. (34).',
+    'beta_c': 'Critic learning rate beta_c of eq. (32).',
+    'kappa1': 'Mismatched observer gain kappa1 [1/s] (eq. 13).',
+    'kappa2': 'Matched observer gain kappa2 [1/s] (eq. 20).',
+    'n_nodes': 'RBF nodes of the actor and of the critic (eq. 28-34).',
+    'centre_min': 'Lowest RBF centre (normalised input units).',
+    'centre_max': 'Highest RBF centre (normalised input units).',
+    'width': 'RBF width b (normalised input units).',
+    'wc0': 'Initial critic weights.',
+    'wa0': 'Initial actor weights.',
+    'z_scale': 'NN input scale for z [m].',
+    'v_scale': 'NN input scale for v [m/s].',
+    'e3_scale': 'NN input scale for e3 [N].',
+    'use_actor_critic': 'Add the actor NN term of eq. (33) (false: ablation without it).',
+    'alpha2_feedforward': 'Add the alpha2_dot feed-forward to eq. (33).',
+    'u_max': 'Valve command saturation [V].',
+}
+
+_RANGES = {'lam': (1e-6, 1.0 - 1e-6), 'theta': (1e-6, 1.0 - 1e-6), 'nu': (1e-6, 1.0 - 1e-6),
+           'n_nodes': (1, 10000), 'centre_min': (-1e3, 1e3), 'centre_max': (-1e3, 1e3),
+           'wc0': (-1e6, 1e6), 'wa0': (-1e6, 1e6)}
+
+#: structural settings: fixed for a run (they size the networks)
+_READ_ONLY = {'n_nodes', 'centre_min', 'centre_max'}
+
+
+def gain_specs():
+    defaults = ControllerGains()
+    specs = []
+    for f in dataclasses.fields(ControllerGains):
+        value = getattr(defaults, f.name)
+        lo, hi = _RANGES.get(f.name, (0.0, 1e9))
+        if isinstance(value, bool):
+            lo = hi = None
+        specs.append(ParamSpec(f'gains.{f.name}', value,
+                               _DESCRIPTIONS.get(f.name, f'Controller gain {f.name}.'),
+                               min=lo, max=hi, read_only=f.name in _READ_ONLY))
+    return tuple(specs)
+
+
+def gains_from(values):
+    """Validated ControllerGains from the ``gains.*`` entries of a parameter dict."""
+    return ControllerGains(**{k.split('.', 1)[1]: v for k, v in values.items()
+                              if k.startswith('gains.')}).validate()
