@@ -26,5 +26,5 @@
       v_scale: 0.05
       e3_scale: 10.0
       use_actor_critic: true
-      alpha2_feedforward: true
+      alpha2_feedforward: false
       u_max: 10.0
