@@ -17,7 +17,8 @@ from sensor_msgs.msg import JointState
 from eha_plant import node_io
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
-                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                 reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def sample(topic, k, rate):

@@ -1,8 +1,9 @@
 """Republish a recorded bag: the raw CDR messages with their recorded timing.
 
 Messages go out in log-time order, each at start + (log_time - first_log_time) / rate, from one
-publisher per topic (the recorded type; reliable, volatile, deep queue so a subscriber that
-keeps up receives every message). ``clock=True`` also publishes ``rosgraph_msgs/Clock`` with the
+publisher per topic (the recorded type; reliable, transient-local, which matches volatile and
+transient-local subscribers alike, deep queue so a subscriber that keeps up receives every
+message). ``clock=True`` also publishes ``rosgraph_msgs/Clock`` with the
 recorded log time before each message whose time advanced (the recorded /clock topic is then
 skipped, so there is one source of time).
 """
@@ -18,7 +19,7 @@ from eha_plant import node_io
 
 REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
                         reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _msg_class(msgtype):

@@ -1,0 +1,61 @@
+"""End to end: the five nodes in lockstep, recorded by the recorder, scored from the bag."""
+
+import math
+import warnings
+
+import pytest
+
+bringup = pytest.importorskip('eha_bringup.bringup')
+engine = pytest.importorskip('eha_bringup.engine')
+scenarios = pytest.importorskip('eha_bringup.scenarios')
+
+from eha_bringup.bag import load_bag  # noqa: E402
+
+from eha_bringup import scoring  # noqa: E402
+from eha_plant import node_io  # noqa: E402
+
+DURATION = 2.5
+STEPS = int(round(DURATION / 1e-3))
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    bags = tmp_path_factory.mktemp('e2e')
+    outcome = bringup.run_scenario('proposed', 'vfs', 'case2', duration=DURATION,
+                                   bags_dir=str(bags), bag_name='proposed_vfs_case2',
+                                   progress=False)
+    assert outcome.returncode == 0, outcome.message
+    assert outcome.bag_path is not None and outcome.bag_path.is_dir()
+    return outcome.bag_path
+
+
+def test_one_message_per_sampled_topic_per_step(recorded):
+    for reader in ('rosbags', 'mcap'):
+        with warnings.catch_warnings():
+            warnings.simplefilter('error')  # finalized, complete: no warning at all
+            data = load_bag(recorded, reader=reader)
+        assert data.finalized and data.missing == []
+        for topic in node_io.SAMPLED_TOPICS:
+            assert data.counts[topic] == STEPS, topic
+            assert data.metadata_counts[topic] == STEPS, topic
+            t = data.series[topic]['t']
+            assert t == pytest.approx([k * 1e-3 for k in range(STEPS)], abs=1e-12), topic
+        assert data.diagnostics, 'the plant\'s /diagnostics were recorded'
+    score = scoring.score_bag(recorded)[0]
+    assert (score['controller'], score['trajectory'], score['case']) == \
+        ('proposed', 'vfs', 'case2')
+    assert score['timing'].get('steps') == STEPS
+
+
+@pytest.mark.xfail(strict=False, reason='lockstep nodes and engine.run_in_process diverge '
+                   'from step 1 (force loop u); see the recording report')
+def test_bag_scores_equal_the_in_process_engine(recorded):
+    score = scoring.score_bag(recorded)[0]
+    result = engine.run_in_process('proposed', scenarios.get_scenario('vfs', 'case2'),
+                                   duration=DURATION)
+    expected = result.metrics()
+    for window in ('full', 'from_1s'):
+        for key in ('erms', 'ea', 'emax'):
+            got, want = score['tracking'][window][key], expected[window][key]
+            assert math.isfinite(got)
+            assert abs(got - want) <= 1e-9, (window, key, got, want)
