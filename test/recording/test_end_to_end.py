@@ -47,8 +47,6 @@ def test_one_message_per_sampled_topic_per_step(recorded):
     assert score['timing'].get('steps') == STEPS
 
 
-@pytest.mark.xfail(strict=False, reason='lockstep nodes and engine.run_in_process diverge '
-                   'from step 1 (force loop u); see the recording report')
 def test_bag_scores_equal_the_in_process_engine(recorded):
     score = scoring.score_bag(recorded)[0]
     result = engine.run_in_process('proposed', scenarios.get_scenario('vfs', 'case2'),

@@ -148,42 +148,100 @@ def _stop(procs, sig=signal.SIGINT, timeout=10.0):
     return codes
 
 
+class System:
+    """The running system: one process per node, its own domain, logs in ``log_dir``.
+
+    ``start()`` launches the recorder (if ``bag_path``) and the nodes; ``procs`` maps node
+    names to processes; ``stop()`` shuts everything down in order and returns exit codes.
+    """
+
+    def __init__(self, controller, trajectory, case, *, mode='lockstep', duration=None,
+                 bag_path=None, overrides=None, domain_id=None, log_dir=None,
+                 plant_overrides=None, on_plant_line=None):
+        self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode
+        self.bag_path = Path(bag_path).resolve() if bag_path is not None else None
+        self.overrides = dict(overrides or {})
+        cfg = system.config_dir()
+        self.param_files = [cfg / f for f in system.COMMON_FILES] + \
+            [cfg / system.scenario_file(trajectory, case)]
+        for f in self.param_files:
+            if not f.is_file():
+                raise FileNotFoundError(f'parameter file {f} not found (run ./eha to build)')
+        self.duration = float(duration) if duration is not None else float(yaml.safe_load(
+            self.param_files[-1].read_text())['plant']['ros__parameters']['duration'])
+        self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix='eha-run-'))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        plant = {'duration': self.duration,
+                 'startup.extra_subscribers': 1 if self.bag_path is not None else 0,
+                 **(plant_overrides or {})}
+        over_file = self.log_dir / 'overrides.yaml'
+        over_file.write_text(yaml.safe_dump({'/**': {'ros__parameters': self.overrides},
+                                             'plant': {'ros__parameters': plant}}))
+        self.param_files.append(over_file)
+        self._domain_arg = domain_id
+        self._on_plant_line = on_plant_line
+        self.lease = None
+        self.procs = {}
+        self.recorder = None
+
+    def start(self):
+        self.lease = DomainLease(self._domain_arg)
+        self.domain_id = self.lease.domain_id
+        env = dict(os.environ)
+        env['ROS_DOMAIN_ID'] = str(self.domain_id)
+        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+        env['PYTHONUNBUFFERED'] = '1'
+        if self.bag_path is not None:
+            if self.bag_path.exists():
+                raise FileExistsError(f'bag {self.bag_path} exists already')
+            self.bag_path.parent.mkdir(parents=True, exist_ok=True)
+            cmd = node_command(system.RECORDER, mode=self.mode, controller=self.controller,
+                               param_files=[], extra=[('bag_path', str(self.bag_path))])
+            self.recorder = _Proc(system.RECORDER, cmd, env, self.log_dir / 'recorder.log')
+        for spec in system.NODES:
+            cmd = node_command(spec, mode=self.mode, controller=self.controller,
+                               param_files=self.param_files)
+            self.procs[spec.name] = _Proc(
+                spec, cmd, env, self.log_dir / f'{spec.name}.log',
+                on_line=self._on_plant_line if spec.name == 'plant' else None)
+        return self
+
+    def stop(self, plant_code=None):
+        """Stop in order (plant, then the other nodes, the recorder last); exit codes."""
+        codes = {}
+        plant = self.procs.get('plant')
+        if plant is not None:
+            codes['plant'] = plant_code if plant_code is not None else _stop([plant])['plant']
+        codes.update(_stop([p for n, p in self.procs.items() if n != 'plant']))
+        if self.recorder is not None:
+            codes.update(_stop([self.recorder], timeout=60.0))
+        if self.lease is not None:
+            self.lease.release()
+        return codes
+
+    def write_params(self):
+        """Keep the scenario's parameters in the bag directory (params.yaml)."""
+        if self.bag_path is None or not self.bag_path.is_dir():
+            return
+        (self.bag_path / 'params.yaml').write_text(yaml.safe_dump({
+            'controller': self.controller, 'trajectory': self.trajectory, 'case': self.case,
+            'mode': self.mode, 'duration': self.duration, 'domain_id': self.domain_id,
+            'overrides': self.overrides,
+            'parameter_files': {f.name: yaml.safe_load(f.read_text()) for f in self.param_files},
+        }, sort_keys=False))
+
+
 def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None, record=True,
                  bag_name=None, bags_dir='bags', overrides=None, progress=True,
                  domain_id=None, out=sys.stderr):
     """Run one scenario through the ROS 2 nodes; see the module docstring."""
     t_start = time.monotonic()
-    overrides = dict(overrides or {})
-    cfg = system.config_dir()
-    files = [cfg / f for f in system.COMMON_FILES] + [cfg / system.scenario_file(trajectory, case)]
-    for f in files:
-        if not f.is_file():
-            raise FileNotFoundError(f'parameter file {f} not found (run ./eha to build)')
     stamp = time.strftime('%Y%m%d-%H%M%S')
     name = bag_name or f'{controller}_{trajectory}_{case}_{mode}_{stamp}'
     bag_path = (Path(bags_dir) / name).resolve() if record else None
     if bag_path is not None and bag_path.exists():
         raise FileExistsError(f'bag {bag_path} exists already (choose another --bag name)')
-    log_dir = Path(tempfile.mkdtemp(prefix=f'eha-{name}-'))
-    run_params = {}
-    if duration is not None:
-        run_params['duration'] = float(duration)
-    plant_extra = {'startup.extra_subscribers': 1 if record else 0}
-    over_file = log_dir / 'overrides.yaml'
-    over_file.write_text(yaml.safe_dump(
-        {'/**': {'ros__parameters': overrides},
-         'plant': {'ros__parameters': {**run_params, **plant_extra}}}))
-    param_files = [*files, over_file]
-
-    lease = DomainLease(domain_id)
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(lease.domain_id)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
-    env['PYTHONUNBUFFERED'] = '1'
-
-    sim_total = float(duration) if duration is not None else \
-        yaml.safe_load(files[-1].read_text())['plant']['ros__parameters']['duration']
     state = {'sim': 0.0, 'speed': 0.0, 'shown': 0.0}
     tty = progress and hasattr(out, 'isatty') and out.isatty()
 
@@ -192,7 +250,7 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None
         if m:
             state['sim'], state['speed'] = float(m.group(1)), float(m.group(2))
             if progress:
-                text = (f'{name}: sim {state["sim"]:6.2f} / {sim_total:g} s, '
+                text = (f'{name}: sim {state["sim"]:6.2f} / {sysm.duration:g} s, '
                         f'{state["speed"]:.2f}x real time')
                 if tty:
                     out.write('\r' + text + '   ')
@@ -203,64 +261,47 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None
         elif ' ERROR]' in line or '[ERROR]' in line:
             out.write(line)
 
-    procs, recorder = [], None
+    sysm = System(controller, trajectory, case, mode=mode, duration=duration,
+                  bag_path=bag_path, overrides=overrides, domain_id=domain_id,
+                  log_dir=tempfile.mkdtemp(prefix=f'eha-{name}-'), on_plant_line=on_plant_line)
     message = ''
     plant_code = None
     interrupted = False
     previous = signal.getsignal(signal.SIGINT)
 
-    def on_sigint(signum, frame):
+    def on_signal(signum, frame):
         nonlocal interrupted
         interrupted = True
 
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, on_sigint)
-        signal.signal(signal.SIGTERM, on_sigint)
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+    codes = {}
     try:
-        if record:
-            bag_path.parent.mkdir(parents=True, exist_ok=True)
-            cmd = node_command(system.RECORDER, mode=mode, controller=controller,
-                               param_files=[], extra=[('bag_path', str(bag_path))])
-            if mode == 'lockstep':
-                cmd += ['-p', 'use_sim_time:=true']
-            recorder = _Proc(system.RECORDER, cmd, env, log_dir / 'recorder.log')
-        for spec in system.NODES:
-            cmd = node_command(spec, mode=mode, controller=controller, param_files=param_files)
-            procs.append(_Proc(spec, cmd, env, log_dir / f'{spec.name}.log',
-                               on_line=on_plant_line if spec.name == 'plant' else None))
-        plant = procs[0]
+        sysm.start()
+        plant = sysm.procs['plant']
         while not interrupted:
             plant_code = plant.wait(0.1)
             if plant_code is not None:
                 break
         if interrupted and plant_code is None:
             message = 'interrupted'
-            plant_code = _stop([plant])['plant']
     finally:
-        codes = {'plant': plant_code} if procs else {}
-        codes.update(_stop(procs[1:]))
-        if recorder is not None:
-            codes.update(_stop([recorder], timeout=60.0))
+        codes = sysm.stop(plant_code)
         if tty:
             out.write('\n')
-        if threading.current_thread() is threading.main_thread():
+        if main_thread:
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        lease.release()
-
-    if bag_path is not None and bag_path.is_dir():
-        (bag_path / 'params.yaml').write_text(yaml.safe_dump({
-            'controller': controller, 'trajectory': trajectory, 'case': case, 'mode': mode,
-            'duration': sim_total, 'domain_id': lease.domain_id, 'overrides': overrides,
-            'parameter_files': {f.name: yaml.safe_load(f.read_text()) for f in param_files},
-        }, sort_keys=False))
+    sysm.write_params()
     ok = all(c == 0 for c in codes.values())
     if not ok and not message:
         bad = {k: v for k, v in codes.items() if v != 0}
         message = f'processes exited with {bad}'
-        if plant_code not in (0, None):
-            message += '\nplant log:\n' + procs[0].tail()
+        if codes.get('plant') not in (0, None):
+            message += '\nplant log:\n' + sysm.procs['plant'].tail()
     rc = 0 if ok and not interrupted else (130 if interrupted else 1)
-    return RunOutcome(returncode=rc, bag_path=bag_path if record else None,
-                      wall_time=time.monotonic() - t_start, sim_time=state['sim'],
-                      exit_codes=codes, log_dir=log_dir, message=message)
+    return RunOutcome(returncode=rc, bag_path=bag_path, wall_time=time.monotonic() - t_start,
+                      sim_time=state['sim'], exit_codes=codes, log_dir=sysm.log_dir,
+                      message=message)
