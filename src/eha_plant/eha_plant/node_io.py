@@ -14,6 +14,8 @@ from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from eha_plant import cdr
+
 # Topic names (absolute, so a namespace on the command line does not split the graph).
 STATE = '/eha/state'
 REFERENCE = '/eha/reference'
@@ -120,3 +122,54 @@ def parse_vector(topic, msg):
     if not all(math.isfinite(x) for x in values):
         raise BadMessage(f'non-finite value on {topic}')
     return values
+
+
+# -- raw (serialized) messages: what the nodes actually exchange (see eha_plant.cdr) --------
+_ENCODERS = {topic: cdr.Encoder(list(names), len(names)) for topic, names in LAYOUTS.items()}
+_STATE_ENCODER = cdr.Encoder([JOINT], 1, 1, 1)
+
+
+def _split_ns(t):
+    ns = int(round(t * 1e9))
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+def encode_state(t, z, v, f):
+    """Serialized /eha/state sample (bytes for Publisher.publish)."""
+    return _STATE_ENCODER.encode(*_split_ns(t), (float(z),), (float(v),), (float(f),))
+
+
+def encode_vector(topic, t, values):
+    """Serialized stamped named vector for ``topic``."""
+    names = LAYOUTS[topic]
+    if len(values) != len(names):
+        raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
+    return _ENCODERS[topic].encode(*_split_ns(t), tuple(float(x) for x in values))
+
+
+def decode_state(data):
+    """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage."""
+    try:
+        sec, nsec, names, pos, vel, eff = cdr.decode(data)
+    except ValueError as exc:
+        raise BadMessage(str(exc)) from None
+    if names != [JOINT] or len(pos) != 1 or len(vel) != 1 or len(eff) != 1:
+        raise BadMessage(f'expected joint {JOINT!r} with one position, velocity and effort')
+    values = (pos[0], vel[0], eff[0])
+    if not all(math.isfinite(x) for x in values):
+        raise BadMessage('non-finite state')
+    return sec * 1_000_000_000 + nsec, values
+
+
+def decode_vector(topic, data):
+    """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage."""
+    try:
+        sec, nsec, names, pos, _, _ = cdr.decode(data)
+    except ValueError as exc:
+        raise BadMessage(str(exc)) from None
+    expected = LAYOUTS[topic]
+    if tuple(names) != expected or len(pos) != len(expected):
+        raise BadMessage(f'{topic} expects names {list(expected)} with one position each')
+    if not all(math.isfinite(x) for x in pos):
+        raise BadMessage(f'non-finite value on {topic}')
+    return sec * 1_000_000_000 + nsec, tuple(pos)

@@ -143,7 +143,8 @@ class PlantNode(Node):
                           if self.lockstep and p['publish_clock'] else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, node_io.DIAGNOSTICS, 10)
         self.command_sub = self.create_subscription(JointState, node_io.COMMAND,
-                                                    self._on_command, q)
+                                                    self._on_command, q, raw=True)
+        self._ts_ns = int(round(self.ts * 1e9))
         self.next_tick = None
         self.create_service(SetBool, node_io.INJECT_FAULT, self._on_inject_fault)
 
@@ -219,9 +220,9 @@ class PlantNode(Node):
         if self.clock_pub is not None and self.k % self.params['clock_divider'] == 0:
             self.clock_pub.publish(Clock(clock=node_io.stamp_of(t)))
         self.stats.published(self.k, time.monotonic())
-        self.state_pub.publish(node_io.state_msg(t, z, v, f))
+        self.state_pub.publish(node_io.encode_state(t, z, v, f))
         tr = self.plant.truth()
-        self.truth_pub.publish(node_io.vector_msg(
+        self.truth_pub.publish(node_io.encode_vector(
             node_io.TRUTH, t, (tr.sigma1, tr.sigma2, tr.cf, tr.p_l,
                                1.0 if self.fault.active and t >= self.fault.t0 else 0.0)))
 
@@ -239,15 +240,16 @@ class PlantNode(Node):
         self._publish_sample()
 
     # -- command input -------------------------------------------------------------------
-    def _on_command(self, msg):
+    def _on_command(self, data):
         try:
-            u = node_io.parse_vector(node_io.COMMAND, msg)[0]
+            ns, values = node_io.decode_vector(node_io.COMMAND, data)
         except node_io.BadMessage as exc:
             self.dropped += 1
             self.get_logger().warn(f'dropped command: {exc} ({self.dropped} so far)',
                                    throttle_duration_sec=1.0)
             return
-        k = node_io.step_of(msg.header.stamp, self.ts)
+        u = values[0]
+        k = round(ns / self._ts_ns)
         if not self.started or self.done:
             return
         self.stats.command(k, self.k, time.monotonic())
@@ -279,10 +281,11 @@ class PlantNode(Node):
         if self.done or self.next_tick is None:
             return
         now = time.monotonic()
+        scheduled = self.next_tick
         self.next_tick += self.ts
         if now > self.next_tick:  # overran a whole period: do not try to catch up in a burst
             self.next_tick = now + self.ts
-        self.stats.tick(self.k + 1, now)
+        self.stats.tick(self.k + 1, now, scheduled)
         stale = self.k - self.u_step >= self.params['realtime.watchdog_periods']
         u = self.u
         if stale:
@@ -324,6 +327,9 @@ class PlantNode(Node):
         self.get_logger().info(
             f'run complete: t = {self.k * self.ts:.3f} s, {self.k} steps in '
             f'{s["wall_time"]:.2f} s wall ({s["speed_factor"]:.2f}x real time)')
+        s.update(watchdog_trips=self.watchdog_trips, dropped_commands=self.dropped)
+        self.get_logger().info('timing: ' + ' '.join(
+            f'{k}={v:.6g}' if isinstance(v, float) else f'{k}={v}' for k, v in s.items()))
 
     def _fail(self, text):
         self.get_logger().error(text)

@@ -52,12 +52,15 @@ class SampledNode(Node):
         self.compute_errors = 0
         self._pubs = {t: self.create_publisher(JointState, t, node_io.CONTROL_QOS)
                       for t in self.OUTPUTS}
+        # raw: the nodes decode and encode the CDR themselves (eha_plant.cdr), which is
+        # several times cheaper than rclpy's message objects at 1 kHz
+        self._ts_ns = int(round(self.ts * 1e9))
         self.hot_subscriptions = [self.create_subscription(
-            JointState, node_io.STATE, self._on_state, node_io.CONTROL_QOS)]
+            JointState, node_io.STATE, self._on_state, node_io.CONTROL_QOS, raw=True)]
         for name, topic in self.INPUTS.items():
             self.hot_subscriptions.append(self.create_subscription(
-                JointState, topic, lambda msg, n=name, t=topic: self._on_input(n, t, msg),
-                node_io.CONTROL_QOS))
+                JointState, topic, lambda data, n=name, t=topic: self._on_input(n, t, data),
+                node_io.CONTROL_QOS, raw=True))
         self.done = False
         self._diag_pub = self.create_publisher(DiagnosticArray, node_io.DIAGNOSTICS, 10)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -80,22 +83,22 @@ class SampledNode(Node):
         self.get_logger().warn(f'dropped message on {topic}: {reason} ({self.dropped} so far)',
                                throttle_duration_sec=1.0)
 
-    def _on_state(self, msg):
+    def _on_state(self, data):
         try:
-            state = node_io.parse_state(msg)
+            ns, state = node_io.decode_state(data)
         except node_io.BadMessage as exc:
             self._drop(node_io.STATE, exc)
             return
-        self.sync.add_state(node_io.step_of(msg.header.stamp, self.ts), state)
+        self.sync.add_state(round(ns / self._ts_ns), state)
         self._release()
 
-    def _on_input(self, name, topic, msg):
+    def _on_input(self, name, topic, data):
         try:
-            values = node_io.parse_vector(topic, msg)
+            ns, values = node_io.decode_vector(topic, data)
         except node_io.BadMessage as exc:
             self._drop(topic, exc)
             return
-        self.sync.add_input(name, node_io.step_of(msg.header.stamp, self.ts), values)
+        self.sync.add_input(name, round(ns / self._ts_ns), values)
         self._release()
 
     def _release(self):
@@ -109,7 +112,7 @@ class SampledNode(Node):
                                         throttle_duration_sec=1.0)
                 continue
             for topic, values in outputs.items():
-                self._pubs[topic].publish(node_io.vector_msg(topic, t, values))
+                self._pubs[topic].publish(node_io.encode_vector(topic, t, values))
 
     def _publish_diagnostics(self):
         st = self.sync.stats
@@ -139,7 +142,7 @@ class HotLoop:
     ``on_deadline()`` is due (the real-time plant's tick).
     """
 
-    def __init__(self, node, subscriptions, housekeeping=0.05):
+    def __init__(self, node, subscriptions, housekeeping=0.1):
         self.node = node
         self.subs = list(subscriptions)
         self.housekeeping = housekeeping
@@ -173,7 +176,7 @@ class HotLoop:
             if due is not None and now >= due:
                 on_deadline()
             if now >= next_hk:
-                for _ in range(2):
+                for _ in range(1):
                     self.executor.spin_once(timeout_sec=0.0)
                 next_hk = now + self.housekeeping
         self.executor.remove_node(self.node)

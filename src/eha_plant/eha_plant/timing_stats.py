@@ -3,7 +3,8 @@
 Pure Python + numpy (no ROS). Times are monotonic wall-clock seconds.
 
 - latency: from publishing sample k to receiving the command stamped t_k;
-- jitter (realtime): a tick's wall time minus its schedule start + k Ts;
+- jitter (realtime): a tick's wall time minus the time it was scheduled for (the schedule
+  restarts after an overrun of a whole period, so one overload does not count forever);
 - a period is *on time* when the command for step k arrived before the tick that integrates
   step k (lockstep: always, by construction); a command that arrives after that tick is
   *late*; a step whose command had not arrived by its tick is *missed* (the valve then
@@ -46,8 +47,8 @@ class TimingStats:
         elif k_cmd < k_now:
             self.late += 1
 
-    def tick(self, k_next, now):
-        """Realtime tick that integrates step k_next - 1 (to sample k_next)."""
+    def tick(self, k_next, now, scheduled):
+        """Realtime tick, due at ``scheduled``, that integrates step k_next - 1."""
         k = k_next - 1
         self.steps += 1
         if k in self._answered:
@@ -55,14 +56,14 @@ class TimingStats:
             self._answered.discard(k)
         else:
             self.missed += 1
-        if self.t_start is not None:
-            self._jitter.append(now - (self.t_start + k_next * self.ts))
+        self._jitter.append(now - scheduled)
 
     def summary(self, now):
         wall = (now - self.t_start) if self.t_start is not None else 0.0
         steps = self.steps if self._jitter else len(self._latency)
         sim = steps * self.ts
         out = {
+            'steps': steps,
             'sim_time': sim,
             'wall_time': wall,
             'speed_factor': sim / wall if wall > 0 else 0.0,

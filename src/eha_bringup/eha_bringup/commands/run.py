@@ -83,6 +83,9 @@ def run(args):
           f'{outcome.exit_codes}')
     if outcome.bag_path is not None:
         print(f'bag: {outcome.bag_path}')
+        if outcome.returncode == 0:
+            from eha_bringup import scoring
+            print(scoring.markdown(scoring.score_bag(outcome.bag_path)))
     print(f'logs: {outcome.log_dir}')
     if outcome.message:
         print(outcome.message)

@@ -1,0 +1,104 @@
+"""Fast CDR encoding and decoding of the one message type of the control chain.
+
+The nodes exchange ``sensor_msgs/JointState`` 8 times per 1 ms step; building and parsing
+rclpy message objects (Python property setters and converters) costs more than the control
+law. The nodes therefore subscribe with ``raw=True`` and publish bytes, using these two
+functions for the fixed layout of our messages: XCDR1 little-endian, as rclpy's
+``serialize_message`` writes it (tests check both directions against rclpy's serializer; only
+padding bytes, which rclpy leaves uninitialised, may differ). Only ``sensor_msgs/msg/JointState`` is handled.
+"""
+
+import struct
+
+_ENCAP = b'\x00\x01\x00\x00'    # CDR_LE, options 0
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+
+
+def _pad(n, a):
+    return (-n) % a
+
+
+def _string(s):
+    b = s.encode() + b'\x00'
+    return _U32.pack(len(b)) + b
+
+
+class Encoder:
+    """Encoder for JointState messages with fixed names and sizes (a precomputed prefix)."""
+
+    def __init__(self, names, n_position, n_velocity=0, n_effort=0, frame_id=''):
+        body = bytearray()
+        body += _string(frame_id)
+        body += b'\x00' * _pad(len(body) + 8, 4)
+        body += _U32.pack(len(names))
+        for name in names:
+            body += b'\x00' * _pad(len(body) + 8, 4)
+            body += _string(name)
+        self._prefix_after_stamp = bytes(body)
+        self._sizes = (n_position, n_velocity, n_effort)
+        # offsets relative to the start of the CDR body (after the 4-byte encapsulation)
+        off = 8 + len(body)
+        fmt = '<'
+        for n in self._sizes:
+            p = _pad(off, 4)
+            fmt += f'{p}xI'
+            off += p + 4
+            if n:
+                p = _pad(off, 8)
+                fmt += f'{p}x{n}d'
+                off += p + 8 * n
+        self._tail = struct.Struct(fmt)
+
+    def encode(self, sec, nanosec, position=(), velocity=(), effort=()):
+        n_p, n_v, n_e = self._sizes
+        if len(position) != n_p or len(velocity) != n_v or len(effort) != n_e:
+            raise ValueError('sizes do not match the encoder')
+        args = []
+        for n, values in zip(self._sizes, (position, velocity, effort), strict=True):
+            args.append(n)
+            args.extend(values)
+        return (_ENCAP + _STAMP.pack(sec, nanosec) + self._prefix_after_stamp
+                + self._tail.pack(*args))
+
+
+def decode(data):
+    """(sec, nanosec, names, position, velocity, effort) of a CDR JointState.
+
+    Raises ValueError for data that is not a well-formed little-endian JointState.
+    """
+    try:
+        if bytes(data[:2]) != b'\x00\x01':
+            raise ValueError('not little-endian CDR')
+        body = memoryview(data)[4:]
+        sec, nanosec = _STAMP.unpack_from(body, 0)
+        off = 8
+        (n,) = _U32.unpack_from(body, off)
+        off += 4 + n
+        off += _pad(off, 4)
+        (count,) = _U32.unpack_from(body, off)
+        off += 4
+        if count > 64:
+            raise ValueError('too many names')
+        names = []
+        for _ in range(count):
+            off += _pad(off, 4)
+            (n,) = _U32.unpack_from(body, off)
+            names.append(bytes(body[off + 4:off + 3 + n]).decode())
+            off += 4 + n
+        arrays = []
+        for _ in range(3):
+            off += _pad(off, 4)
+            (n,) = _U32.unpack_from(body, off)
+            off += 4
+            if n > 64:
+                raise ValueError('array too long')
+            if n:
+                off += _pad(off, 8)
+                arrays.append(struct.unpack_from(f'<{n}d', body, off))
+                off += 8 * n
+            else:
+                arrays.append(())
+        return sec, nanosec, names, arrays[0], arrays[1], arrays[2]
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f'malformed JointState: {exc}') from None
