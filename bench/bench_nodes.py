@@ -40,6 +40,8 @@ def main():
                              progress=False)
             tm = timing(o)
             head = f'{mode:8s} recorder {"on " if record else "off"} rc={o.returncode}'
+            if o.returncode:
+                head += f' {o.exit_codes} {o.message.splitlines()[0] if o.message else ""}'
             if mode == 'lockstep':
                 steps, wall = float(tm.get('steps', 'nan')), float(tm.get('wall_time', 'nan'))
                 print(f'{head}: {steps / wall:.0f} steps/s, {float(tm["speed_factor"]):.2f}x '

@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='EHA FTC maintainers',
     maintainer_email='eha-ftc@example.com',
-    description='Bringup, scenarios, in-process engine, MCAP recording, scoring, figures and replay for the EHA fault-tolerant control reference.',
+    description=('Bringup, scenarios, in-process engine, MCAP recording, scoring, figures and '
+                 'replay for the EHA fault-tolerant control reference.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='EHA FTC maintainers',
     maintainer_email='eha-ftc@example.com',
-    description='Position loop (NTSMC, eq. 11/15, Remark 3), actor-critic force loop (eq. 31-34) and the DBC/BSMCDO baselines, as a numpy core and rclpy nodes.',
+    description=('Position loop (NTSMC, eq. 11/15, Remark 3), actor-critic force loop (eq. 31-34) '
+                 'and the DBC/BSMCDO baselines, as a numpy core and rclpy nodes.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='EHA FTC maintainers',
     maintainer_email='eha-ftc@example.com',
-    description='Nonlinear disturbance observers of Phan and Ahn 2022: mismatched (eq. 13) and matched (eq. 20), as a numpy core and rclpy nodes.',
+    description=('Nonlinear disturbance observers of Phan and Ahn 2022: mismatched (eq. 13) and '
+                 'matched (eq. 20), as a numpy core and rclpy nodes.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

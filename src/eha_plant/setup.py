@@ -17,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer='EHA FTC maintainers',
     maintainer_email='eha-ftc@example.com',
-    description='Simulated electro-hydraulic actuator (Phan and Ahn 2022, eq. 1-7) with lumped disturbances and an internal-leakage fault (eq. 5-6), as a numpy core and an rclpy node.',
+    description=('Simulated electro-hydraulic actuator (Phan and Ahn 2022, eq. 1-7) with lumped '
+                 'disturbances and an internal-leakage fault (eq. 5-6), as a numpy core and an '
+                 'rclpy node.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -4,12 +4,12 @@ import math
 import random
 
 import pytest
+from eha_plant.step_sync import StepSync
+from eha_plant.timing_stats import TimingStats
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from eha_plant import cdr, node_io
-from eha_plant.step_sync import StepSync
-from eha_plant.timing_stats import TimingStats
 
 
 @pytest.mark.parametrize('topic', sorted(node_io.LAYOUTS))

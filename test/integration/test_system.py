@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 import yaml
 from conftest import call, spin_until
+from eha_bringup.bag import load_bag
+from eha_bringup.bringup import run_scenario
+from eha_bringup.engine import run_in_process
+from eha_bringup.scenarios import get_scenario
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from eha_bringup.bag import load_bag
-from eha_bringup.bringup import run_scenario
-from eha_bringup.engine import run_in_process
-from eha_bringup.scenarios import get_scenario
 from eha_plant import node_io
 
 DURATION = 2.5

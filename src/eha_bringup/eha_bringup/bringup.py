@@ -130,7 +130,7 @@ class _Proc:
             return ''
 
 
-def _stop(procs, sig=signal.SIGINT, timeout=10.0):
+def _stop(procs, sig=signal.SIGINT, timeout=20.0):
     """Signal, wait, escalate; return {name: exit code}."""
     codes = {}
     for p in procs:

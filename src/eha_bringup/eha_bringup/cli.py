@@ -19,7 +19,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser():
-    parser = _Parser(prog='eha', description='EHA fault-tolerant control reference (Phan & Ahn 2022).')
+    parser = _Parser(prog='eha',
+                     description='EHA fault-tolerant control reference (Phan & Ahn 2022).')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', parser_class=_Parser)
     sub.required = True
     for name, (module, helptext) in COMMANDS.items():

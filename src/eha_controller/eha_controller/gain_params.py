@@ -5,8 +5,9 @@ Both loop nodes declare every gain, so one YAML entry under ``/**`` serves the w
 
 import dataclasses
 
-from eha_controller.gains import ControllerGains
 from eha_plant.node_params import ParamSpec
+
+from eha_controller.gains import ControllerGains
 
 _DESCRIPTIONS = {
     'k1': 'Switching gain k1 [N] of eq. (15); DBC: first backstepping gain [1/s].',

@@ -8,12 +8,13 @@ BSMCDO otherwise) from y_k, r_k and sigma1_hat_{k-1}. Publishes ``/eha/reference
 
 import sys
 
+from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters, validator
+from eha_plant.sampled_node import SampledNode, run
+
 from eha_controller.gain_params import gain_specs, gains_from
 from eha_controller.registry import CONTROLLERS, make_controller
 from eha_controller.trajectory import TRAJECTORIES, make_trajectory
 from eha_plant import node_io
-from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters
-from eha_plant.sampled_node import SampledNode, run
 
 LOOP_PARAMS = PLANT_MODEL_PARAMS + gain_specs() + (
     ParamSpec('controller', 'proposed', 'Controller: proposed (NTSMC + actor-critic), bsmcdo or '
@@ -25,13 +26,8 @@ PARAMS = LOOP_PARAMS + (
 )
 
 
-def validate_loop(values):
-    try:
-        make_controller(values['controller'], gains_from(values), plant_parameters(values),
-                        values['control_period'])
-    except ValueError as exc:
-        return str(exc)
-    return None
+validate_loop = validator(lambda v: make_controller(v['controller'], gains_from(v),
+                                                    plant_parameters(v), v['control_period']))
 
 
 class PositionLoopNode(SampledNode):

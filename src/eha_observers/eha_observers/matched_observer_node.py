@@ -7,10 +7,11 @@ and the force loop's valve command u_{k-1} (docs/architecture.md). Publishes
 
 import sys
 
+from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters, validator
+from eha_plant.sampled_node import SampledNode, run
+
 from eha_observers.matched import MatchedObserver
 from eha_plant import node_io
-from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters
-from eha_plant.sampled_node import SampledNode, run
 
 PARAMS = PLANT_MODEL_PARAMS + (
     ParamSpec('gains.kappa2', 5.5, 'Matched observer gain kappa2 [1/s] (its bandwidth, '
@@ -18,13 +19,8 @@ PARAMS = PLANT_MODEL_PARAMS + (
 )
 
 
-def _validate(values):
-    try:
-        MatchedObserver(values['gains.kappa2'], plant_parameters(values),
-                        values['control_period'])
-    except ValueError as exc:
-        return str(exc)
-    return None
+_validate = validator(lambda v: MatchedObserver(v['gains.kappa2'], plant_parameters(v),
+                                             v['control_period']))
 
 
 class MatchedObserverNode(SampledNode):

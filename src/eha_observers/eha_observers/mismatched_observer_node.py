@@ -7,10 +7,11 @@ Step k: sigma1_hat_k from the state y_k and the position loop's sliding variable
 
 import sys
 
+from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters, validator
+from eha_plant.sampled_node import SampledNode, run
+
 from eha_observers.mismatched import MismatchedObserver
 from eha_plant import node_io
-from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters
-from eha_plant.sampled_node import SampledNode, run
 
 PARAMS = PLANT_MODEL_PARAMS + (
     ParamSpec('gains.kappa1', 60.0, 'Mismatched observer gain kappa1 [1/s] (its bandwidth, '
@@ -18,13 +19,8 @@ PARAMS = PLANT_MODEL_PARAMS + (
 )
 
 
-def _validate(values):
-    try:
-        MismatchedObserver(values['gains.kappa1'], plant_parameters(values),
-                           values['control_period'])
-    except ValueError as exc:
-        return str(exc)
-    return None
+_validate = validator(lambda v: MismatchedObserver(v['gains.kappa1'], plant_parameters(v),
+                                             v['control_period']))
 
 
 class MismatchedObserverNode(SampledNode):

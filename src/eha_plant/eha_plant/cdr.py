@@ -5,7 +5,8 @@ rclpy message objects (Python property setters and converters) costs more than t
 law. The nodes therefore subscribe with ``raw=True`` and publish bytes, using these two
 functions for the fixed layout of our messages: XCDR1 little-endian, as rclpy's
 ``serialize_message`` writes it (tests check both directions against rclpy's serializer; only
-padding bytes, which rclpy leaves uninitialised, may differ). Only ``sensor_msgs/msg/JointState`` is handled.
+padding bytes, which rclpy leaves uninitialised, may differ). Only
+``sensor_msgs/msg/JointState`` is handled.
 """
 
 import struct

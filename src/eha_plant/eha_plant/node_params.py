@@ -67,6 +67,17 @@ class ParameterError(ValueError):
     """A parameter given at start-up is not acceptable."""
 
 
+def validator(build):
+    """A ``validate`` for :func:`declare`: ``build(values)`` raises ValueError to refuse."""
+    def validate(values):
+        try:
+            build(values)
+        except ValueError as exc:
+            return str(exc)
+        return None
+    return validate
+
+
 def declare(node, specs, validate=None, on_change=None):
     """Declare ``specs`` on ``node``; return {name: value}.
 

@@ -19,9 +19,7 @@ Timing statistics go to ``/diagnostics`` once a second and at the end.
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -32,13 +30,13 @@ from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.fault import LeakageFault
 from eha_plant.node_params import (
     PLANT_MODEL_PARAMS,
-    ParameterError,
     ParamSpec,
     declare,
     plant_parameters,
+    validator,
 )
 from eha_plant.plant import EHAPlant
-from eha_plant.sampled_node import COMMON_PARAMS, HotLoop
+from eha_plant.sampled_node import COMMON_PARAMS, HotLoop, run
 from eha_plant.timing_stats import TimingStats
 
 _D = LumpedDisturbance()
@@ -99,14 +97,8 @@ _GRAPH = (
 )
 
 
-def _validate(values):
-    try:
-        plant_parameters(values)
-        _disturbance(values)
-        LeakageFault(values['fault.cf0'], values['fault.alpha'])
-    except ValueError as exc:
-        return str(exc)
-    return None
+_validate = validator(lambda v: (plant_parameters(v), _disturbance(v),
+                                  LeakageFault(v['fault.cf0'], v['fault.alpha'])))
 
 
 def _disturbance(v):
@@ -274,6 +266,13 @@ class PlantNode(Node):
                        f'{node_io.COMMAND} within {waited:.2f} s{hint}')
 
     # -- real-time mode ------------------------------------------------------------------
+    def spin_node(self):
+        """Run until the scenario ends or fails (sample-driven; realtime: on a schedule)."""
+        HotLoop(self, [self.command_sub]).spin(until=lambda: self.done,
+                                                deadline=self.realtime_deadline,
+                                                on_deadline=self.realtime_tick)
+        time.sleep(0.2)  # let the last messages (final diagnostics) leave
+
     def realtime_deadline(self):
         return None if self.done else self.next_tick
 
@@ -360,27 +359,7 @@ class PlantNode(Node):
 
 
 def main(args=None):
-    code = 0
-    try:
-        rclpy.init(args=args)
-        node = None
-        try:
-            node = PlantNode()
-            loop = HotLoop(node, [node.command_sub])
-            loop.spin(until=lambda: node.done, deadline=node.realtime_deadline,
-                      on_deadline=node.realtime_tick)
-            code = node.exit_code
-            time.sleep(0.2)  # let the last messages (final diagnostics) leave
-        except ParameterError as exc:
-            print(f'[plant] parameter error: {exc}', file=sys.stderr)
-            code = 2
-        finally:
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    return code
+    return run(PlantNode, args)
 
 
 if __name__ == '__main__':

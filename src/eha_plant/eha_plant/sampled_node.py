@@ -8,9 +8,8 @@ exception in ``compute`` is logged and counted and never kills the node.
 """
 
 import sys
-import traceback
-
 import time
+import traceback
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -191,7 +190,11 @@ def run(node_class, args=None):
         node = None
         try:
             node = node_class()
-            HotLoop(node, node.hot_subscriptions).spin()
+            if hasattr(node, 'spin_node'):
+                node.spin_node()
+            else:
+                HotLoop(node, node.hot_subscriptions).spin()
+            code = getattr(node, 'exit_code', 0)
         except ParameterError as exc:
             print(f'[{node_class.__name__}] parameter error: {exc}', file=sys.stderr)
             code = 2
