@@ -194,3 +194,22 @@ def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system
     assert 'dropped command' in log, log
     assert 'valve set to 0' in log, log
     assert 'non-finite' in log or 'nan' in log.lower()
+
+
+def test_eha_run_command_records_and_prints_the_scores(tmp_path):
+    import subprocess
+    import sys
+    cmd = [sys.executable, '-m', 'eha_bringup.cli', 'run', '--controller', 'bsmcdo',
+           '--trajectory', 'ramp', '--case', 'case1', '--duration', '1.5', '--quiet',
+           '--bags-dir', str(tmp_path), '--bag', 'cli_run']
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert 'eRMS [mm]' in res.stdout and 'bsmcdo' in res.stdout
+    assert (tmp_path / 'cli_run' / 'metadata.yaml').is_file()
+    assert (tmp_path / 'cli_run' / 'params.yaml').is_file()
+    for bad in (['--duration', '-1'], ['--set', 'gains.k1=-3'], ['--set', 'nope=1'],
+                ['--controller', 'pid']):
+        res = subprocess.run([sys.executable, '-m', 'eha_bringup.cli', 'run', *bad],
+                             capture_output=True, text=True, timeout=60)
+        assert res.returncode == 2, (bad, res.stderr)
+        assert len(res.stderr.strip().splitlines()) == 1 and 'Traceback' not in res.stderr

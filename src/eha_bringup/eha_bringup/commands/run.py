@@ -85,7 +85,8 @@ def run(args):
         print(f'bag: {outcome.bag_path}')
         if outcome.returncode == 0:
             from eha_bringup import scoring
-            print(scoring.markdown(scoring.score_bag(outcome.bag_path)))
+            score, _ = scoring.score_bag(outcome.bag_path)
+            print(scoring.markdown([score]))
     print(f'logs: {outcome.log_dir}')
     if outcome.message:
         print(outcome.message)
