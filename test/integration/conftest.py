@@ -46,7 +46,7 @@ def probe():
         ctx.try_shutdown()
 
 
-def spin_until(node, cond, timeout):
+def _spin_until(node, cond, timeout):
     """Spin ``node`` until ``cond()`` holds; False on timeout."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -65,8 +65,20 @@ def spin_until(node, cond, timeout):
         assert rclpy  # imported for the side effect of loading the bindings
 
 
-def call(node, client, request, timeout=10.0):
+def _call(node, client, request, timeout=10.0):
     assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} not available'
     fut = client.call_async(request)
-    assert spin_until(node, fut.done, timeout), f'{client.srv_name} did not answer'
+    assert _spin_until(node, fut.done, timeout), f'{client.srv_name} did not answer'
     return fut.result()
+
+
+@pytest.fixture
+def spin_until():
+    """spin_until(node, cond, timeout): spin until cond() holds; False on timeout."""
+    return _spin_until
+
+
+@pytest.fixture
+def call():
+    """call(node, client, request): a service call, answered within the timeout."""
+    return _call

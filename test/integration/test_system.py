@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import call, spin_until
 from eha_bringup.bag import load_bag
 from eha_bringup.bringup import run_scenario
 from eha_bringup.engine import run_in_process
@@ -97,7 +96,7 @@ def _param(name, value):
     return Parameter(name=name, value=pv)
 
 
-def test_fault_service_and_live_parameters(make_system, probe, tmp_path):
+def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_until, call):
     bag = tmp_path / 'fault'
     sysm = make_system('proposed', 'vfs', 'case1', duration=6.0, bag_path=bag,
                        overrides={'fault.cf0': 3.5e-10})
@@ -169,7 +168,8 @@ def test_killed_controller_stops_the_lockstep_plant_with_an_error(make_system):
     assert 'no command for step' in log and node_io.COMMAND in log
 
 
-def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system, probe):
+def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system, probe,
+                                                                     spin_until):
     sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=30.0)
     plant = sysm.procs['plant']
     node = probe(sysm.domain_id)

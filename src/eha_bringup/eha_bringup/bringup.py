@@ -6,6 +6,12 @@
   never share it; overridable) and keeps discovery on localhost;
 - starts the recorder first (when recording), then the nodes, each with the common and the
   scenario's parameter files from ``eha_bringup/config`` plus an overrides file;
+- in real-time mode runs the critical path (plant, force loop) at SCHED_FIFO priority 60,
+  the other blocks at 50 (the recorder stays normal) where the OS permits it (root or
+  CAP_SYS_NICE; otherwise normal scheduling), as ros2_control does for its control loop:
+  with six processes on two cores this is what keeps the 1 kHz period. Lockstep runs flat
+  out and stays at normal scheduling, so that no block starves another (``priorities``
+  overrides both);
 - shows progress (sim time / duration, speed factor) from the plant's log;
 - when the plant finishes (or fails, or on Ctrl-C) stops the nodes with SIGINT, the
   recorder last so that it drains and finalises the bag, and checks every exit code.
@@ -88,14 +94,30 @@ def node_command(spec, *, mode, controller, param_files, extra=()):
     return cmd
 
 
+def _fifo(priority):
+    """preexec_fn: SCHED_FIFO at ``priority`` > 0, or nice ``priority`` < 0, for the child
+    (inherited by every thread it creates, DDS threads included); silently normal
+    scheduling where not permitted."""
+    def apply():
+        try:
+            if priority > 0:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            else:
+                os.nice(priority)
+        except (PermissionError, OSError):
+            pass
+    return apply
+
+
 class _Proc:
-    def __init__(self, spec, cmd, env, log_path, on_line=None):
+    def __init__(self, spec, cmd, env, log_path, on_line=None, priority=0):
         self.spec = spec
         self.log_path = log_path
         self._log = open(log_path, 'w')  # noqa: SIM115 - closed in wait()
         self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                      start_new_session=True, text=True, bufsize=1)
+                                      start_new_session=True, text=True, bufsize=1,
+                                      preexec_fn=_fifo(priority) if priority else None)
         self._reader = threading.Thread(target=self._pump, args=(on_line,), daemon=True)
         self._reader.start()
 
@@ -157,7 +179,10 @@ class System:
 
     def __init__(self, controller, trajectory, case, *, mode='lockstep', duration=None,
                  bag_path=None, overrides=None, domain_id=None, log_dir=None,
-                 plant_overrides=None, on_plant_line=None):
+                 plant_overrides=None, on_plant_line=None, priorities=None):
+        if priorities is None:
+            priorities = system.PRIORITIES if mode == 'realtime' else {}
+        self.priorities = dict(priorities)
         self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode
         self.bag_path = Path(bag_path).resolve() if bag_path is not None else None
         self.overrides = dict(overrides or {})
@@ -198,13 +223,15 @@ class System:
             self.bag_path.parent.mkdir(parents=True, exist_ok=True)
             cmd = node_command(system.RECORDER, mode=self.mode, controller=self.controller,
                                param_files=[], extra=[('bag_path', str(self.bag_path))])
-            self.recorder = _Proc(system.RECORDER, cmd, env, self.log_dir / 'recorder.log')
+            self.recorder = _Proc(system.RECORDER, cmd, env, self.log_dir / 'recorder.log',
+                                  priority=self.priorities.get('recorder', 0))
         for spec in system.NODES:
             cmd = node_command(spec, mode=self.mode, controller=self.controller,
                                param_files=self.param_files)
             self.procs[spec.name] = _Proc(
                 spec, cmd, env, self.log_dir / f'{spec.name}.log',
-                on_line=self._on_plant_line if spec.name == 'plant' else None)
+                on_line=self._on_plant_line if spec.name == 'plant' else None,
+                priority=self.priorities.get(spec.name, 0))
         return self
 
     def stop(self, plant_code=None):
@@ -234,7 +261,7 @@ class System:
 
 def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None, record=True,
                  bag_name=None, bags_dir='bags', overrides=None, progress=True,
-                 domain_id=None, out=sys.stderr):
+                 domain_id=None, out=sys.stderr, priorities=None):
     """Run one scenario through the ROS 2 nodes; see the module docstring."""
     t_start = time.monotonic()
     stamp = time.strftime('%Y%m%d-%H%M%S')
@@ -263,7 +290,8 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None
 
     sysm = System(controller, trajectory, case, mode=mode, duration=duration,
                   bag_path=bag_path, overrides=overrides, domain_id=domain_id,
-                  log_dir=tempfile.mkdtemp(prefix=f'eha-{name}-'), on_plant_line=on_plant_line)
+                  log_dir=tempfile.mkdtemp(prefix=f'eha-{name}-'), on_plant_line=on_plant_line,
+                  priorities=priorities)
     message = ''
     plant_code = None
     interrupted = False

@@ -77,6 +77,8 @@ PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + (
               'so every publisher has matched every subscriber.', min=0.0, max=60.0),
     ParamSpec('realtime.watchdog_periods', 2, 'Realtime: a command older than this many '
               'periods is stale and the valve is set to 0.', min=1, max=100000),
+    ParamSpec('realtime.max_catchup', 5, 'Realtime: periods the schedule may fall behind and '
+              'catch up; further behind, it restarts from now.', min=0, max=1000),
     ParamSpec('publish_clock', True, 'Lockstep: publish /clock (sim time).'),
     ParamSpec('clock_divider', 10, 'Lockstep: publish /clock every this many samples (10: '
               '100 Hz sim clock at Ts = 1 ms; the nodes stamp and match samples by '
@@ -119,6 +121,9 @@ class PlantNode(Node):
                                   p['fault.t0'] if p['fault.t0'] >= 0 else None)
         self.plant = EHAPlant(plant_parameters(p), _disturbance(p), self.fault,
                               x0=(p['initial.z'], 0.0, 0.0), substeps=p['rk4_substeps'])
+        # compile / load the jitted RK4 kernel now, not in the first (timed) period
+        EHAPlant(self.plant.params, self.plant.disturbance, None,
+                 substeps=self.plant.substeps).step(0.0, self.ts)
         self.k = 0
         self.u = 0.0
         self.u_step = -1           # step index of the command in use
@@ -282,8 +287,8 @@ class PlantNode(Node):
         now = time.monotonic()
         scheduled = self.next_tick
         self.next_tick += self.ts
-        if now > self.next_tick:  # overran a whole period: do not try to catch up in a burst
-            self.next_tick = now + self.ts
+        if now > self.next_tick + self.params['realtime.max_catchup'] * self.ts:
+            self.next_tick = now + self.ts  # far behind: restart the schedule, no long burst
         self.stats.tick(self.k + 1, now, scheduled)
         stale = self.k - self.u_step >= self.params['realtime.watchdog_periods']
         u = self.u
