@@ -27,8 +27,8 @@ STEPS = int(round(DURATION / 1e-3))
 
 
 def _shm_files():
-    return {p.name for p in Path('/dev/shm').glob('*fastrtps*')} if Path('/dev/shm').is_dir() \
-        else set()
+    from eha_bringup.bringup import dds_shm_files
+    return dds_shm_files()
 
 
 @pytest.fixture(scope='module')
@@ -161,11 +161,15 @@ def test_killed_controller_stops_the_lockstep_plant_with_an_error(make_system):
     end = time.monotonic() + 60
     while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
         time.sleep(0.2)
+    shm_before = _shm_files()
     sysm.procs['force_loop'].signal(signal.SIGKILL)
     code = plant.wait(30)
     log = Path(plant.log_path).read_text()
     assert code == 1, log
     assert 'no command for step' in log and node_io.COMMAND in log
+    sysm.stop(code)
+    assert _shm_files() <= shm_before, 'the killed node\'s shared-memory files were removed'
+
 
 
 def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system, probe,

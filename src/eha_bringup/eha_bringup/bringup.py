@@ -109,6 +109,40 @@ def _fifo(priority):
     return apply
 
 
+SHM_DIR = Path('/dev/shm')
+
+
+def dds_shm_files():
+    """Fast DDS shared-memory segments, locks and port semaphores in /dev/shm."""
+    return {p.name for p in SHM_DIR.glob('*fastrtps*')} if SHM_DIR.is_dir() else set()
+
+
+def _in_use(names):
+    """The subset of /dev/shm names some process still maps or holds open."""
+    used = set()
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            maps = Path(f'/proc/{pid}/maps').read_text()
+            fds = [os.readlink(f'/proc/{pid}/fd/{fd}') for fd in os.listdir(f'/proc/{pid}/fd')]
+        except OSError:
+            continue
+        text = maps + '\n'.join(fds)
+        used.update(n for n in names if n in text)
+    return used
+
+
+def remove_stale_shm(before):
+    """Remove the Fast DDS /dev/shm files that appeared since ``before`` and that no process
+    uses any more: what a node killed with SIGKILL leaves behind (a clean exit removes its
+    own). Returns the names removed."""
+    new = dds_shm_files() - set(before)
+    stale = new - _in_use(new)
+    for name in stale:
+        with contextlib.suppress(OSError):
+            (SHM_DIR / name).unlink()
+    return stale
+
+
 class _Proc:
     def __init__(self, spec, cmd, env, log_path, on_line=None, priority=0):
         self.spec = spec
@@ -210,6 +244,7 @@ class System:
         self.recorder = None
 
     def start(self):
+        self._shm_before = dds_shm_files()
         self.lease = DomainLease(self._domain_arg)
         self.domain_id = self.lease.domain_id
         env = dict(os.environ)
@@ -245,6 +280,7 @@ class System:
             codes.update(_stop([self.recorder], timeout=60.0))
         if self.lease is not None:
             self.lease.release()
+        remove_stale_shm(getattr(self, '_shm_before', set()))
         return codes
 
     def write_params(self):
