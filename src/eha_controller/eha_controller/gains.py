@@ -7,6 +7,15 @@ import math
 from dataclasses import dataclass
 
 
+def split_assignment(pair):
+    """('NAME', 'VALUE') of a 'NAME=VALUE' string (CLI --set); ValueError otherwise."""
+    name, sep, text = pair.partition('=')
+    name = name.strip()
+    if not sep or not name:
+        raise ValueError(f'--set expects NAME=VALUE, got {pair!r}')
+    return name, text.strip()
+
+
 @dataclass(frozen=True)
 class ControllerGains:
     # Position loop, eq. (11), (15) (Section 4.1).
@@ -82,10 +91,7 @@ class ControllerGains:
         types = {f.name: f.type for f in dataclasses.fields(self)}
         changes = {}
         for pair in pairs:
-            name, sep, text = pair.partition('=')
-            name = name.strip()
-            if not sep or not name:
-                raise ValueError(f'--set expects NAME=VALUE, got {pair!r}')
+            name, text = split_assignment(pair)
             if name not in types:
                 raise ValueError(f'unknown gain {name!r}')
             kind = types[name]

@@ -6,6 +6,7 @@ Example: eha run --controller proposed --trajectory vfs --case case2 --mode lock
 import math
 
 import yaml
+from eha_controller.gains import split_assignment
 
 from eha_bringup.commands import UsageError
 from eha_bringup.scenarios import CASES, TRAJECTORIES
@@ -41,10 +42,10 @@ def parse_overrides(pairs):
     specs = known_parameters()
     out = {}
     for pair in pairs:
-        name, sep, text = pair.partition('=')
-        name = name.strip()
-        if not sep or not name:
-            raise UsageError(f'--set expects NAME=VALUE, got {pair!r}')
+        try:
+            name, text = split_assignment(pair)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
         spec = specs.get(name)
         if spec is None:
             raise UsageError(f'unknown parameter {name!r}')
