@@ -7,38 +7,26 @@ and the force loop's valve command u_{k-1} (docs/architecture.md). Publishes
 
 import sys
 
-from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters, validator
-from eha_plant.sampled_node import SampledNode, run
+from eha_plant.sampled_node import run
 
 from eha_observers.matched import MatchedObserver
+from eha_observers.observer_node import ObserverNode, gain_spec
 from eha_plant import node_io
 
-PARAMS = PLANT_MODEL_PARAMS + (
-    ParamSpec('gains.kappa2', 5.5, 'Matched observer gain kappa2 [1/s] (its bandwidth, '
-              'eq. 20-21).', min=1e-6, max=1e5),
-)
 
-
-_validate = validator(lambda v: MatchedObserver(v['gains.kappa2'], plant_parameters(v),
-                                             v['control_period']))
-
-
-class MatchedObserverNode(SampledNode):
-    INPUTS = {'command': node_io.COMMAND}
+class MatchedObserverNode(ObserverNode):
+    OBSERVER = MatchedObserver
+    GAIN = 'gains.kappa2'
+    GAIN_SPEC = gain_spec(GAIN, 5.5, 'Matched observer gain kappa2 [1/s] (its bandwidth, '
+                          'eq. 20-21).')
+    INPUT = ('command', node_io.COMMAND, 0)          # u_{k-1}
     OUTPUTS = (node_io.SIGMA2,)
 
     def __init__(self):
-        super().__init__('matched_observer', PARAMS, validate=_validate)
-        self.observer = MatchedObserver(self.params['gains.kappa2'],
-                                        plant_parameters(self.params), self.ts)
+        super().__init__('matched_observer')
 
-    def apply_params(self, values):
-        self.observer.retune(values['gains.kappa2'], plant_parameters(values))
 
-    def compute(self, k, t, state, prev):
-        _, v, f = state
-        u_prev = prev['command'][0]
-        return {node_io.SIGMA2: (self.observer.update(v, f, u_prev),)}
+PARAMS = MatchedObserverNode.specs()
 
 
 def main(args=None):

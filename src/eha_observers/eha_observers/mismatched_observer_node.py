@@ -7,38 +7,26 @@ Step k: sigma1_hat_k from the state y_k and the position loop's sliding variable
 
 import sys
 
-from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters, validator
-from eha_plant.sampled_node import SampledNode, run
+from eha_plant.sampled_node import run
 
 from eha_observers.mismatched import MismatchedObserver
+from eha_observers.observer_node import ObserverNode, gain_spec
 from eha_plant import node_io
 
-PARAMS = PLANT_MODEL_PARAMS + (
-    ParamSpec('gains.kappa1', 60.0, 'Mismatched observer gain kappa1 [1/s] (its bandwidth, '
-              'eq. 13-14).', min=1e-6, max=1e5),
-)
 
-
-_validate = validator(lambda v: MismatchedObserver(v['gains.kappa1'], plant_parameters(v),
-                                             v['control_period']))
-
-
-class MismatchedObserverNode(SampledNode):
-    INPUTS = {'desired': node_io.DESIRED_FORCE}
+class MismatchedObserverNode(ObserverNode):
+    OBSERVER = MismatchedObserver
+    GAIN = 'gains.kappa1'
+    GAIN_SPEC = gain_spec(GAIN, 60.0, 'Mismatched observer gain kappa1 [1/s] (its bandwidth, '
+                          'eq. 13-14).')
+    INPUT = ('desired', node_io.DESIRED_FORCE, 2)    # s_{k-1}
     OUTPUTS = (node_io.SIGMA1,)
 
     def __init__(self):
-        super().__init__('mismatched_observer', PARAMS, validate=_validate)
-        self.observer = MismatchedObserver(self.params['gains.kappa1'],
-                                           plant_parameters(self.params), self.ts)
+        super().__init__('mismatched_observer')
 
-    def apply_params(self, values):
-        self.observer.retune(values['gains.kappa1'], plant_parameters(values))
 
-    def compute(self, k, t, state, prev):
-        _, v, f = state
-        s_prev = prev['desired'][2]
-        return {node_io.SIGMA1: (self.observer.update(v, f, s_prev),)}
+PARAMS = MismatchedObserverNode.specs()
 
 
 def main(args=None):
