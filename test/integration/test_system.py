@@ -88,6 +88,17 @@ def test_lockstep_is_deterministic_and_matches_the_engine(two_lockstep_runs):
     assert np.max(np.abs(u - ref.u)) <= 1e-9
 
 
+def test_a_full_30_s_lockstep_run_loses_no_sample(tmp_path):
+    """The whole canonical run, recorded: exactly one message per sampled topic per step
+    (the recorder competes for the two cores with five nodes for 30 s)."""
+    o = run_scenario('dbc', 'vfs', 'case2', bags_dir=str(tmp_path), bag_name='full',
+                     progress=False)
+    assert o.returncode == 0, o.message
+    data = load_bag(o.bag_path)
+    for topic in node_io.SAMPLED_TOPICS:
+        assert data.counts[topic] == 30000, (topic, data.counts[topic])
+
+
 def _param(name, value):
     if isinstance(value, float):
         pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)

@@ -7,7 +7,7 @@
 - starts the recorder first (when recording), then the nodes, each with the common and the
   scenario's parameter files from ``eha_bringup/config`` plus an overrides file;
 - in real-time mode runs the critical path (plant, force loop) at SCHED_FIFO priority 60,
-  the other blocks at 50 (the recorder stays normal) where the OS permits it (root or
+  the other blocks at 50 and the recorder at 40 where the OS permits it (root or
   CAP_SYS_NICE; otherwise normal scheduling), as ros2_control does for its control loop:
   with six processes on two cores this is what keeps the 1 kHz period. Lockstep runs flat
   out and stays at normal scheduling, so that no block starves another (``priorities``
@@ -34,6 +34,7 @@ from pathlib import Path
 import yaml
 
 from eha_bringup import system
+from eha_plant import node_io
 
 LOCK_DIR = Path(tempfile.gettempdir()) / 'eha-domain-locks'
 _PROGRESS = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s.*\(([0-9.]+)x real time\)')
@@ -226,8 +227,10 @@ class System:
         for f in self.param_files:
             if not f.is_file():
                 raise FileNotFoundError(f'parameter file {f} not found (run ./eha to build)')
-        self.duration = float(duration) if duration is not None else float(yaml.safe_load(
-            self.param_files[-1].read_text())['plant']['ros__parameters']['duration'])
+        scenario = yaml.safe_load(self.param_files[-1].read_text())
+        self.duration = float(duration) if duration is not None else \
+            float(scenario['plant']['ros__parameters']['duration'])
+        self.ts = float(scenario['/**']['ros__parameters']['control_period'])
         self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix='eha-run-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         plant = {'duration': self.duration,
@@ -269,12 +272,43 @@ class System:
                 priority=self.priorities.get(spec.name, 0))
         return self
 
+    def recorded_counts(self):
+        """{topic: messages} the recorder has written so far (its metadata.yaml, refreshed
+        with every flushed chunk); {} if there is none yet."""
+        try:
+            meta = yaml.safe_load((self.bag_path / 'metadata.yaml').read_text())
+            info = meta['rosbag2_bagfile_information']['topics_with_message_count']
+            return {e['topic_metadata']['name']: int(e['message_count']) for e in info}
+        except (OSError, TypeError, KeyError, ValueError, yaml.YAMLError):
+            return {}
+
+    def wait_for_recorder(self, steps, timeout=60.0, stall=3.0):
+        """Before the publishers go away, let a lagging recorder receive everything still in
+        their (reliable, 2 s deep) histories: wait until it holds ``steps`` messages of every
+        sampled topic, or until its counts stop growing for ``stall`` seconds."""
+        if self.recorder is None or not self.recorder.alive():
+            return
+        end = time.monotonic() + timeout
+        last, last_change = None, time.monotonic()
+        while time.monotonic() < end and self.recorder.alive():
+            counts = self.recorded_counts()
+            got = [counts.get(t, 0) for t in node_io.SAMPLED_TOPICS]
+            if got and min(got) >= steps:
+                return
+            if got != last:
+                last, last_change = got, time.monotonic()
+            elif time.monotonic() - last_change > stall:
+                return
+            time.sleep(0.1)
+
     def stop(self, plant_code=None):
         """Stop in order (plant, then the other nodes, the recorder last); exit codes."""
         codes = {}
         plant = self.procs.get('plant')
         if plant is not None:
             codes['plant'] = plant_code if plant_code is not None else _stop([plant])['plant']
+            if codes['plant'] == 0:
+                self.wait_for_recorder(int(round(self.duration / self.ts)))
         codes.update(_stop([p for n, p in self.procs.items() if n != 'plant']))
         if self.recorder is not None:
             codes.update(_stop([self.recorder], timeout=60.0))

@@ -43,11 +43,13 @@ LAYOUTS = {
 # The sampled topics: one message per control step each (plus /clock in lockstep).
 SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAND)
 
-# Control chain: reliable (no sample may be lost), a queue deep enough that a consumer a few
-# steps behind loses nothing, and transient-local durability so that a reader whose match
-# completes just after the first samples were published still receives them (DDS discovery
-# is asymmetric: the plant seeing every endpoint does not prove every pair has matched).
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# Control chain: reliable (no sample may be lost) and transient-local durability, so that a
+# reader whose match completes just after the first samples were published still receives
+# them (DDS discovery is asymmetric: the plant seeing every endpoint does not prove every pair
+# has matched). The depth bounds the writers' history too: a reliable keep-last writer drops
+# a sample that every reader has not acknowledged within `depth` newer samples, so 2000
+# (2 s at 1 kHz) is the slack a momentarily starved reader (the recorder) has.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Recorder: reliable with a deep queue, so a recorder that lags seconds behind drops nothing;
@@ -55,7 +57,7 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
