@@ -7,7 +7,7 @@
 - starts the recorder first (when recording), then the nodes, each with the common and the
   scenario's parameter files from ``eha_bringup/config`` plus an overrides file;
 - in real-time mode runs the critical path (plant, force loop) at SCHED_FIFO priority 60,
-  the other blocks at 50 and the recorder at 40 where the OS permits it (root or
+  the other blocks at 50 (the recorder stays normal) where the OS permits it (root or
   CAP_SYS_NICE; otherwise normal scheduling), as ros2_control does for its control loop:
   with six processes on two cores this is what keeps the 1 kHz period. Lockstep runs flat
   out and stays at normal scheduling, so that no block starves another (``priorities``
@@ -243,6 +243,7 @@ class System:
         self._domain_arg = domain_id
         self._on_plant_line = on_plant_line
         self.lease = None
+        self.warning = ''
         self.procs = {}
         self.recorder = None
 
@@ -284,8 +285,8 @@ class System:
 
     def wait_for_recorder(self, steps, timeout=60.0, stall=3.0):
         """Before the publishers go away, let a lagging recorder receive everything still in
-        their (reliable, 2 s deep) histories: wait until it holds ``steps`` messages of every
-        sampled topic, or until its counts stop growing for ``stall`` seconds."""
+        their reliable histories (node_io.control_qos): wait until it holds ``steps``
+        messages of every sampled topic, or until its counts stop growing for ``stall`` s."""
         if self.recorder is None or not self.recorder.alive():
             return
         end = time.monotonic() + timeout
@@ -307,8 +308,14 @@ class System:
         plant = self.procs.get('plant')
         if plant is not None:
             codes['plant'] = plant_code if plant_code is not None else _stop([plant])['plant']
-            if codes['plant'] == 0:
-                self.wait_for_recorder(int(round(self.duration / self.ts)))
+            if codes['plant'] == 0 and self.recorder is not None:
+                steps = int(round(self.duration / self.ts))
+                self.wait_for_recorder(steps)
+                counts = self.recorded_counts()
+                kept = min((counts.get(t, 0) for t in node_io.SAMPLED_TOPICS), default=0)
+                if kept < steps:
+                    self.warning = (f'the recorder kept only {kept} of {steps} samples on some '
+                                    f'topics (it could not keep up; see README, Performance)')
         codes.update(_stop([p for n, p in self.procs.items() if n != 'plant']))
         if self.recorder is not None:
             codes.update(_stop([self.recorder], timeout=60.0))
@@ -393,6 +400,8 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
     sysm.write_params()
+    if sysm.warning:
+        out.write(f'warning: {sysm.warning}\n')
     ok = all(c == 0 for c in codes.values())
     if not ok and not message:
         bad = {k: v for k, v in codes.items() if v != 0}

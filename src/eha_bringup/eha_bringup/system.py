@@ -38,7 +38,7 @@ RECORDER = NodeSpec('eha_bringup', 'recorder_node', 'recorder')
 
 #: SCHED_FIFO priorities the bringup asks for in real-time mode (critical path first)
 PRIORITIES = {'plant': 60, 'force_loop': 60, 'position_loop': 50, 'mismatched_observer': 50,
-              'matched_observer': 50, 'recorder': 40}
+              'matched_observer': 50}
 
 #: parameter files every node gets, in order (later files override earlier ones)
 COMMON_FILES = ('plant.yaml', 'gains.yaml')

@@ -47,11 +47,26 @@ SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAN
 # reader whose match completes just after the first samples were published still receives
 # them (DDS discovery is asymmetric: the plant seeing every endpoint does not prove every pair
 # has matched). The depth bounds the writers' history too: a reliable keep-last writer drops
-# a sample that every reader has not acknowledged within `depth` newer samples, so 2000
-# (2 s at 1 kHz) is the slack a momentarily starved reader (the recorder) has.
+# a sample that a reader has not acknowledged within `depth` newer samples.
+# - lockstep: 2000 (2 s at 1 kHz), the slack a momentarily starved recorder has; with 100 a
+#   full `eha compare` lost up to 19 of 30000 samples in two runs.
+# - realtime: 100. When the recorder cannot keep up with 1 kHz (two cores are not enough for
+#   both), a deep history makes the writers retransmit to it at the control chain's
+#   priority and the chain misses its periods; the control timing wins, the bag then has
+#   gaps (scoring warns).
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+REALTIME_CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                                  reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def control_qos(mode):
+    """QoS of the control chain for a timing mode ('lockstep' or 'realtime')."""
+    return REALTIME_CONTROL_QOS if mode == 'realtime' else CONTROL_QOS
+
+
 # Recorder: reliable with a deep queue, so a recorder that lags seconds behind drops nothing;
 # transient-local to receive the publishers' history on a late match.
 RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,

@@ -133,7 +133,7 @@ class PlantNode(Node):
         self.watchdog_trips = 0
         self.stats = TimingStats(self.ts)
 
-        q = node_io.CONTROL_QOS
+        q = node_io.control_qos(p['mode'])
         self.state_pub = self.create_publisher(JointState, node_io.STATE, q)
         self.truth_pub = self.create_publisher(JointState, node_io.TRUTH, q)
         self.clock_pub = (self.create_publisher(Clock, node_io.CLOCK, node_io.CLOCK_QOS)

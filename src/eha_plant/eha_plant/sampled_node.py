@@ -49,17 +49,18 @@ class SampledNode(Node):
                              lockstep=self.params['mode'] == 'lockstep')
         self.dropped = 0
         self.compute_errors = 0
-        self._pubs = {t: self.create_publisher(JointState, t, node_io.CONTROL_QOS)
+        qos = node_io.control_qos(self.params['mode'])
+        self._pubs = {t: self.create_publisher(JointState, t, qos)
                       for t in self.OUTPUTS}
         # raw: the nodes decode and encode the CDR themselves (eha_plant.cdr), which is
         # several times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
         self.hot_subscriptions = [self.create_subscription(
-            JointState, node_io.STATE, self._on_state, node_io.CONTROL_QOS, raw=True)]
+            JointState, node_io.STATE, self._on_state, qos, raw=True)]
         for name, topic in self.INPUTS.items():
             self.hot_subscriptions.append(self.create_subscription(
                 JointState, topic, lambda data, n=name, t=topic: self._on_input(n, t, data),
-                node_io.CONTROL_QOS, raw=True))
+                qos, raw=True))
         self.done = False
         self._diag_pub = self.create_publisher(DiagnosticArray, node_io.DIAGNOSTICS, 10)
         self.create_timer(1.0, self._publish_diagnostics)
