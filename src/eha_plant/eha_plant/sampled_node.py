@@ -151,36 +151,44 @@ class HotLoop:
         self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
 
     def spin(self, until=lambda: False, deadline=None, on_deadline=None):
+        context = self.node.context
         next_hk = time.monotonic()
-        while rclpy.ok(context=self.node.context) and not until():
-            now = time.monotonic()
-            wake = next_hk
-            due = deadline() if deadline is not None else None
-            if due is not None:
-                wake = min(wake, due)
-            timeout = max(0.0, wake - now)
-            ws = self._ws
-            ws.clear_entities()
-            for sub in self.subs:
-                ws.add_subscription(sub.handle)
-            ws.wait(int(timeout * 1e9))
-            ready = ws.get_ready_entities('subscription')
-            if ready:
-                for sub in self.subs:
-                    if sub.handle.pointer in ready:
-                        with sub.handle:
-                            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                        if taken is not None:
-                            sub.callback(taken[0])
-            now = time.monotonic()
-            if due is not None and now >= due:
-                on_deadline()
-            if now >= next_hk:
-                for _ in range(1):
-                    self.executor.spin_once(timeout_sec=0.0)
-                next_hk = now + self.housekeeping
+        while rclpy.ok(context=context) and not until():
+            try:
+                next_hk = self._spin_once(next_hk, deadline, on_deadline)
+            except (_rclpy.RCLError, ExternalShutdownException):
+                if rclpy.ok(context=context):
+                    raise
+                break  # SIGINT shut the context down between the check and the wait: done
         self.executor.remove_node(self.node)
         self.executor.shutdown(timeout_sec=0.0)
+
+    def _spin_once(self, next_hk, deadline, on_deadline):
+        now = time.monotonic()
+        wake = next_hk
+        due = deadline() if deadline is not None else None
+        if due is not None:
+            wake = min(wake, due)
+        ws = self._ws
+        ws.clear_entities()
+        for sub in self.subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(max(0.0, wake - now) * 1e9))
+        ready = ws.get_ready_entities('subscription')
+        if ready:
+            for sub in self.subs:
+                if sub.handle.pointer in ready:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is not None:
+                        sub.callback(taken[0])
+        now = time.monotonic()
+        if due is not None and now >= due:
+            on_deadline()
+        if now >= next_hk:
+            self.executor.spin_once(timeout_sec=0.0)
+            next_hk = now + self.housekeeping
+        return next_hk
 
 
 def run(node_class, args=None):
