@@ -54,12 +54,15 @@ SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAN
 #   both), a deep history makes the writers retransmit to it at the control chain's
 #   priority and the chain misses its periods; the control timing wins, the bag then has
 #   gaps (scoring warns).
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-REALTIME_CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                                  reliability=ReliabilityPolicy.RELIABLE,
-                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
+def _reliable(depth):
+    """Reliable, transient-local, keep-last ``depth``: every profile of the system."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+CONTROL_QOS = _reliable(2000)
+REALTIME_CONTROL_QOS = _reliable(100)
 
 
 def control_qos(mode):
@@ -69,12 +72,8 @@ def control_qos(mode):
 
 # Recorder: reliable with a deep queue, so a recorder that lags seconds behind drops nothing;
 # transient-local to receive the publishers' history on a late match.
-RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RECORDER_QOS = _reliable(20000)
+CLOCK_QOS = _reliable(2000)
 
 
 class BadMessage(ValueError):
