@@ -82,18 +82,13 @@ class BadMessage(ValueError):
 
 def stamp_of(t):
     """builtin_interfaces/Time for a sample time t [s] (exact for t = k * 1 ms)."""
-    ns = int(round(t * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = _split_ns(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def time_of(stamp):
     """Sample time [s] of a builtin_interfaces/Time."""
     return stamp.sec + stamp.nanosec * 1e-9
-
-
-def step_of(stamp, ts):
-    """Integer step index k of a stamp for control period ts [s]."""
-    return int(round((stamp.sec * 1_000_000_000 + stamp.nanosec) / round(ts * 1e9)))
 
 
 def state_msg(t, z, v, f):
@@ -106,17 +101,6 @@ def state_msg(t, z, v, f):
     return msg
 
 
-def parse_state(msg):
-    """(z, v, F) of an /eha/state message; raises BadMessage if malformed or non-finite."""
-    if (len(msg.position) != 1 or len(msg.velocity) != 1 or len(msg.effort) != 1
-            or list(msg.name) != [JOINT]):
-        raise BadMessage(f'expected joint {JOINT!r} with one position, velocity and effort')
-    values = (msg.position[0], msg.velocity[0], msg.effort[0])
-    if not all(math.isfinite(x) for x in values):
-        raise BadMessage('non-finite state')
-    return values
-
-
 def vector_msg(topic, t, values):
     """Stamped named vector for ``topic`` (layout LAYOUTS[topic])."""
     names = LAYOUTS[topic]
@@ -127,17 +111,6 @@ def vector_msg(topic, t, values):
     msg.name = list(names)
     msg.position = [float(x) for x in values]
     return msg
-
-
-def parse_vector(topic, msg):
-    """Values of a stamped named vector, in LAYOUTS[topic] order; raises BadMessage."""
-    names = LAYOUTS[topic]
-    if tuple(msg.name) != names or len(msg.position) != len(names):
-        raise BadMessage(f'{topic} expects names {list(names)} with one position each')
-    values = tuple(msg.position)
-    if not all(math.isfinite(x) for x in values):
-        raise BadMessage(f'non-finite value on {topic}')
-    return values
 
 
 # -- raw (serialized) messages: what the nodes actually exchange (see eha_plant.cdr) --------

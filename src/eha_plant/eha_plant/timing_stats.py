@@ -34,8 +34,8 @@ class TimingStats:
         self._pub_time[k] = now
         # keep a bounded window of publication times
         old = k - 1000
-        if old in self._pub_time:
-            del self._pub_time[old]
+        self._pub_time.pop(old, None)
+        self._answered.discard(old)  # lockstep never ticks: keep the set bounded too
 
     def command(self, k_cmd, k_now, now):
         """Command for step k_cmd received while the plant is at step k_now."""
