@@ -7,6 +7,8 @@
   <maintainer email="eha-ftc@example.com">EHA FTC maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>eha_common</exec_depend>
+  <exec_depend>eha_analysis</exec_depend>
   <exec_depend>eha_plant</exec_depend>
   <exec_depend>eha_observers</exec_depend>
   <exec_depend>eha_controller</exec_depend>

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
+from eha_analysis.metrics import rms, tracking_metrics
 from eha_bringup.engine import run_in_process
-from eha_bringup.metrics import rms, tracking_metrics
 from eha_bringup.scenarios import get_scenario
 
 # Bounds (mm) on the vfs reference (10 mm amplitude) over 3 s, case 1. The proposed NTSMC

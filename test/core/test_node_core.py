@@ -4,12 +4,13 @@ import math
 import random
 
 import pytest
-from eha_plant.step_sync import StepSync
-from eha_plant.timing_stats import TimingStats
+from eha_common.step_sync import StepSync
+from eha_common.timing_stats import TimingStats
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from eha_plant import cdr, node_io
+from eha_common import cdr, qos
+from eha_common import topics as node_io
 
 
 @pytest.mark.parametrize('topic', sorted(node_io.LAYOUTS))
@@ -18,7 +19,7 @@ def test_vector_coding_agrees_with_rclpy_both_ways(topic):
     for _ in range(20):
         values = [rng.uniform(-1e7, 1e7) for _ in node_io.LAYOUTS[topic]]
         t = rng.randrange(0, 10 ** 7) * 1e-3
-        msg = node_io.vector_msg(topic, t, values)
+        msg = qos.vector_msg(topic, t, values)
         ns, got = node_io.decode_vector(topic, serialize_message(msg))   # rclpy -> ours
         assert got == tuple(values) and ns == round(t * 1e9)
         back = deserialize_message(node_io.encode_vector(topic, t, values), JointState)
@@ -29,7 +30,7 @@ def test_vector_coding_agrees_with_rclpy_both_ways(topic):
 
 
 def test_state_coding_agrees_with_rclpy_both_ways():
-    msg = node_io.state_msg(12.345, 0.0123, -0.0456, 789.0)
+    msg = qos.state_msg(12.345, 0.0123, -0.0456, 789.0)
     ns, (z, v, f) = node_io.decode_state(serialize_message(msg))
     assert (ns, z, v, f) == (12_345_000_000, 0.0123, -0.0456, 789.0)
     back = deserialize_message(node_io.encode_state(12.345, 0.0123, -0.0456, 789.0), JointState)

@@ -72,7 +72,7 @@ def test_committed_parameter_files_match_the_core():
             f'{name} is stale: run python -m eha_bringup.system --write'
 
 
-def test_colcon_identifies_four_ament_python_packages():
+def test_colcon_identifies_the_ament_python_packages():
     res = subprocess.run([sys.executable, '-m', 'colcon', 'list', '--base-paths', 'src'],
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     if res.returncode != 0:  # colcon has no __main__ in some versions: use the script
@@ -81,5 +81,7 @@ def test_colcon_identifies_four_ament_python_packages():
                              text=True, timeout=120)
     lines = sorted(line.split() for line in res.stdout.strip().splitlines())
     assert [(n, t) for n, _, t in lines] == [
-        ('eha_bringup', '(ros.ament_python)'), ('eha_controller', '(ros.ament_python)'),
+        ('eha_analysis', '(ros.ament_python)'),
+        ('eha_bringup', '(ros.ament_python)'), ('eha_common', '(ros.ament_python)'),
+        ('eha_controller', '(ros.ament_python)'),
         ('eha_observers', '(ros.ament_python)'), ('eha_plant', '(ros.ament_python)')]

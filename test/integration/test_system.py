@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from eha_bringup.bag import load_bag
+from eha_analysis.bag import load_bag
 from eha_bringup.bringup import run_scenario
 from eha_bringup.engine import run_in_process
 from eha_bringup.scenarios import get_scenario
@@ -20,7 +20,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from eha_plant import node_io
+from eha_common import qos
+from eha_common import topics as node_io
 
 DURATION = 2.5
 STEPS = int(round(DURATION / 1e-3))
@@ -114,7 +115,7 @@ def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_un
     node = probe(sysm.domain_id)
     now = {'t': -1.0}
     node.create_subscription(Clock, node_io.CLOCK,
-                             lambda m: now.update(t=node_io.time_of(m.clock)), 10)
+                             lambda m: now.update(t=qos.time_of(m.clock)), 10)
     assert spin_until(node, lambda: now['t'] >= 1.5, 60), 'the system did not reach t = 1.5 s'
 
     fault = node.create_client(SetBool, node_io.INJECT_FAULT)
@@ -188,13 +189,13 @@ def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system
     sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=30.0)
     plant = sysm.procs['plant']
     node = probe(sysm.domain_id)
-    pub = node.create_publisher(JointState, node_io.COMMAND, node_io.CONTROL_QOS)
+    pub = node.create_publisher(JointState, node_io.COMMAND, qos.CONTROL_QOS)
     end = time.monotonic() + 60
     while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
         time.sleep(0.2)
-    bad = node_io.vector_msg(node_io.COMMAND, 0.0, (0.0, 0.0, 0.0, 0.0))
+    bad = qos.vector_msg(node_io.COMMAND, 0.0, (0.0, 0.0, 0.0, 0.0))
     bad.position = [math.nan, 0.0, 0.0, 0.0]
-    short = node_io.vector_msg(node_io.COMMAND, 0.0, (0.0, 0.0, 0.0, 0.0))
+    short = qos.vector_msg(node_io.COMMAND, 0.0, (0.0, 0.0, 0.0, 0.0))
     short.position = [1.0]
     spin_until(node, lambda: pub.get_subscription_count() >= 2, 10)
     for msg in (bad, short):

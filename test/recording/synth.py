@@ -1,6 +1,6 @@
 """Synthetic EHA bags with known signals (for scoring, plots, replay and compare tests).
 
-Built with the real writer (eha_bringup.bag.BagWriter) from messages serialized by rclpy.
+Built with the real writer (eha_analysis.bag.BagWriter) from messages serialized by rclpy.
 """
 
 from pathlib import Path
@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from eha_bringup.bag import TOPIC_TYPES, BagWriter
+from eha_analysis.bag import TOPIC_TYPES, BagWriter
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
-from eha_plant import node_io
+from eha_common import qos
+from eha_common import topics as node_io
 
 TS = 1e-3
 TIMING = {'mode': 'lockstep', 'steps': 3000, 'speed_factor': 2.5,
@@ -46,19 +47,19 @@ def make_bag(path, *, n=3000, controller='proposed', trajectory='vfs', case='cas
         tk = float(t[k])
         stamp = int(round(tk * 1e9)) + 1_000_000_000  # receive time: any monotonic clock
         msgs = {
-            node_io.STATE: node_io.state_msg(tk, z[k], 0.0, 0.0),
-            node_io.REFERENCE: node_io.vector_msg(node_io.REFERENCE, tk, [z_d[k], 0, 0, 0]),
-            node_io.TRUTH: node_io.vector_msg(node_io.TRUTH, tk,
+            node_io.STATE: qos.state_msg(tk, z[k], 0.0, 0.0),
+            node_io.REFERENCE: qos.vector_msg(node_io.REFERENCE, tk, [z_d[k], 0, 0, 0]),
+            node_io.TRUTH: qos.vector_msg(node_io.TRUTH, tk,
                                               [sigma1[k], sigma2[k], 0.0, 0.0, fault[k]]),
-            node_io.SIGMA1: node_io.vector_msg(node_io.SIGMA1, tk, [sigma1[k] + 0.5]),
-            node_io.SIGMA2: node_io.vector_msg(node_io.SIGMA2, tk, [sigma2[k] - 2.0]),
-            node_io.DESIRED_FORCE: node_io.vector_msg(node_io.DESIRED_FORCE, tk,
+            node_io.SIGMA1: qos.vector_msg(node_io.SIGMA1, tk, [sigma1[k] + 0.5]),
+            node_io.SIGMA2: qos.vector_msg(node_io.SIGMA2, tk, [sigma2[k] - 2.0]),
+            node_io.DESIRED_FORCE: qos.vector_msg(node_io.DESIRED_FORCE, tk,
                                                       [0.0, 0.0, 0.0, e[k]]),
-            node_io.COMMAND: node_io.vector_msg(node_io.COMMAND, tk, [u[k], 0.0, wa[k], wc[k]]),
+            node_io.COMMAND: qos.vector_msg(node_io.COMMAND, tk, [u[k], 0.0, wa[k], wc[k]]),
         }
         if clock and node_io.CLOCK in conn:
             c = Clock()
-            c.clock = node_io.stamp_of(tk)
+            c.clock = qos.stamp_of(tk)
             writer.write(conn[node_io.CLOCK], stamp, serialize_message(c))
         for topic, msg in msgs.items():
             if topic in conn:
@@ -66,7 +67,7 @@ def make_bag(path, *, n=3000, controller='proposed', trajectory='vfs', case='cas
         writer.maybe_flush()
     if diagnostics and node_io.DIAGNOSTICS in conn:
         arr = DiagnosticArray()
-        arr.header.stamp = node_io.stamp_of(float(t[-1]))
+        arr.header.stamp = qos.stamp_of(float(t[-1]))
         status = DiagnosticStatus(name='plant: timing', hardware_id='eha', message='ok')
         status.values = [KeyValue(key=k, value=str(v)) for k, v in TIMING.items()]
         arr.status = [status]

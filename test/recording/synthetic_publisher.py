@@ -14,7 +14,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from eha_plant import node_io
+from eha_common import qos
+from eha_common import topics as node_io
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
                  reliability=ReliabilityPolicy.RELIABLE,
@@ -24,9 +25,9 @@ QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
 def sample(topic, k, rate):
     t = k / rate
     if topic == node_io.STATE:
-        return node_io.state_msg(t, 0.001 * k, 0.01, 1.0 * k)
+        return qos.state_msg(t, 0.001 * k, 0.01, 1.0 * k)
     names = node_io.LAYOUTS[topic]
-    return node_io.vector_msg(topic, t, [float(k + i) for i in range(len(names))])
+    return qos.vector_msg(topic, t, [float(k + i) for i in range(len(names))])
 
 
 def main():

@@ -10,7 +10,7 @@ import time
 import rclpy
 from sensor_msgs.msg import JointState
 
-from eha_plant import node_io
+from eha_common import qos
 
 
 def main():
@@ -21,7 +21,7 @@ def main():
     node.create_subscription(
         JointState, topic,
         lambda m: got.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec),
-        node_io.RECORDER_QOS)
+        qos.RECORDER_QOS)
     print('ready', flush=True)
     deadline = time.monotonic() + timeout
     while len(got) < n and time.monotonic() < deadline:

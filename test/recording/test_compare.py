@@ -7,7 +7,7 @@ import json
 from conftest import eha
 from synth import make_bag
 
-from eha_bringup import report, scoring
+from eha_analysis import report, scoring
 
 
 def _bags(tmp_path):

@@ -9,10 +9,10 @@ bringup = pytest.importorskip('eha_bringup.bringup')
 engine = pytest.importorskip('eha_bringup.engine')
 scenarios = pytest.importorskip('eha_bringup.scenarios')
 
-from eha_bringup.bag import load_bag  # noqa: E402
+from eha_analysis.bag import load_bag  # noqa: E402
 
-from eha_bringup import scoring  # noqa: E402
-from eha_plant import node_io  # noqa: E402
+from eha_analysis import scoring  # noqa: E402
+from eha_common import topics as node_io  # noqa: E402
 
 DURATION = 2.5
 STEPS = int(round(DURATION / 1e-3))

@@ -8,7 +8,7 @@ import pytest
 import yaml
 from conftest import HERE
 
-from eha_bringup import bag as bagmod
+from eha_analysis import bag as bagmod
 
 SEVEN = ['/eha/state', '/eha/reference', '/eha/plant/truth', '/eha/observer/sigma1',
          '/eha/observer/sigma2', '/eha/position_loop/desired_force', '/eha/force_loop/command']

@@ -13,8 +13,8 @@ import yaml
 from conftest import eha
 from synth import TIMING, make_bag
 
-from eha_bringup import bag as bagmod
-from eha_bringup import scoring
+from eha_analysis import bag as bagmod
+from eha_analysis import scoring
 
 
 @pytest.fixture(scope='module')

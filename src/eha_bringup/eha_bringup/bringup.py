@@ -34,7 +34,7 @@ from pathlib import Path
 import yaml
 
 from eha_bringup import system
-from eha_plant import node_io
+from eha_common import topics as node_io
 
 LOCK_DIR = Path(tempfile.gettempdir()) / 'eha-domain-locks'
 _PROGRESS = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s.*\(([0-9.]+)x real time\)')
@@ -285,7 +285,7 @@ class System:
 
     def wait_for_recorder(self, steps, timeout=60.0, stall=3.0):
         """Before the publishers go away, let a lagging recorder receive everything still in
-        their reliable histories (node_io.control_qos): wait until it holds ``steps``
+        their reliable histories (qos.control_qos): wait until it holds ``steps``
         messages of every sampled topic, or until its counts stop growing for ``stall`` s."""
         if self.recorder is None or not self.recorder.alive():
             return

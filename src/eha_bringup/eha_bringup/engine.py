@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from eha_analysis.metrics import tracking_metrics
 from eha_controller.gains import ControllerGains
 from eha_controller.ntsmc import ZERO_OUTER
 from eha_controller.registry import USES_OBSERVERS, make_controller
@@ -25,8 +26,6 @@ from eha_observers.mismatched import MismatchedObserver
 from eha_plant.fault import LeakageFault
 from eha_plant.parameters import PlantParameters
 from eha_plant.plant import EHAPlant
-
-from eha_bringup.metrics import tracking_metrics
 
 FIELDS = ('t', 'z', 'v', 'F', 'z_d', 'u', 'alpha2', 'alpha2_dot', 's', 'e1', 'e3',
           'sigma1_hat', 'sigma2_hat', 'sigma1', 'sigma2', 'cf', 'p_l', 'wa_norm', 'wc_norm')

@@ -1,6 +1,6 @@
 """ROS 2 node ``recorder``: records the EHA topics as raw CDR into a rosbag2/MCAP bag.
 
-A thin shell around :class:`eha_bringup.bag.BagWriter` (bag format, log-time choice and crash
+A thin shell around :class:`eha_analysis.bag.BagWriter` (bag format, log-time choice and crash
 tolerance are documented there). Parameters:
 
 - ``bag_path`` (string): bag directory to create; relative paths go under ``bags/``. An existing
@@ -11,7 +11,7 @@ tolerance are documented there). Parameters:
 - ``flush_period`` (double, s): how often the pending chunk and metadata.yaml hit the disk
   (what a SIGKILL can lose at most); default 0.25.
 
-Subscriptions take raw bytes (``raw=True``) with ``node_io.RECORDER_QOS`` for the sampled
+Subscriptions take raw bytes (``raw=True``) with ``qos.RECORDER_QOS`` for the sampled
 topics and ``AUX_QOS`` (reliable, volatile, same depth) for /clock and /diagnostics; the
 callback only stamps the receive time and appends (rclpy's EventsExecutor: about 2.5x less CPU
 than the SingleThreadedExecutor at 7 kHz; ``EHA_RECORDER_EXECUTOR=single`` switches back).
@@ -25,17 +25,18 @@ import time
 from pathlib import Path
 
 import rclpy
+from eha_analysis.bag import TOPIC_TYPES, BagError, BagWriter
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from eha_bringup.bag import TOPIC_TYPES, BagError, BagWriter
-from eha_plant import node_io
+from eha_common import qos
+from eha_common import topics as node_io
 
 DEFAULT_TOPICS = [*node_io.SAMPLED_TOPICS, node_io.CLOCK, node_io.DIAGNOSTICS]
 # /clock and /diagnostics: reliable with the recorder's deep queue, but volatile, which matches
 # every reliable publisher (volatile or transient-local, e.g. CLOCK_QOS or a default-QoS
 # diagnostics publisher); a transient-local subscription would refuse volatile publishers.
-AUX_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=node_io.RECORDER_QOS.depth,
+AUX_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos.RECORDER_QOS.depth,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
@@ -69,9 +70,9 @@ class Recorder(Node):
             raise BagError(f'unknown topic(s) {", ".join(unknown)} (known: '
                            f'{", ".join(TOPIC_TYPES)})')
         self.path = resolve_bag_path(bag_path)
-        qos = {t: node_io.RECORDER_QOS if t in node_io.SAMPLED_TOPICS else AUX_QOS
+        profiles = {t: qos.RECORDER_QOS if t in node_io.SAMPLED_TOPICS else AUX_QOS
                for t in topics}
-        self.writer = BagWriter(self.path, {t: TOPIC_TYPES[t] for t in topics}, qos=qos,
+        self.writer = BagWriter(self.path, {t: TOPIC_TYPES[t] for t in topics}, qos=profiles,
                                 flush_period=self.get_parameter('flush_period').value)
         self.last_rx = time.monotonic()
         use_sim = self.get_parameter('use_sim_time').value
@@ -85,7 +86,7 @@ class Recorder(Node):
             def callback(data, _conn=conn):
                 write(_conn, now_ns(), data)
             self.subs.append(self.create_subscription(
-                _import_type(TOPIC_TYPES[topic]), topic, callback, qos[topic], raw=True))
+                _import_type(TOPIC_TYPES[topic]), topic, callback, profiles[topic], raw=True))
         self.timer = self.create_timer(0.05, self.writer.maybe_flush)
         self.get_logger().info(f'recording {len(topics)} topics to {self.path}')
 

@@ -14,8 +14,9 @@ import time
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from eha_bringup import bag as bagmod
-from eha_plant import node_io
+from eha_analysis import bag as bagmod
+from eha_common import qos
+from eha_common import topics as node_io
 
 REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
                         reliability=ReliabilityPolicy.RELIABLE,
@@ -49,9 +50,9 @@ def replay(node, messages, *, rate=1.0, clock=False, loop=False, wait_subscriber
     pubs = {}
     for topic, msgtype, _t, _data in messages:
         if topic not in pubs:
-            qos = node_io.CLOCK_QOS if topic == node_io.CLOCK else REPLAY_QOS
-            pubs[topic] = node.create_publisher(_msg_class(msgtype), topic, qos)
-    clock_pub = node.create_publisher(Clock, node_io.CLOCK, node_io.CLOCK_QOS) if clock else None
+            profile = qos.CLOCK_QOS if topic == node_io.CLOCK else REPLAY_QOS
+            pubs[topic] = node.create_publisher(_msg_class(msgtype), topic, profile)
+    clock_pub = node.create_publisher(Clock, node_io.CLOCK, qos.CLOCK_QOS) if clock else None
     if wait_subscribers > 0:
         deadline = time.monotonic() + wait_subscribers
         while (any(p.get_subscription_count() < 1 for p in pubs.values())

@@ -8,13 +8,13 @@ sigma2_hat_{k-1}, saturated at +-gains.u_max. Publishes ``/eha/force_loop/comman
 
 import sys
 
-from eha_plant.node_params import plant_parameters
-from eha_plant.sampled_node import SampledNode, run
+from eha_common.sampled_node import SampledNode, run
+from eha_plant.model_params import plant_parameters
 
+from eha_common import topics as node_io
 from eha_controller.gain_params import gains_from
 from eha_controller.position_loop_node import LOOP_PARAMS, validate_loop
 from eha_controller.registry import OuterOutput, make_controller
-from eha_plant import node_io
 
 
 class ForceLoopNode(SampledNode):

@@ -5,7 +5,7 @@ Both loop nodes declare every gain, so one YAML entry under ``/**`` serves the w
 
 import dataclasses
 
-from eha_plant.node_params import ParamSpec
+from eha_common.params import ParamSpec
 
 from eha_controller.gains import ControllerGains
 

@@ -8,13 +8,15 @@ BSMCDO otherwise) from y_k, r_k and sigma1_hat_{k-1}. Publishes ``/eha/reference
 
 import sys
 
-from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters, validator
-from eha_plant.sampled_node import SampledNode, run
+from eha_common.params import ParamSpec
+from eha_common.ros_params import validator
+from eha_common.sampled_node import SampledNode, run
+from eha_plant.model_params import PLANT_MODEL_PARAMS, plant_parameters
 
+from eha_common import topics as node_io
 from eha_controller.gain_params import gain_specs, gains_from
 from eha_controller.registry import CONTROLLERS, make_controller
 from eha_controller.trajectory import TRAJECTORIES, make_trajectory
-from eha_plant import node_io
 
 LOOP_PARAMS = PLANT_MODEL_PARAMS + gain_specs() + (
     ParamSpec('controller', 'proposed', 'Controller: proposed (NTSMC + actor-critic), bsmcdo or '

@@ -7,11 +7,11 @@ and the force loop's valve command u_{k-1} (docs/architecture.md). Publishes
 
 import sys
 
-from eha_plant.sampled_node import run
+from eha_common.sampled_node import run
 
+from eha_common import topics as node_io
 from eha_observers.matched import MatchedObserver
 from eha_observers.observer_node import ObserverNode, gain_spec
-from eha_plant import node_io
 
 
 class MatchedObserverNode(ObserverNode):

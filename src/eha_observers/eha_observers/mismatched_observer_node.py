@@ -7,11 +7,11 @@ Step k: sigma1_hat_k from the state y_k and the position loop's sliding variable
 
 import sys
 
-from eha_plant.sampled_node import run
+from eha_common.sampled_node import run
 
+from eha_common import topics as node_io
 from eha_observers.mismatched import MismatchedObserver
 from eha_observers.observer_node import ObserverNode, gain_spec
-from eha_plant import node_io
 
 
 class MismatchedObserverNode(ObserverNode):

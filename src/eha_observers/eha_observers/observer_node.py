@@ -4,8 +4,10 @@ Step k: the estimate of step k from the state y_k and the input of step k-1
 (docs/architecture.md section 2), published stamped t_k.
 """
 
-from eha_plant.node_params import PLANT_MODEL_PARAMS, ParamSpec, plant_parameters, validator
-from eha_plant.sampled_node import SampledNode
+from eha_common.params import ParamSpec
+from eha_common.ros_params import validator
+from eha_common.sampled_node import SampledNode
+from eha_plant.model_params import PLANT_MODEL_PARAMS, plant_parameters
 
 
 class ObserverNode(SampledNode):

@@ -20,24 +20,21 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eha_common.params import ParamSpec
+from eha_common.ros_params import declare, validator
+from eha_common.sampled_node import COMMON_PARAMS, HotLoop, run
+from eha_common.timing_stats import TimingStats
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from eha_plant import node_io
+from eha_common import qos
+from eha_common import topics as node_io
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.fault import LeakageFault
-from eha_plant.node_params import (
-    PLANT_MODEL_PARAMS,
-    ParamSpec,
-    declare,
-    plant_parameters,
-    validator,
-)
+from eha_plant.model_params import PLANT_MODEL_PARAMS, plant_parameters
 from eha_plant.plant import EHAPlant
-from eha_plant.sampled_node import COMMON_PARAMS, HotLoop, run
-from eha_plant.timing_stats import TimingStats
 
 _D = LumpedDisturbance()
 
@@ -133,10 +130,10 @@ class PlantNode(Node):
         self.watchdog_trips = 0
         self.stats = TimingStats(self.ts)
 
-        q = node_io.control_qos(p['mode'])
+        q = qos.control_qos(p['mode'])
         self.state_pub = self.create_publisher(JointState, node_io.STATE, q)
         self.truth_pub = self.create_publisher(JointState, node_io.TRUTH, q)
-        self.clock_pub = (self.create_publisher(Clock, node_io.CLOCK, node_io.CLOCK_QOS)
+        self.clock_pub = (self.create_publisher(Clock, node_io.CLOCK, qos.CLOCK_QOS)
                           if self.lockstep and p['publish_clock'] else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, node_io.DIAGNOSTICS, 10)
         self.command_sub = self.create_subscription(JointState, node_io.COMMAND,
@@ -215,7 +212,7 @@ class PlantNode(Node):
         t = self.k * self.ts
         z, v, f = self.plant.state
         if self.clock_pub is not None and self.k % self.params['clock_divider'] == 0:
-            self.clock_pub.publish(Clock(clock=node_io.stamp_of(t)))
+            self.clock_pub.publish(Clock(clock=qos.stamp_of(t)))
         self.stats.published(self.k, time.monotonic())
         self.state_pub.publish(node_io.encode_state(t, z, v, f))
         tr = self.plant.truth()
@@ -359,7 +356,7 @@ class PlantNode(Node):
         status.values = [KeyValue(key=k, value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
                          for k, v in s.items()]
         arr = DiagnosticArray(status=[status])
-        arr.header.stamp = node_io.stamp_of(self.k * self.ts)
+        arr.header.stamp = qos.stamp_of(self.k * self.ts)
         self.diag_pub.publish(arr)
 
 

@@ -52,9 +52,10 @@ def run(args):
     else:
         if out.exists() and any(out.iterdir()):
             raise UsageError(f'{out}: exists and is not empty (choose another --out)')
-        from eha_bringup.bag import BagError
+        from eha_analysis.bag import BagError
+        from eha_analysis.scoring import score_bag
+
         from eha_bringup.bringup import run_scenario
-        from eha_bringup.scoring import score_bag
         bags_dir = out / 'bags'
         combos = [(c, t, k) for k in args.cases for t in args.trajectories
                   for c in args.controllers]
@@ -89,7 +90,7 @@ def run(args):
         notes = [f'{len(combos)} runs ({args.mode}, duration '
                  f'{args.duration if args.duration else "scenario default"} s), '
                  f'{time.monotonic() - t0:.0f} s wall time; bags in `bags/`.']
-    from eha_bringup.report import write_report
+    from eha_analysis.report import write_report
     path = write_report(runs, out, failures=failures, notes=notes)
     print(f'eha compare: report written to {path}', file=sys.stderr)
     for name, message in failures:

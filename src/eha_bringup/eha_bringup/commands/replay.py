@@ -26,7 +26,8 @@ def add_arguments(parser):
 def run(args):
     import signal
 
-    from eha_bringup.bag import BagError
+    from eha_analysis.bag import BagError
+
     from eha_bringup.replay import load_messages, replay
     if not args.rate > 0:
         raise UsageError(f'--rate must be > 0, got {args.rate}')

@@ -85,7 +85,7 @@ def run(args):
     if outcome.bag_path is not None:
         print(f'bag: {outcome.bag_path}')
         if outcome.returncode == 0:
-            from eha_bringup import scoring
+            from eha_analysis import scoring
             score, _ = scoring.score_bag(outcome.bag_path)
             print(scoring.markdown([score]))
     print(f'logs: {outcome.log_dir}')

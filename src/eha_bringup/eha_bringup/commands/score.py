@@ -27,8 +27,8 @@ def add_arguments(parser):
 
 def load_scores(paths, reader='rosbags', warn=None):
     """[(score, BagData)] for each path; UsageError (one line naming the file) on a bad bag."""
-    from eha_bringup.bag import BagError
-    from eha_bringup.scoring import score_bag
+    from eha_analysis.bag import BagError
+    from eha_analysis.scoring import score_bag
     runs = []
     for path in paths:
         try:
@@ -43,7 +43,7 @@ def load_scores(paths, reader='rosbags', warn=None):
 
 
 def run(args):
-    from eha_bringup import scoring
+    from eha_analysis import scoring
 
     def warn(text):
         print(f'eha score: warning: {text}', file=sys.stderr)
@@ -56,7 +56,7 @@ def run(args):
     else:
         sys.stdout.write(scoring.markdown(scores, args.window))
     if args.plots:
-        from eha_bringup.plots import write_plots
+        from eha_analysis.plots import write_plots
         paths = write_plots(runs, args.plots)
         print(f'eha score: wrote {len(paths)} figures to {args.plots}', file=sys.stderr)
     return 0

@@ -38,19 +38,16 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from eha_common.topics import (  # noqa: F401 - re-exported for the bag readers
+    CLOCK_TYPE,
+    DIAGNOSTIC_ARRAY,
+    FIELDS,
+    JOINT_STATE,
+    STATE_FIELDS,
+    TOPIC_TYPES,
+)
 
-from eha_plant import node_io
-
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
-DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
-
-#: Every topic the recorder knows, with its message type.
-TOPIC_TYPES = {**{t: JOINT_STATE for t in node_io.SAMPLED_TOPICS},
-               node_io.CLOCK: CLOCK_TYPE, node_io.DIAGNOSTICS: DIAGNOSTIC_ARRAY}
-#: Layout of each sampled topic: the state uses the joint convention.
-STATE_FIELDS = ('z', 'v', 'F')
-FIELDS = {node_io.STATE: STATE_FIELDS, **node_io.LAYOUTS}
+from eha_common import topics as node_io
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 ROSBAG2_VERSION = 8  # Jazzy's rosbag2 writes and reads version 8

@@ -2,7 +2,7 @@
 
 A run's tracking error is e_k = z_k - z_d(t_k), joined per sample on header.stamp (t_k) of
 /eha/state and /eha/reference; the fault onset is the first sample whose truth has
-fault_active = 1. Metrics come from :func:`eha_bringup.metrics.tracking_metrics` (mm).
+fault_active = 1. Metrics come from :func:`eha_analysis.metrics.tracking_metrics` (mm).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import warnings
 
 import numpy as np
 
-from eha_bringup import bag as bagmod
-from eha_bringup.metrics import tracking_metrics
-from eha_plant import node_io
+from eha_analysis import bag as bagmod
+from eha_analysis.metrics import tracking_metrics
+from eha_common import topics as node_io
 
 CONTROLLERS = ('proposed', 'bsmcdo', 'dbc')
 TRAJECTORIES = ('vfs', 'ramp')
@@ -71,7 +71,7 @@ def plant_timing(diagnostics):
 
 
 def score_data(data):
-    """Score one decoded bag (:class:`eha_bringup.bag.BagData`) -> a JSON-able dict."""
+    """Score one decoded bag (:class:`eha_analysis.bag.BagData`) -> a JSON-able dict."""
     series = data.series
     notes = list(data.warnings)
     out = {'bag': str(data.path), 'label': data.label, **run_info(data),

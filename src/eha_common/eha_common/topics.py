@@ -1,4 +1,4 @@
-"""The ROS interface every EHA node shares: topic names, vector layouts, QoS, conversion.
+"""The topic contract every EHA node shares: names, vector layouts, raw CDR conversion (no ROS).
 
 Every sample message is a ``sensor_msgs/JointState`` stamped with the plant's sample time
 t_k = k * Ts (seconds from the start of the run, in both timing modes). ``/eha/state`` uses
@@ -10,11 +10,7 @@ uses for joint-less quantities).
 
 import math
 
-from builtin_interfaces.msg import Time
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-
-from eha_plant import cdr
+from eha_common import cdr
 
 # Topic names (absolute, so a namespace on the command line does not split the graph).
 STATE = '/eha/state'
@@ -43,74 +39,28 @@ LAYOUTS = {
 # The sampled topics: one message per control step each (plus /clock in lockstep).
 SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAND)
 
-# Control chain: reliable (no sample may be lost) and transient-local durability, so that a
-# reader whose match completes just after the first samples were published still receives
-# them (DDS discovery is asymmetric: the plant seeing every endpoint does not prove every pair
-# has matched). The depth bounds the writers' history too: a reliable keep-last writer drops
-# a sample that a reader has not acknowledged within `depth` newer samples.
-# - lockstep: 2000 (2 s at 1 kHz), the slack a momentarily starved recorder has; with 100 a
-#   full `eha compare` lost up to 19 of 30000 samples in two runs.
-# - realtime: 100. When the recorder cannot keep up with 1 kHz (two cores are not enough for
-#   both), a deep history makes the writers retransmit to it at the control chain's
-#   priority and the chain misses its periods; the control timing wins, the bag then has
-#   gaps (scoring warns).
-def _reliable(depth):
-    """Reliable, transient-local, keep-last ``depth``: every profile of the system."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: lockstep: the recorder acknowledges the last step it holds on every sampled topic
+#: (stamped t_k; the plant never runs more than qos.RECORDER_WINDOW steps ahead of it)
+RECORDER_PROGRESS = '/eha/recorder/progress'
+LAYOUTS[RECORDER_PROGRESS] = ('messages',)
 
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 
-CONTROL_QOS = _reliable(2000)
-REALTIME_CONTROL_QOS = _reliable(100)
+#: Every topic of the system that a recorder knows, with its message type.
+TOPIC_TYPES = {**{t: JOINT_STATE for t in SAMPLED_TOPICS},
+               CLOCK: CLOCK_TYPE, DIAGNOSTICS: DIAGNOSTIC_ARRAY}
 
+#: Names of the /eha/state values (joint convention: position, velocity, effort).
+STATE_FIELDS = ('z', 'v', 'F')
+#: The named values of every sampled topic.
+FIELDS = {STATE: STATE_FIELDS, **{t: LAYOUTS[t] for t in SAMPLED_TOPICS if t != STATE}}
 
-def control_qos(mode):
-    """QoS of the control chain for a timing mode ('lockstep' or 'realtime')."""
-    return REALTIME_CONTROL_QOS if mode == 'realtime' else CONTROL_QOS
-
-
-# Recorder: reliable with a deep queue, so a recorder that lags seconds behind drops nothing;
-# transient-local to receive the publishers' history on a late match.
-RECORDER_QOS = _reliable(20000)
-CLOCK_QOS = _reliable(2000)
 
 
 class BadMessage(ValueError):
     """A sample message that is malformed (wrong names or sizes) or non-finite."""
-
-
-def stamp_of(t):
-    """builtin_interfaces/Time for a sample time t [s] (exact for t = k * 1 ms)."""
-    sec, nanosec = _split_ns(t)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def time_of(stamp):
-    """Sample time [s] of a builtin_interfaces/Time."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def state_msg(t, z, v, f):
-    msg = JointState()
-    msg.header.stamp = stamp_of(t)
-    msg.name = [JOINT]
-    msg.position = [float(z)]
-    msg.velocity = [float(v)]
-    msg.effort = [float(f)]
-    return msg
-
-
-def vector_msg(topic, t, values):
-    """Stamped named vector for ``topic`` (layout LAYOUTS[topic])."""
-    names = LAYOUTS[topic]
-    if len(values) != len(names):
-        raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
-    msg = JointState()
-    msg.header.stamp = stamp_of(t)
-    msg.name = list(names)
-    msg.position = [float(x) for x in values]
-    return msg
 
 
 # -- raw (serialized) messages: what the nodes actually exchange (see eha_plant.cdr) --------
@@ -118,14 +68,14 @@ _ENCODERS = {topic: cdr.Encoder(list(names), len(names)) for topic, names in LAY
 _STATE_ENCODER = cdr.Encoder([JOINT], 1, 1, 1)
 
 
-def _split_ns(t):
+def split_ns(t):
     ns = int(round(t * 1e9))
     return ns // 1_000_000_000, ns % 1_000_000_000
 
 
 def encode_state(t, z, v, f):
     """Serialized /eha/state sample (bytes for Publisher.publish)."""
-    return _STATE_ENCODER.encode(*_split_ns(t), (float(z),), (float(v),), (float(f),))
+    return _STATE_ENCODER.encode(*split_ns(t), (float(z),), (float(v),), (float(f),))
 
 
 def encode_vector(topic, t, values):
@@ -133,7 +83,7 @@ def encode_vector(topic, t, values):
     names = LAYOUTS[topic]
     if len(values) != len(names):
         raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
-    return _ENCODERS[topic].encode(*_split_ns(t), tuple(float(x) for x in values))
+    return _ENCODERS[topic].encode(*split_ns(t), tuple(float(x) for x in values))
 
 
 def decode_state(data):

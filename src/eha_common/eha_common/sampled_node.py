@@ -1,7 +1,7 @@
 """Shell shared by the four blocks downstream of the plant (observers, loops).
 
 A :class:`SampledNode` subscribes to ``/eha/state`` and to the other blocks' outputs it
-needs, matches them with :class:`~eha_plant.step_sync.StepSync` (state of step k with the
+needs, matches them with :class:`~eha_common.step_sync.StepSync` (state of step k with the
 inputs of step k-1), calls the subclass's ``compute`` and publishes its outputs stamped t_k.
 Malformed or non-finite messages are dropped, counted and warned about (throttled); an
 exception in ``compute`` is logged and counted and never kills the node.
@@ -18,9 +18,11 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from eha_plant import node_io
-from eha_plant.node_params import ParameterError, ParamSpec, declare
-from eha_plant.step_sync import StepSync
+from eha_common import qos
+from eha_common import topics as node_io
+from eha_common.params import ParameterError, ParamSpec
+from eha_common.ros_params import declare
+from eha_common.step_sync import StepSync
 
 COMMON_PARAMS = (
     ParamSpec('mode', 'lockstep', 'Timing mode: lockstep (wait for every input of the step, '
@@ -49,18 +51,18 @@ class SampledNode(Node):
                              lockstep=self.params['mode'] == 'lockstep')
         self.dropped = 0
         self.compute_errors = 0
-        qos = node_io.control_qos(self.params['mode'])
-        self._pubs = {t: self.create_publisher(JointState, t, qos)
+        profile = qos.control_qos(self.params['mode'])
+        self._pubs = {t: self.create_publisher(JointState, t, profile)
                       for t in self.OUTPUTS}
         # raw: the nodes decode and encode the CDR themselves (eha_plant.cdr), which is
         # several times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
         self.hot_subscriptions = [self.create_subscription(
-            JointState, node_io.STATE, self._on_state, qos, raw=True)]
+            JointState, node_io.STATE, self._on_state, profile, raw=True)]
         for name, topic in self.INPUTS.items():
             self.hot_subscriptions.append(self.create_subscription(
                 JointState, topic, lambda data, n=name, t=topic: self._on_input(n, t, data),
-                qos, raw=True))
+                profile, raw=True))
         self.done = False
         self._diag_pub = self.create_publisher(DiagnosticArray, node_io.DIAGNOSTICS, 10)
         self.create_timer(1.0, self._publish_diagnostics)

@@ -15,8 +15,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from eha_bringup.scoring import CASES, CONTROLLERS, TRAJECTORIES, join  # noqa: E402
-from eha_plant import node_io  # noqa: E402
+from eha_analysis.scoring import CASES, CONTROLLERS, TRAJECTORIES, join  # noqa: E402
+from eha_common import topics as node_io  # noqa: E402
 
 COLORS = {'proposed': 'tab:red', 'bsmcdo': 'tab:blue', 'dbc': 'tab:green'}
 LABELS = {'proposed': 'proposed (NTSMC + AC)', 'bsmcdo': 'BSMCDO', 'dbc': 'DBC'}

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from eha_bringup import scoring
+from eha_analysis import scoring
 
 
 def summary_lines(scores, window='from_1s'):
@@ -47,7 +47,7 @@ def summary_lines(scores, window='from_1s'):
 
 def write_report(runs, out_dir, *, failures=(), title='EHA controller comparison', notes=()):
     """runs: [(score, BagData)]; failures: [(run name, message)]. Returns report.md's path."""
-    from eha_bringup.plots import write_plots
+    from eha_analysis.plots import write_plots
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scores = [s for s, _ in runs]

@@ -1,0 +1,1 @@
+"""Offline analysis of recorded runs (no ROS imports): bag I/O, scoring, figures, reports."""

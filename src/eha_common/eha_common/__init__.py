@@ -1,0 +1,1 @@
+"""EHA common layer: see docs/architecture.md."""
