@@ -11,40 +11,48 @@ Discretisation: the weights are integrated with explicit Euler at Ts. At step k 
 uses the weights w_k; then w_{k+1} = w_k + Ts * w'(h_k, w_k). wa_norm and wc_norm report the
 weights used for u_k. g3 is evaluated with sign(u) = sign of the virtual input (g3 > 0) and
 floored at 1e-3 g3(F=0) so that u stays finite when Ps - sign(u) P_L -> 0.
+
+The network update is one plain-loop kernel (sums left to right), jitted with numba like the
+plant's RK4 kernel (same switch: EHA_NO_JIT=1 runs it as Python, with the same arithmetic).
 """
 
+import math
 from collections import namedtuple
 
 import numpy as np
 from eha_plant.dynamics import f3, g3
+from eha_plant.plant import njit
 
 from eha_controller.ntsmc import check_finite
 
 InnerOutput = namedtuple('InnerOutput', 'u e3 wa_norm wc_norm')
 
 
-class RBF:
-    """Gaussian RBF layer on a 3-input vector with centres on the diagonal."""
+def _network(wa, wc, centres, x0, x1, x2, bb, Ts, beta_a, beta_c):
+    """(1/2 wa^T h, wa_next, wc_next): the NN term at x_in = (x0, x1, x2), eq. (29), (33),
+    and one Euler step of eq. (32) and (34)."""
+    n = wa.shape[0]
+    h = np.empty(n)
+    nn = 0.0
+    hwc = 0.0
+    mix = 0.0
+    for i in range(n):
+        d0 = x0 - centres[i]
+        d1 = x1 - centres[i]
+        d2 = x2 - centres[i]
+        h[i] = math.exp(-(d0 * d0 + d1 * d1 + d2 * d2) / bb)          # eq. (29)
+        nn += wa[i] * h[i]
+        hwc += h[i] * wc[i]
+        mix += h[i] * (beta_a * (wa[i] - wc[i]) + beta_c * wc[i])
+    wa_next = np.empty(n)
+    wc_next = np.empty(n)
+    for i in range(n):
+        wc_next[i] = wc[i] + Ts * (-beta_c * h[i] * hwc)                # eq. (32)
+        wa_next[i] = wa[i] + Ts * (-h[i] * mix)                         # eq. (34)
+    return 0.5 * nn, wa_next, wc_next
 
-    def __init__(self, n_nodes, centre_min, centre_max, width):
-        c = np.linspace(centre_min, centre_max, int(n_nodes))
-        self.centres = np.repeat(c[:, None], 3, axis=1)
-        self.width = float(width)
 
-    def __call__(self, x, width=None):
-        b = self.width if width is None else float(width)
-        d = np.asarray(x, dtype=float)[None, :] - self.centres
-        return np.exp(-np.sum(d * d, axis=1) / (b * b))
-
-
-def critic_rate(h, wc, beta_c):
-    """Eq. (32): wc' = -beta_c h h^T wc."""
-    return -beta_c * h * float(h @ wc)
-
-
-def actor_rate(h, wa, wc, beta_a, beta_c):
-    """Eq. (34): wa' = -h h^T (beta_a (wa - wc) + beta_c wc)."""
-    return -h * float(h @ (beta_a * (wa - wc) + beta_c * wc))
+_network = njit(cache=True)(_network)
 
 
 def saturate(u, u_max):
@@ -63,18 +71,24 @@ class ActorCriticInner:
         self.gains = gains.validate()
         self.params = params
         self.Ts = float(Ts)
-        self.rbf = RBF(gains.n_nodes, gains.centre_min, gains.centre_max, gains.width)
+        self._centres_key = None
+        self._centres = None
         self.reset()
+
+    @property
+    def centres(self):
+        """The RBF centres c_i of the current .gains (they may be replaced at run time)."""
+        g = self.gains
+        key = (g.centre_min, g.centre_max, g.n_nodes)
+        if key != self._centres_key:
+            self._centres = np.linspace(g.centre_min, g.centre_max, int(g.n_nodes))
+            self._centres_key = key
+        return self._centres
 
     def reset(self):
         g = self.gains
         self.wc = np.full(g.n_nodes, float(g.wc0))
         self.wa = np.full(g.n_nodes, float(g.wa0))
-        self.last_nn_term = 0.0
-
-    def features(self, z, v, e3):
-        g = self.gains
-        return self.rbf((z / g.z_scale, v / g.v_scale, e3 / g.e3_scale), g.width)
 
     def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
         alpha2, alpha2_dot = float(outer_prev[0]), float(outer_prev[1])
@@ -82,19 +96,22 @@ class ActorCriticInner:
         check_finite('force loop', t, z, v, F, d, alpha2, alpha2_dot)
         g, p = self.gains, self.params
         e3 = F - alpha2
-        wa_norm = float(np.linalg.norm(self.wa))
-        wc_norm = float(np.linalg.norm(self.wc))
         w = -g.k3 * e3 - f3(v, F, p) - d
         if g.alpha2_feedforward:
             w += alpha2_dot
+        wa = np.ascontiguousarray(self.wa, dtype=float)
+        wc = np.ascontiguousarray(self.wc, dtype=float)
+        centres = self.centres
+        if wa.shape != centres.shape or wc.shape != centres.shape:
+            raise ValueError(f'force loop: {wa.size} actor and {wc.size} critic weights for '
+                             f'{centres.size} RBF nodes')
+        # |w| as np.linalg.norm computes it (BLAS dot, then sqrt)
+        wa_norm = math.sqrt(wa.dot(wa))
+        wc_norm = math.sqrt(wc.dot(wc))
         if g.use_actor_critic:
-            h = self.features(z, v, e3)
-            nn = 0.5 * float(self.wa @ h)
+            nn, self.wa, self.wc = _network(
+                wa, wc, centres, z / g.z_scale, v / g.v_scale, e3 / g.e3_scale,
+                g.width * g.width, self.Ts, g.beta_a, g.beta_c)
             w -= nn
-            self.last_nn_term = nn
-            dwc = critic_rate(h, self.wc, g.beta_c)
-            dwa = actor_rate(h, self.wa, self.wc, g.beta_a, g.beta_c)
-            self.wc = self.wc + self.Ts * dwc
-            self.wa = self.wa + self.Ts * dwa
         u = saturate(w / input_gain(F, w, p), g.u_max)
         return InnerOutput(u, e3, wa_norm, wc_norm)
