@@ -27,8 +27,10 @@ def known_error(t):
 
 def make_bag(path, *, n=3000, controller='proposed', trajectory='vfs', case='case2',
              mode='lockstep', t_fault=2.0, error=known_error, skip_topics=(), scale=1.0,
-             params=True, diagnostics=True, clock=True, flush_period=0.25):
-    """Write a bag of n samples; returns the per-sample arrays used."""
+             params=True, diagnostics=True, clock=True, flush_period=0.25, custom_data=None,
+             drop=()):
+    """Write a bag of n samples (``drop``: sample indices left out on every sampled topic, a
+    gap); returns the per-sample arrays used."""
     path = Path(path)
     t = np.arange(n) * TS
     z_d = 0.01 * np.sin(np.pi * t)
@@ -41,7 +43,9 @@ def make_bag(path, *, n=3000, controller='proposed', trajectory='vfs', case='cas
     wa = np.linspace(4.0, 7.5, n)
     wc = np.linspace(0.04, 0.25, n)
     topics = [tp for tp in TOPIC_TYPES if tp not in skip_topics]
-    writer = BagWriter(path, {tp: TOPIC_TYPES[tp] for tp in topics}, flush_period=flush_period)
+    writer = BagWriter(path, {tp: TOPIC_TYPES[tp] for tp in topics}, flush_period=flush_period,
+                       custom_data=custom_data)
+    drop = set(drop)
     conn = writer.connections
     for k in range(n):
         tk = float(t[k])
@@ -62,7 +66,7 @@ def make_bag(path, *, n=3000, controller='proposed', trajectory='vfs', case='cas
             c.clock = qos.stamp_of(tk)
             writer.write(conn[node_io.CLOCK], stamp, serialize_message(c))
         for topic, msg in msgs.items():
-            if topic in conn:
+            if topic in conn and k not in drop:
                 writer.write(conn[topic], stamp, serialize_message(msg))
         writer.maybe_flush()
     if diagnostics and node_io.DIAGNOSTICS in conn:

@@ -36,7 +36,7 @@ def test_compare_report_from_bags(tmp_path):
     assert 'Wins by eRMS (t >= 1 s): proposed 1/2, bsmcdo 1/2' in md or \
         'Wins by eRMS (t >= 1 s): bsmcdo 1/2, proposed 1/2' in md
     rows = list(csv.reader(io.StringIO((out / 'table.csv').read_text())))
-    assert rows[0] == ['case', 'trajectory', 'metric', 'proposed', 'bsmcdo', 'dbc']
+    assert rows[0] == ['case', 'trajectory', 'metric', 'dbc', 'bsmcdo', 'proposed']
     assert [r_[:3] for r_ in rows[1:4]] == [['case2', 'vfs', 'eRMS [mm]'],
                                             ['case2', 'vfs', 'ea [mm]'],
                                             ['case2', 'vfs', 'emax [mm]']]

@@ -74,11 +74,11 @@ def test_score_cli_table_json_csv(tmp_path, known):
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     header = next(line for line in lines if line.startswith('| trajectory |'))
-    assert header.split('|')[3:5] == [' proposed ', ' dbc ']
+    assert header.split('|')[3:5] == [' dbc ', ' proposed ']  # registry order
     row = next(line for line in lines if line.startswith('| vfs | eRMS'))
     cells = [c.strip() for c in row.split('|')[3:5]]
-    assert float(cells[0]) == pytest.approx(math.sqrt(14 / 3), rel=1e-3)
-    assert float(cells[1]) == pytest.approx(2 * math.sqrt(14 / 3), rel=1e-3)
+    assert float(cells[1]) == pytest.approx(math.sqrt(14 / 3), rel=1e-3)
+    assert float(cells[0]) == pytest.approx(2 * math.sqrt(14 / 3), rel=1e-3)
     assert 'timing: latency_p99_us' in r.stdout
     j = eha('score', '--json', path, other)
     assert j.returncode == 0, j.stderr

@@ -210,7 +210,7 @@ class BagWriter:
         self._start = None
         self._last_data = None
         self._dirty = False
-        self._flushed = _Snapshot((), 0, 0, 0, None)
+        self._flushed = self._on_disk = _Snapshot((), 0, 0, 0, None)
         store = _typestore()
         self.connections = {}
         try:
@@ -286,6 +286,7 @@ class BagWriter:
                          _stamp_of(self._last_data) if self._last_data is not None else None)
 
     def _write_metadata(self, snap):
+        """Replace metadata.yaml atomically; ``_on_disk`` is the snapshot it describes."""
         doc = metadata_document(self.mcap_path.name, self._order, snap.counts or
                                 (0,) * len(self._order), snap.start, snap.end,
                                 self.custom_data)
@@ -294,6 +295,7 @@ class BagWriter:
             tmp.write_text(yaml.safe_dump(doc, default_flow_style=False, sort_keys=False),
                            'utf8')
             os.replace(tmp, self.metadata_path)
+            self._on_disk = snap
         except OSError:
             try:
                 tmp.unlink(missing_ok=True)
@@ -302,15 +304,28 @@ class BagWriter:
             raise
 
     def _fail(self, exc):
-        """Keep the bag up to the last flush, remember and raise one BagError."""
+        """Keep the bag up to the last flush, remember and raise one BagError.
+
+        The MCAP file is cut back to the last complete chunk and metadata.yaml rewritten with
+        its counts; if the disk does not take metadata.yaml either, the file is cut back
+        further, to the flush the metadata.yaml on disk describes: the two always agree.
+        """
         kept = self._flushed
-        for step in (self._file.close,
-                     lambda: os.truncate(self.mcap_path, kept.offset),
-                     lambda: self._write_metadata(kept)):
+        try:
+            self._file.close()
+        except OSError:
+            pass
+        try:
+            os.truncate(self.mcap_path, kept.offset)
+            if kept is not self._on_disk:
+                self._write_metadata(kept)
+        except OSError:
+            kept = self._on_disk
             try:
-                step()
+                os.truncate(self.mcap_path, kept.offset)
             except OSError:
                 pass
+        self._flushed = kept
         what = 'disk full' if exc.errno in (errno.ENOSPC, errno.EDQUOT) else 'write error'
         upto = f't = {kept.stamp:.3f} s' if kept.stamp is not None else 't = 0 (no message)'
         self._error = BagError(f'{what}: {self.path}: {exc.strerror or exc} (bag kept up to '

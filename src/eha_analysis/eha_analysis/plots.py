@@ -15,16 +15,23 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from eha_analysis.scoring import CASES, CONTROLLERS, TRAJECTORIES, join  # noqa: E402
+from eha_analysis.scoring import join  # noqa: E402
+from eha_common import registry  # noqa: E402
 from eha_common import topics as node_io  # noqa: E402
 
-COLORS = {'proposed': 'tab:red', 'bsmcdo': 'tab:blue', 'dbc': 'tab:green'}
-LABELS = {'proposed': 'proposed (NTSMC + AC)', 'bsmcdo': 'BSMCDO', 'dbc': 'DBC'}
+#: matplotlib's default cycle, one colour per controller in registry order
+_CYCLE = ('tab:green', 'tab:blue', 'tab:red', 'tab:orange', 'tab:purple', 'tab:brown',
+          'tab:pink', 'tab:olive', 'tab:cyan', 'tab:gray')
+
+
+def _index(name, names):
+    names = tuple(names)
+    return names.index(name) if name in names else len(names)
 
 
 def _order(runs):
-    key = {c: i for i, c in enumerate(CONTROLLERS)}
-    return sorted(runs, key=lambda r: (key.get(r[0]['controller'], 99), r[0]['label']))
+    names = registry.controller_names()
+    return sorted(runs, key=lambda r: (_index(r[0]['controller'], names), r[0]['label']))
 
 
 def _mark_fault(ax, t_fault):
@@ -33,11 +40,13 @@ def _mark_fault(ax, t_fault):
 
 
 def _label(score):
-    return LABELS.get(score['controller'], score['controller'])
+    return registry.label(score['controller'])
 
 
 def _color(score):
-    return COLORS.get(score['controller'])
+    names = registry.controller_names()
+    i = _index(score['controller'], names)
+    return _CYCLE[i % len(_CYCLE)] if i < len(names) else None
 
 
 def _fault(runs):
@@ -149,8 +158,7 @@ def write_plots(runs, out_dir):
 
     def gkey(k):
         t, c = k
-        return (TRAJECTORIES.index(t) if t in TRAJECTORIES else 9,
-                CASES.index(c) if c in CASES else 9, t, c)
+        return (_index(t, registry.TRAJECTORIES), _index(c, registry.CASE_NAMES), t, c)
     paths = []
     for traj, case in sorted(groups, key=gkey):
         group = _order(groups[(traj, case)])

@@ -17,13 +17,10 @@ import warnings
 import numpy as np
 
 from eha_analysis import bag as bagmod
-from eha_analysis.metrics import tracking_metrics
+from eha_analysis.metrics import rms, tracking_metrics
+from eha_common import registry
 from eha_common import topics as node_io
 
-CONTROLLERS = ('proposed', 'bsmcdo', 'dbc')
-TRAJECTORIES = ('vfs', 'ramp')
-CASES = ('case1', 'case2', 'case2-severe')
-MODES = ('lockstep', 'realtime')
 WINDOWS = ('full', 'from_1s', 'pre_fault', 'post_fault')
 METRICS = (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax'))
 #: Order of the timing keys the plant publishes (others follow alphabetically).
@@ -32,9 +29,10 @@ TIMING_KEYS = ('mode', 'steps', 'speed_factor', 'period_jitter_p50_us', 'period_
                'watchdog_trips', 'on_time_fraction')
 
 
-def _rms(x):
-    x = np.asarray(x, dtype=float)
-    return float(np.sqrt(np.mean(x * x))) if x.size else float('nan')
+def choices():
+    """{run key: known values in report order} (from eha_common.registry)."""
+    return {'controller': registry.controller_names(), 'trajectory': registry.TRAJECTORIES,
+            'case': registry.CASE_NAMES, 'mode': registry.MODES}
 
 
 def _stamps_ns(t):
@@ -49,15 +47,19 @@ def join(a, b, *fields_b):
 
 
 def run_info(data):
-    """controller / trajectory / case / mode of a run: params.yaml, else the bag's name."""
-    params = data.params or {}
-    info = {k: params.get(k) for k in ('controller', 'trajectory', 'case', 'mode')}
+    """controller / trajectory / case / mode of a run, per key from the first source that has
+    it: metadata.yaml custom_data (the recorder writes it), params.yaml beside the bag, the
+    bag's name (tokens that are registry names); '?' only if none has it."""
+    sources = [getattr(data, 'custom_data', None) or {}, data.params or {}]
+    info = {}
     tokens = re.split(r'[_/]', data.label)
-    for key, choices in (('controller', CONTROLLERS), ('trajectory', TRAJECTORIES),
-                         ('case', CASES), ('mode', MODES)):
-        if not info[key]:
-            info[key] = next((tok for tok in tokens if tok in choices), None)
-    return {k: (str(v) if v is not None else '?') for k, v in info.items()}
+    for key, known in choices().items():
+        value = next((src[key] for src in sources
+                      if src.get(key) not in (None, '', '?')), None)
+        if value is None:
+            value = next((tok for tok in tokens if tok in known), None)
+        info[key] = str(value) if value is not None else '?'
+    return info
 
 
 def plant_timing(diagnostics):
@@ -104,10 +106,10 @@ def score_data(data):
                              (node_io.SIGMA2, 'sigma2_hat', 'sigma2')):
         if truth is not None and topic in series:
             ia, (val,) = join(series[topic], truth, true)
-            out['observer_rms'][true] = _rms(series[topic][est][ia] - val)
+            out['observer_rms'][true] = rms(series[topic][est][ia] - val)
     cmd = series.get(node_io.COMMAND)
     if cmd is not None:
-        out['u_rms'] = _rms(cmd['u'])
+        out['u_rms'] = rms(cmd['u'])
         out['wa_norm_final'] = float(cmd['wa_norm'][-1])
         out['wc_norm_final'] = float(cmd['wc_norm'][-1])
     out['timing'] = plant_timing(data.diagnostics)
@@ -116,11 +118,20 @@ def score_data(data):
 
 
 def score_bag(path, reader='rosbags'):
-    """Load and score one bag; BagError for unusable bags, warnings in the result."""
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', bagmod.BagWarning)
-        data = bagmod.load_bag(path, reader=reader)
-    return score_data(data), data
+    """Load and score one bag -> (score, BagData); warnings in the result.
+
+    Raises only BagError (one line naming the bag) for a bag that cannot be scored.
+    """
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', bagmod.BagWarning)
+            data = bagmod.load_bag(path, reader=reader)
+        return score_data(data), data
+    except bagmod.BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - whatever is wrong with the bag: one line
+        raise bagmod.BagError(f'{path}: cannot be scored ({bagmod._first_line(exc)})') \
+            from None
 
 
 # --------------------------------------------------------------------------- tables
@@ -146,6 +157,8 @@ def _columns(scores):
 
 
 def _order(values, preferred):
+    """values, unique, in the registry's order; unknown ones after, alphabetically."""
+    preferred = tuple(preferred)
     return sorted(set(values), key=lambda v: (preferred.index(v) if v in preferred
                                               else len(preferred), v))
 
@@ -154,15 +167,15 @@ def tables(scores, window='full'):
     """{case: (columns, rows)} with rows [(trajectory, metric, [value per column])]."""
     result = {}
     labels = dict(zip((id(s) for s in scores), _columns(scores), strict=False))
-    for case in _order([s['case'] for s in scores], CASES):
+    for case in _order([s['case'] for s in scores], registry.CASE_NAMES):
         group = [s for s in scores if s['case'] == case]
         columns = []
-        for ctl in _order([s['controller'] for s in group], CONTROLLERS):
+        for ctl in _order([s['controller'] for s in group], registry.controller_names()):
             for s in group:
                 if s['controller'] == ctl and labels[id(s)] not in columns:
                     columns.append(labels[id(s)])
         rows = []
-        for traj in _order([s['trajectory'] for s in group], TRAJECTORIES):
+        for traj in _order([s['trajectory'] for s in group], registry.TRAJECTORIES):
             for key, name in METRICS:
                 values = []
                 for col in columns:
@@ -263,9 +276,9 @@ def to_json(scores):
 def winners(scores, window='from_1s', metric='erms'):
     """[(case, trajectory, best controller, value, runner-up controller, value)]."""
     out = []
-    for case in _order([s['case'] for s in scores], CASES):
+    for case in _order([s['case'] for s in scores], registry.CASE_NAMES):
         for traj in _order([s['trajectory'] for s in scores if s['case'] == case],
-                           TRAJECTORIES):
+                           registry.TRAJECTORIES):
             ranked = sorted(
                 (s['tracking'][window][metric], s['controller']) for s in scores
                  if s['case'] == case and s['trajectory'] == traj and s['tracking']

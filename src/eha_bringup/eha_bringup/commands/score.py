@@ -7,6 +7,7 @@ trajectory x metric, columns: controllers). Markdown by default, or --json / --c
 """
 
 import sys
+from pathlib import Path
 
 from eha_bringup.commands import UsageError
 
@@ -42,8 +43,23 @@ def load_scores(paths, reader='rosbags', warn=None):
     return runs
 
 
+def plots_dir(value):
+    """The --plots directory, created; UsageError (one line) if it cannot be one."""
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f'--plots {path}: exists and is not a directory')
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f'--plots {path}: cannot create the directory '
+                         f'({exc.strerror or exc})') from None
+    return path
+
+
 def run(args):
     from eha_analysis import scoring
+
+    plots = plots_dir(args.plots) if args.plots else None
 
     def warn(text):
         print(f'eha score: warning: {text}', file=sys.stderr)
@@ -55,8 +71,11 @@ def run(args):
         sys.stdout.write(scoring.to_csv(scores))
     else:
         sys.stdout.write(scoring.markdown(scores, args.window))
-    if args.plots:
+    if plots is not None:
         from eha_analysis.plots import write_plots
-        paths = write_plots(runs, args.plots)
-        print(f'eha score: wrote {len(paths)} figures to {args.plots}', file=sys.stderr)
+        try:
+            paths = write_plots(runs, plots)
+        except OSError as exc:
+            raise UsageError(f'--plots {plots}: {exc.strerror or exc}') from None
+        print(f'eha score: wrote {len(paths)} figures to {plots}', file=sys.stderr)
     return 0

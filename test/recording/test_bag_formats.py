@@ -1,0 +1,244 @@
+"""The bag format through the libraries' public APIs (fails if an upgrade of rosbags, mcap or
+mcap-ros2-support breaks it), custom_data, loss accounting, no ROS offline, disk full."""
+
+import dataclasses
+import errno
+import json
+import os
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import HERE, eha
+from synth import make_bag
+
+from eha_analysis import bag as bagmod
+from eha_analysis import scoring
+from eha_common import topics as node_io
+
+RUN = {'controller': 'bsmcdo', 'trajectory': 'ramp', 'case': 'case1', 'mode': 'realtime',
+       'layout': 'composed', 'gains': json.dumps({'k1': 1.0}), 'plant': json.dumps({'m': 2}),
+       'software_version': 'test'}
+
+
+def _same(a, b):
+    """A rosbags message equals an mcap_ros2 one, field by field (rosbags' field names)."""
+    if dataclasses.is_dataclass(a):
+        return all(_same(getattr(a, f.name), getattr(b, f.name))
+                   for f in dataclasses.fields(a)
+                   if f.name != '__msgtype__' and not f.name.isupper())
+    if hasattr(a, 'tolist'):
+        a = a.tolist()
+    if isinstance(a, (list, tuple)):
+        b = list(b.tolist() if hasattr(b, 'tolist') else b)
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def test_public_readers_read_every_message_and_the_metadata(tmp_path):
+    """BagWriter -> rosbags.rosbag2.Reader + deserialize_cdr and mcap make_reader +
+    mcap_ros2 DecoderFactory: the same messages, the metadata counts, custom_data."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    path = tmp_path / 'fmt'
+    info = make_bag(path, n=400, custom_data=RUN)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(path) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == info['counts']
+        assert reader.message_count == sum(info['counts'].values())
+        rb = [(c.topic, t, bagmod._rosbags_deserialize(store, c.msgtype, raw))
+              for c, t, raw in reader.messages()]
+    with open(path / 'fmt.mcap', 'rb') as f:
+        mr = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = mr.get_summary()
+        mc = [(ch.topic, m.log_time, dec) for _s, ch, m, dec in mr.iter_decoded_messages()]
+    assert summary.statistics.message_count == len(rb) == len(mc)
+    assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+    assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
+    for (ta, la, a), (tb, lb, b) in zip(rb, mc, strict=True):
+        assert (ta, la) == (tb, lb)
+        assert _same(a, b), ta
+    states = [m for t, _, m in rb if t == node_io.STATE]
+    assert [s.position[0] for s in states] == pytest.approx(list(info['z']), abs=0)
+    doc = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert doc['version'] == 8 and doc['storage_identifier'] == 'mcap'
+    assert doc['custom_data'] == RUN
+    assert doc['message_count'] == len(rb)
+    assert bagmod.message_counts(path) == info['counts']
+
+
+def test_labels_from_custom_data_first(tmp_path):
+    path = tmp_path / 'unnamed'
+    make_bag(path, n=200, custom_data=RUN, params=True)  # params.yaml says proposed/vfs/...
+    s, data = scoring.score_bag(path)
+    assert data.custom_data == RUN
+    assert (s['controller'], s['trajectory'], s['case'], s['mode']) == \
+        ('bsmcdo', 'ramp', 'case1', 'realtime')
+    only_params = tmp_path / 'other'
+    make_bag(only_params, n=200)
+    s, _ = scoring.score_bag(only_params)
+    assert (s['controller'], s['trajectory'], s['case'], s['mode']) == \
+        ('proposed', 'vfs', 'case2', 'lockstep')
+
+
+def test_missing_samples_complete_and_with_a_gap(tmp_path):
+    full = tmp_path / 'full'
+    make_bag(full, n=300)
+    assert bagmod.missing_samples(full, 300) == {t: 0 for t in node_io.SAMPLED_TOPICS}
+    gap = tmp_path / 'gap'
+    make_bag(gap, n=300, drop=range(100, 117))
+    assert bagmod.missing_samples(gap, 300) == {t: 17 for t in node_io.SAMPLED_TOPICS}
+    counts = bagmod.message_counts(gap)
+    assert counts[node_io.STATE] == 283 and counts[node_io.CLOCK] == 300
+    # without metadata.yaml: counted from the MCAP file
+    (gap / 'metadata.yaml').unlink()
+    assert bagmod.message_counts(gap)[node_io.STATE] == 283
+
+
+BLOCKER = r'''
+import importlib.abc, sys
+BLOCKED = ('rclpy', 'rosidl', 'rpyutils', 'builtin_interfaces', 'ament_index_python',
+           'rosgraph_msgs', 'launch')
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        top = name.split('.')[0]
+        if top.startswith(BLOCKED) or top.endswith(('_msgs', '_srvs', '_interfaces')):
+            raise ImportError(f'blocked ROS package {name}')
+        return None
+sys.meta_path.insert(0, Block())
+import json
+from eha_analysis import bag, metrics, plots, report, scoring
+from eha_bringup.commands import score as score_cmd
+s, data = scoring.score_bag(sys.argv[1])
+report.write_report([(s, data)], sys.argv[2])
+ros = sorted(m for m in sys.modules if m.split('.')[0].startswith(BLOCKED)
+             or m.split('.')[0].endswith(('_msgs', '_srvs')))
+print(json.dumps({'controller': s['controller'], 'erms': s['tracking']['full']['erms'],
+                  'ros': ros}))
+'''
+
+
+def test_offline_analysis_imports_no_ros(tmp_path):
+    path = tmp_path / 'dbc_vfs_case2'
+    make_bag(path, n=1500, controller='dbc', params=False)
+    r = subprocess.run([sys.executable, '-c', BLOCKER, str(path), str(tmp_path / 'rep')],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out['ros'] == [] and out['controller'] == 'dbc'
+    assert out['erms'] > 0 and (tmp_path / 'rep' / 'report.md').is_file()
+
+
+def test_score_plots_on_a_file_is_one_line_before_the_table(tmp_path):
+    path = tmp_path / 'b'
+    make_bag(path, n=200)
+    target = tmp_path / 'afile'
+    target.write_text('x')
+    r = eha('score', '--plots', target, path)
+    assert r.returncode == 2 and r.stdout == ''
+    assert len(r.stderr.strip().splitlines()) == 1 and 'not a directory' in r.stderr
+
+
+def test_malformed_message_is_one_bag_error(tmp_path):
+    path = tmp_path / 'bad'
+    w = bagmod.BagWriter(path, {t: node_io.TOPIC_TYPES[t] for t in node_io.SAMPLED_TOPICS})
+    for k in range(5):
+        for topic in node_io.SAMPLED_TOPICS:
+            data = node_io.encode_state(k * 1e-3, 0, 0, 0) if topic == node_io.STATE else \
+                node_io.encode_vector(topic, k * 1e-3, [0.0] * len(node_io.LAYOUTS[topic]))
+            w.write(w.connections[topic], k, data)
+    w.write(w.connections[node_io.STATE], 9, b'\x00\x01\x00\x00\x07\x00\x00\x00\xff\xff')
+    w.write(w.connections[node_io.REFERENCE], 9, node_io.encode_state(0.01, 0, 0, 0))
+    w.close()
+    for reader in ('rosbags', 'mcap'):
+        with pytest.raises(bagmod.BagError, match='malformed') as err:
+            scoring.score_bag(path, reader=reader)
+        assert '\n' not in str(err.value) and str(path) in str(err.value)
+    r = eha('score', path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def _fill_until_error(writer, conn, payload):
+    for k in range(10**7):
+        writer.write(conn, k, payload)
+        if k % 500 == 0:
+            writer.flush()
+
+
+def _check_kept(path, err):
+    msg = str(err)
+    assert msg.startswith('disk full: ') and '\n' not in msg and 'bag kept up to t = ' in msg
+    meta = bagmod.message_counts(path)          # metadata.yaml (not finalized -> counted)
+    doc = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    promised = {t['topic_metadata']['name']: t['message_count']
+                for t in doc['topics_with_message_count']}
+    for reader in ('rosbags', 'mcap'):
+        counts = bagmod.count_messages(path, reader=reader)
+        assert counts.get(node_io.STATE, 0) == promised[node_io.STATE] > 0
+    assert meta[node_io.STATE] == promised[node_io.STATE]
+
+
+def test_disk_full_simulated(tmp_path, monkeypatch):
+    """A file object that raises ENOSPC once the 'disk' holds 60 kB."""
+    import builtins
+    real_open = builtins.open
+
+    class Full:
+        def __init__(self, f):
+            self.f, self.n = f, 0
+
+        def write(self, data):
+            if self.n + len(data) > 60_000:
+                raise OSError(errno.ENOSPC, 'No space left on device')
+            self.n += len(data)
+            return self.f.write(data)
+
+        def __getattr__(self, name):
+            return getattr(self.f, name)
+
+    def fake_open(file, mode='r', *a, **k):
+        f = real_open(file, mode, *a, **k)
+        return Full(f) if str(file).endswith('.mcap') and 'w' in mode else f
+    monkeypatch.setattr(builtins, 'open', fake_open)
+    path = tmp_path / 'full'
+    w = bagmod.BagWriter(path, {node_io.STATE: node_io.JOINT_STATE})
+    payload = node_io.encode_state(0.5, 1, 2, 3)
+    with pytest.raises(bagmod.BagError) as err:
+        _fill_until_error(w, w.connections[node_io.STATE], payload)
+    w.close()                       # no second error
+    w.close()
+    monkeypatch.undo()
+    _check_kept(path, err.value)
+    assert w.counts()[node_io.STATE] == bagmod.message_counts(path)[node_io.STATE]
+
+
+def test_disk_full_on_a_tiny_tmpfs(tmp_path):
+    mnt = tmp_path / 'tiny'
+    mnt.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip('mounting a tmpfs needs root')
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=200k', 'tmpfs', str(mnt)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f'mount -t tmpfs not permitted here: {r.stderr.strip()}')
+    try:
+        path = mnt / f'bag_{uuid.uuid4().hex[:6]}'
+        w = bagmod.BagWriter(path, {node_io.STATE: node_io.JOINT_STATE})
+        with pytest.raises(bagmod.BagError) as err:
+            _fill_until_error(w, w.connections[node_io.STATE],
+                              node_io.encode_state(0.25, 1, 2, 3))
+        w.close()
+        _check_kept(path, err.value)
+        s = eha('score', path)
+        assert s.returncode == 0, s.stderr
+    finally:
+        subprocess.run(['umount', '-l', str(mnt)], capture_output=True)
+
+
+def test_helpers_exist():
+    assert HERE.is_dir() and Path(bagmod.__file__).name == 'bag.py'
