@@ -4,7 +4,8 @@ from eha_controller.manifold import SlidingManifold
 from eha_controller.trajectory import make_trajectory
 
 G = ControllerGains()
-M = SlidingManifold(4.5, G.eta, G.lam, G.eta_s, G.nu)
+M = SlidingManifold(G.eta, G.lam, G.eta_s, G.nu)
+MASS = 4.5
 
 
 @pytest.mark.parametrize('e1', [3e-5, -2e-4, 1e-3, 4e-6, -7e-6, 5e-7])
@@ -35,10 +36,14 @@ def test_s_dot_vs_finite_differences(scale):
     def e(t):
         return scale * math.sin(3 * t) + scale / 3, 3 * scale * math.cos(3 * t), \
             -9 * scale * math.sin(3 * t)
+    def s(e1, e1d):                     # s = m e1' + phi(e1), as the position loop forms it
+        return MASS * e1d + M.phi(e1)[0]
+
     t, h = 0.4, 1e-6
     e1, e1d, e1dd = e(t)
-    fd = (M.s(*e(t + h)[:2]) - M.s(*e(t - h)[:2])) / (2 * h)
-    assert M.s_dot(e1, e1d, e1dd) == pytest.approx(fd, rel=1e-5)
+    fd = (s(*e(t + h)[:2]) - s(*e(t - h)[:2])) / (2 * h)
+    s_dot = MASS * e1dd + M.phi(e1)[1] * e1d   # s' = m e1'' + phi'(e1) e1'
+    assert s_dot == pytest.approx(fd, rel=1e-5)
 
 
 @pytest.mark.parametrize('name', ['vfs', 'ramp'])

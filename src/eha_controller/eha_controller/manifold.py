@@ -10,11 +10,14 @@ terminal branch when s_bar = 0; that set has measure zero and the terminal branc
 in phi' at e1 = 0, so the switch here depends on |e1| only (documented in paper-mapping.md).
 """
 
+from eha_plant.dynamics import sign
 
 
 class SlidingManifold:
-    def __init__(self, m, eta, lam, eta_s, nu):
-        self.m = float(m)
+    """phi(e1) of eq. (11) and its first two derivatives; the position loop
+    (eha_controller.ntsmc) forms s = m e1' + phi(e1) and s'."""
+
+    def __init__(self, eta, lam, eta_s, nu):
         self.eta = float(eta)
         self.lam = float(lam)
         self.eta_s = float(eta_s)
@@ -25,7 +28,7 @@ class SlidingManifold:
     def phi(self, e1):
         """(phi, phi', phi'') at e1."""
         a = abs(e1)
-        sg = 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
+        sg = sign(e1)
         eta, lam = self.eta, self.lam
         if a > self.eta_s:
             p = eta * a ** lam * sg
@@ -36,10 +39,3 @@ class SlidingManifold:
             dp = eta * (self.k1s + 2.0 * self.k2s * a)
             ddp = eta * 2.0 * self.k2s * sg
         return p, dp, ddp
-
-    def s(self, e1, e1_dot):
-        return self.m * e1_dot + self.phi(e1)[0]
-
-    def s_dot(self, e1, e1_dot, e1_ddot):
-        """ds/dt = m e1'' + phi'(e1) e1'."""
-        return self.m * e1_ddot + self.phi(e1)[1] * e1_dot

@@ -12,14 +12,12 @@ d/dt sig(s)^theta = theta |s|^(theta-1) s'.
 import math
 from collections import namedtuple
 
+from eha_plant.dynamics import sign
+
 from eha_controller.manifold import SlidingManifold
 
 OuterOutput = namedtuple('OuterOutput', 'alpha2 alpha2_dot s e1')
 ZERO_OUTER = OuterOutput(0.0, 0.0, 0.0, 0.0)
-
-
-def sign(x):
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 def sig(x, a):
@@ -52,9 +50,9 @@ class NTSMCOuter:
 
     @property
     def manifold(self):
-        """The manifold of the current .gains and .params (they may be replaced at run time)."""
+        """The manifold phi(e1) of the current .gains (they may be replaced at run time)."""
         g = self.gains
-        key = (self.params.m, g.eta, g.lam, g.eta_s, g.nu)
+        key = (g.eta, g.lam, g.eta_s, g.nu)
         if key != self._manifold_key:
             self._manifold = SlidingManifold(*key)
             self._manifold_key = key

@@ -25,10 +25,6 @@ class MatchedObserver(ZOHObserver):
 
     name = 'matched observer'
 
-    @property
-    def kappa2(self):
-        return self.kappa
-
     def measured(self, v, F):
         return F
 

@@ -17,10 +17,6 @@ class MismatchedObserver(ZOHObserver):
 
     name = 'mismatched observer'
 
-    @property
-    def kappa1(self):
-        return self.kappa
-
     def measured(self, v, F):
         return self.params.m * v
 

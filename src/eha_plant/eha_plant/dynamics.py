@@ -7,18 +7,19 @@ f3 drops the extra factor A printed on its first term (a typo, paper-notes secti
 import math
 
 
-def _sign(x):
+def sign(x):
+    """sign(x) in {-1, 0, 1} (the one sign function of the controllers and the models)."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 def valve_flow(u, p_l, p):
     """Load flow Q_L = ks u sqrt(Ps - sign(u) P_L), eq. (2); the sqrt argument is clamped at 0."""
-    return p.ks * u * math.sqrt(max(p.Ps - _sign(u) * p_l, 0.0))
+    return p.ks * u * math.sqrt(max(p.Ps - sign(u) * p_l, 0.0))
 
 
 def leakage_flow(cf, p_l):
     """Fault leakage upsilon = Cf sqrt(|P_L|) sign(P_L), eq. (5)."""
-    return cf * math.sqrt(abs(p_l)) * _sign(p_l)
+    return cf * math.sqrt(abs(p_l)) * sign(p_l)
 
 
 def f2(v, p):
@@ -33,22 +34,10 @@ def f3(v, F, p):
 
 def g3(F, u, p):
     """Input gain, eq. (7): (4 A beta_e ks/Vc) sqrt(Ps - sign(u) F/A) [(N/s)/V], clamped at 0."""
-    return (4.0 * p.A * p.beta_e * p.ks / p.Vc) * math.sqrt(max(p.Ps - _sign(u) * F / p.A, 0.0))
+    return (4.0 * p.A * p.beta_e * p.ks / p.Vc) * math.sqrt(max(p.Ps - sign(u) * F / p.A, 0.0))
 
 
 def sigma2(q_le, cf, F, p):
     """Matched lumped disturbance, eq. (7): (4 A beta_e/Vc)(q_Le - upsilon) [N/s]."""
     return (4.0 * p.A * p.beta_e / p.Vc) * (q_le - leakage_flow(cf, F / p.A))
 
-
-def derivatives(t, x, u, p, disturbance, fault):
-    """(z', v', F') at time t, state x = (z, v, F), held input u [V], eq. (1)-(6)."""
-    z, v, F = x
-    p_l = F / p.A
-    cf = fault.cf(t) if fault is not None else 0.0
-    s1 = disturbance.sigma1(t, v) if disturbance is not None else 0.0
-    q_le = disturbance.q_le(t) if disturbance is not None else 0.0
-    dv = (f2(v, p) + F + s1) / p.m
-    dF = (4.0 * p.A * p.beta_e / p.Vc) * (
-        valve_flow(u, p_l, p) - p.A * v - p.C0 * p_l - leakage_flow(cf, p_l) + q_le)
-    return v, dv, dF

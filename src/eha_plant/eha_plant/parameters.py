@@ -34,11 +34,6 @@ class PlantParameters:
         return self
 
     @property
-    def hydraulic_gain(self):
-        """4 A beta_e / Vc [N/m^3]: converts a flow [m^3/s] into a force rate [N/s]."""
-        return 4.0 * self.A * self.beta_e / self.Vc
-
-    @property
     def hydraulic_stiffness(self):
         """4 beta_e A^2 / Vc [N/m]."""
         return 4.0 * self.beta_e * self.A ** 2 / self.Vc

@@ -94,11 +94,6 @@ def _rk4(z, v, F, u, t, h, n, beta_e, ks, kb, m, A, Ps, Vc, C0,
 _rk4 = njit(cache=True)(_rk4)
 
 
-def rk4_steps(*args):
-    """n RK4 substeps (jitted when available); see EHAPlant.step for the argument order."""
-    return _rk4(*args)
-
-
 class EHAPlant:
     """The EHA of eq. (1)-(6) integrated with fixed-step RK4 (``substeps`` per step)."""
 
