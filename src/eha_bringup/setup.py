@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'recorder_node = eha_bringup.recorder_node:main',
             'eha = eha_bringup.cli:main',
+            'eha_system = eha_bringup.composed:main',
         ],
     },
 )

@@ -1,11 +1,19 @@
-"""Starting the whole system: the five nodes (and the recorder) as separate processes.
+"""Starting the whole system in one of two layouts of the same nodes (eha_common.blocks):
+
+- ``composed``: one process (``eha_system``) holds every block and the recorder as separate
+  rclpy nodes (the default: deliveries inside one process cost about 15 times less);
+- ``processes``: one process per block, each its own executable (``ros2 run``), the
+  recorder in another.
 
 :func:`run_scenario` is what ``eha run`` and ``eha compare`` call. It
 
 - picks its own ROS_DOMAIN_ID (a free one, held with a lock file so two runs on one machine
   never share it; overridable) and keeps discovery on localhost;
 - starts the recorder first (when recording), then the nodes, each with the common and the
-  scenario's parameter files from ``eha_bringup/config`` plus an overrides file;
+  scenario's parameter files from ``eha_bringup/config`` plus an overrides file; every
+  process publishes synchronously (``RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS``: about 40 %
+  less CPU per delivery); in lockstep with a recorder the plant waits for the recorder's
+  acknowledgements (lossless by construction);
 - in real-time mode runs the critical path (plant, force loop) at SCHED_FIFO priority 60,
   the other blocks at 50 (the recorder stays normal) where the OS permits it (root or
   CAP_SYS_NICE; otherwise normal scheduling), as ros2_control does for its control loop:
@@ -13,13 +21,15 @@
   out and stays at normal scheduling, so that no block starves another (``priorities``
   overrides both);
 - shows progress (sim time / duration, speed factor) from the plant's log;
-- when the plant finishes (or fails, or on Ctrl-C) stops the nodes with SIGINT, the
-  recorder last so that it drains and finalises the bag, and checks every exit code.
+- when the plant finishes (or fails, or any process exits with an error, or on Ctrl-C)
+  stops the nodes with SIGINT, the recorder last so that it drains and finalises the bag,
+  checks every exit code and, from the finalised bag, that it holds every sample.
 """
 
 import contextlib
 import dataclasses
 import fcntl
+import json
 import os
 import random
 import re
@@ -34,7 +44,11 @@ from pathlib import Path
 import yaml
 
 from eha_bringup import system
-from eha_common import topics as node_io
+from eha_common import blocks
+
+#: the composed layout's process
+SYSTEM = blocks.Block('system', 'eha_bringup', 'eha_system', '', (), (), '', sim_time=False,
+                      priority=60)
 
 LOCK_DIR = Path(tempfile.gettempdir()) / 'eha-domain-locks'
 _PROGRESS = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s.*\(([0-9.]+)x real time\)')
@@ -83,15 +97,14 @@ def executable(spec):
     return Path(get_package_prefix(spec.package)) / 'lib' / spec.package / spec.executable
 
 
-def node_command(spec, *, mode, controller, param_files, extra=()):
-    cmd = [str(executable(spec)), '--ros-args', '-r', f'__node:={spec.name}']
+def node_command(spec, *, param_files, args=()):
+    """The command line of one process: its executable, ``args``, then the ROS arguments
+    (a block's process gets its node name remapped; the composed process holds them all)."""
+    cmd = [str(executable(spec)), *args, '--ros-args']
+    if spec is not SYSTEM:
+        cmd += ['-r', f'__node:={spec.name}']
     for f in param_files:
         cmd += ['--params-file', str(f)]
-    cmd += ['-p', f'mode:={mode}', '-p', f'controller:={controller}']
-    if spec.sim_time and mode == 'lockstep':
-        cmd += ['-p', 'use_sim_time:=true']
-    for name, value in extra:
-        cmd += ['-p', f'{name}:={value}']
     return cmd
 
 
@@ -205,20 +218,44 @@ def _stop(procs, sig=signal.SIGINT, timeout=20.0):
     return codes
 
 
-class System:
-    """The running system: one process per node, its own domain, logs in ``log_dir``.
+def software_version():
+    """``<package version>+<git commit>`` of this tree ('unknown' parts where not known)."""
+    try:
+        from importlib.metadata import version
+        v = version('eha_bringup')
+    except Exception:  # noqa: BLE001
+        v = 'unknown'
+    root = Path(__file__).resolve()
+    for parent in root.parents:
+        if (parent / '.git').exists():
+            with contextlib.suppress(OSError, subprocess.SubprocessError):
+                sha = subprocess.run(['git', '-C', str(parent), 'rev-parse', '--short', 'HEAD'],
+                                     capture_output=True, text=True, timeout=5).stdout.strip()
+                if sha:
+                    v += f'+{sha}'
+            break
+    return v
 
-    ``start()`` launches the recorder (if ``bag_path``) and the nodes; ``procs`` maps node
-    names to processes; ``stop()`` shuts everything down in order and returns exit codes.
+
+class System:
+    """The running system, its own domain, logs in ``log_dir``.
+
+    ``start()`` launches the recorder (if ``bag_path``) and the nodes in the chosen layout;
+    ``procs`` maps process names to processes; ``stop()`` shuts everything down in order
+    and returns exit codes.
     """
 
-    def __init__(self, controller, trajectory, case, *, mode='lockstep', duration=None,
-                 bag_path=None, overrides=None, domain_id=None, log_dir=None,
+    def __init__(self, controller, trajectory, case, *, mode='lockstep', layout='composed',
+                 duration=None, bag_path=None, overrides=None, domain_id=None, log_dir=None,
                  plant_overrides=None, on_plant_line=None, priorities=None):
+        if layout not in ('composed', 'processes'):
+            raise ValueError(f'unknown layout {layout!r} (composed or processes)')
         if priorities is None:
-            priorities = system.PRIORITIES if mode == 'realtime' else {}
+            priorities = ({b.name: b.priority for b in (*blocks.BLOCKS, SYSTEM)}
+                          if mode == 'realtime' else {})
         self.priorities = dict(priorities)
         self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode
+        self.layout = layout
         self.bag_path = Path(bag_path).resolve() if bag_path is not None else None
         self.overrides = dict(overrides or {})
         cfg = system.config_dir()
@@ -233,12 +270,21 @@ class System:
         self.ts = float(scenario['/**']['ros__parameters']['control_period'])
         self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix='eha-run-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        plant = {'duration': self.duration,
-                 'startup.extra_subscribers': 1 if self.bag_path is not None else 0,
-                 **(plant_overrides or {})}
+        recording = self.bag_path is not None
+        sections = {'/**': {**self.overrides, 'mode': mode, 'controller': controller,
+                            'startup.extra_subscribers': 1 if recording else 0},
+                    'plant': {'duration': self.duration,
+                              'lockstep.wait_for_recorder': recording and mode == 'lockstep',
+                              **(plant_overrides or {})}}
+        if mode == 'lockstep':
+            for b in (*blocks.BLOCKS, blocks.RECORDER):
+                if b.sim_time:
+                    sections.setdefault(b.name, {})['use_sim_time'] = True
+        if recording:
+            sections.setdefault('recorder', {}).update(
+                bag_path=str(self.bag_path), run_info=json.dumps(self.run_info()))
         over_file = self.log_dir / 'overrides.yaml'
-        over_file.write_text(yaml.safe_dump({'/**': {'ros__parameters': self.overrides},
-                                             'plant': {'ros__parameters': plant}}))
+        over_file.write_text(yaml.safe_dump(system.to_yaml(sections)))
         self.param_files.append(over_file)
         self._domain_arg = domain_id
         self._on_plant_line = on_plant_line
@@ -247,60 +293,79 @@ class System:
         self.procs = {}
         self.recorder = None
 
-    def start(self):
-        self._shm_before = dds_shm_files()
-        self.lease = DomainLease(self._domain_arg)
-        self.domain_id = self.lease.domain_id
+    def run_info(self):
+        """What ran, as strings (the bag's custom_data; params.yaml keeps the files)."""
+        files = {f.name: yaml.safe_load(f.read_text()) for f in self.param_files
+                 if f.name != 'overrides.yaml'}
+        return {'controller': self.controller, 'trajectory': self.trajectory,
+                'case': self.case, 'mode': self.mode, 'layout': self.layout,
+                'duration': repr(self.duration), 'software_version': software_version(),
+                'gains': json.dumps(files.get('gains.yaml', {})),
+                'plant': json.dumps(files.get('plant.yaml', {})),
+                'scenario': json.dumps(files.get(system.scenario_file(self.trajectory,
+                                                                       self.case), {})),
+                'overrides': json.dumps(self.overrides)}
+
+    def env(self):
         env = dict(os.environ)
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+        env.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
         env['PYTHONUNBUFFERED'] = '1'
+        return env
+
+    def start(self):
+        self._shm_before = dds_shm_files()
+        self.lease = DomainLease(self._domain_arg)
+        self.domain_id = self.lease.domain_id
+        env = self.env()
         if self.bag_path is not None:
             if self.bag_path.exists():
                 raise FileExistsError(f'bag {self.bag_path} exists already')
             self.bag_path.parent.mkdir(parents=True, exist_ok=True)
-            cmd = node_command(system.RECORDER, mode=self.mode, controller=self.controller,
-                               param_files=[], extra=[('bag_path', str(self.bag_path))])
-            self.recorder = _Proc(system.RECORDER, cmd, env, self.log_dir / 'recorder.log',
+        if self.layout == 'composed':
+            args = ['--record'] if self.bag_path is not None else []
+            self.procs['plant'] = _Proc(
+                SYSTEM, node_command(SYSTEM, param_files=self.param_files, args=args), env,
+                self.log_dir / 'system.log', on_line=self._on_plant_line,
+                priority=self.priorities.get(SYSTEM.name, 0))
+            return self
+        if self.bag_path is not None:
+            cmd = node_command(blocks.RECORDER, param_files=self.param_files)
+            self.recorder = _Proc(blocks.RECORDER, cmd, env, self.log_dir / 'recorder.log',
                                   priority=self.priorities.get('recorder', 0))
-        for spec in system.NODES:
-            cmd = node_command(spec, mode=self.mode, controller=self.controller,
-                               param_files=self.param_files)
+        for spec in blocks.BLOCKS:
+            cmd = node_command(spec, param_files=self.param_files)
             self.procs[spec.name] = _Proc(
                 spec, cmd, env, self.log_dir / f'{spec.name}.log',
-                on_line=self._on_plant_line if spec.name == 'plant' else None,
+                on_line=self._on_plant_line if spec is blocks.PLANT else None,
                 priority=self.priorities.get(spec.name, 0))
         return self
 
-    def recorded_counts(self):
-        """{topic: messages} the recorder has written so far (its metadata.yaml, refreshed
-        with every flushed chunk); {} if there is none yet."""
-        try:
-            meta = yaml.safe_load((self.bag_path / 'metadata.yaml').read_text())
-            info = meta['rosbag2_bagfile_information']['topics_with_message_count']
-            return {e['topic_metadata']['name']: int(e['message_count']) for e in info}
-        except (OSError, TypeError, KeyError, ValueError, yaml.YAMLError):
-            return {}
+    def failed_early(self):
+        """A process other than the plant that has already exited with an error."""
+        for name, p in [*self.procs.items(), ('recorder', self.recorder)]:
+            if p is None or name == 'plant':
+                continue
+            code = p.popen.poll()
+            if code not in (None, 0):
+                return name, code
+        return None
 
-    def wait_for_recorder(self, steps, timeout=60.0, stall=3.0):
-        """Before the publishers go away, let a lagging recorder receive everything still in
-        their reliable histories (qos.control_qos): wait until it holds ``steps``
-        messages of every sampled topic, or until its counts stop growing for ``stall`` s."""
-        if self.recorder is None or not self.recorder.alive():
-            return
-        end = time.monotonic() + timeout
-        last, last_change = None, time.monotonic()
-        while time.monotonic() < end and self.recorder.alive():
-            counts = self.recorded_counts()
-            got = [counts.get(t, 0) for t in node_io.SAMPLED_TOPICS]
-            if got and min(got) >= steps:
-                return
-            if got != last:
-                last, last_change = got, time.monotonic()
-            elif time.monotonic() - last_change > stall:
-                return
-            time.sleep(0.1)
+    def check_bag(self):
+        """Warning text if the finalised bag lacks samples (computed from the bag)."""
+        from eha_analysis.bag import BagError, missing_samples
+        steps = int(round(self.duration / self.ts))
+        try:
+            missing = missing_samples(self.bag_path, steps)
+        except BagError as exc:
+            return f'the bag cannot be read: {exc}'
+        missing = {t: n for t, n in missing.items() if n}
+        if missing:
+            return ('the bag lacks samples: ' + ', '.join(f'{t} {n} of {steps}'
+                                                           for t, n in missing.items()))
+        return ''
 
     def stop(self, plant_code=None):
         """Stop in order (plant, then the other nodes, the recorder last); exit codes."""
@@ -308,37 +373,37 @@ class System:
         plant = self.procs.get('plant')
         if plant is not None:
             codes['plant'] = plant_code if plant_code is not None else _stop([plant])['plant']
-            if codes['plant'] == 0 and self.recorder is not None:
-                steps = int(round(self.duration / self.ts))
-                self.wait_for_recorder(steps)
-                counts = self.recorded_counts()
-                kept = min((counts.get(t, 0) for t in node_io.SAMPLED_TOPICS), default=0)
-                if kept < steps:
-                    self.warning = (f'the recorder kept only {kept} of {steps} samples on some '
-                                    f'topics (it could not keep up; see README, Performance)')
         codes.update(_stop([p for n, p in self.procs.items() if n != 'plant']))
         if self.recorder is not None:
             codes.update(_stop([self.recorder], timeout=60.0))
         if self.lease is not None:
             self.lease.release()
         remove_stale_shm(getattr(self, '_shm_before', set()))
+        if self.bag_path is not None and codes.get('plant') == 0 and self.bag_path.is_dir():
+            self.warning = self.check_bag()
         return codes
 
     def write_params(self):
         """Keep the scenario's parameters in the bag directory (params.yaml)."""
         if self.bag_path is None or not self.bag_path.is_dir():
-            return
-        (self.bag_path / 'params.yaml').write_text(yaml.safe_dump({
-            'controller': self.controller, 'trajectory': self.trajectory, 'case': self.case,
-            'mode': self.mode, 'duration': self.duration, 'domain_id': self.domain_id,
-            'overrides': self.overrides,
-            'parameter_files': {f.name: yaml.safe_load(f.read_text()) for f in self.param_files},
-        }, sort_keys=False))
+            return ''
+        try:
+            (self.bag_path / 'params.yaml').write_text(yaml.safe_dump({
+                'controller': self.controller, 'trajectory': self.trajectory,
+                'case': self.case, 'mode': self.mode, 'layout': self.layout,
+                'duration': self.duration, 'domain_id': self.domain_id,
+                'overrides': self.overrides,
+                'parameter_files': {f.name: yaml.safe_load(f.read_text())
+                                    for f in self.param_files},
+            }, sort_keys=False))
+        except OSError as exc:
+            return f'cannot write {self.bag_path / "params.yaml"}: {exc.strerror or exc}'
+        return ''
 
 
-def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None, record=True,
-                 bag_name=None, bags_dir='bags', overrides=None, progress=True,
-                 domain_id=None, out=sys.stderr, priorities=None):
+def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='composed',
+                 duration=None, record=True, bag_name=None, bags_dir='bags', overrides=None,
+                 progress=True, domain_id=None, out=sys.stderr, priorities=None):
     """Run one scenario through the ROS 2 nodes; see the module docstring."""
     t_start = time.monotonic()
     stamp = time.strftime('%Y%m%d-%H%M%S')
@@ -365,7 +430,7 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None
         elif ' ERROR]' in line or '[ERROR]' in line:
             out.write(line)
 
-    sysm = System(controller, trajectory, case, mode=mode, duration=duration,
+    sysm = System(controller, trajectory, case, mode=mode, layout=layout, duration=duration,
                   bag_path=bag_path, overrides=overrides, domain_id=domain_id,
                   log_dir=tempfile.mkdtemp(prefix=f'eha-{name}-'), on_plant_line=on_plant_line,
                   priorities=priorities)
@@ -390,6 +455,11 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None
             plant_code = plant.wait(0.1)
             if plant_code is not None:
                 break
+            early = sysm.failed_early()
+            if early is not None:
+                message = f'{early[0]} exited with {early[1]} during the run:\n' + \
+                    (sysm.recorder if early[0] == 'recorder' else sysm.procs[early[0]]).tail()
+                break
         if interrupted and plant_code is None:
             message = 'interrupted'
     finally:
@@ -399,15 +469,17 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', duration=None
         if main_thread:
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    sysm.write_params()
+    params_error = sysm.write_params()
     if sysm.warning:
         out.write(f'warning: {sysm.warning}\n')
-    ok = all(c == 0 for c in codes.values())
+    ok = all(c == 0 for c in codes.values()) and not message and not params_error
     if not ok and not message:
         bad = {k: v for k, v in codes.items() if v != 0}
-        message = f'processes exited with {bad}'
+        message = params_error or f'processes exited with {bad}'
         if codes.get('plant') not in (0, None):
             message += '\nplant log:\n' + sysm.procs['plant'].tail()
+    if sysm.warning and ok:
+        ok, message = False, sysm.warning
     rc = 0 if ok and not interrupted else (130 if interrupted else 1)
     return RunOutcome(returncode=rc, bag_path=bag_path, wall_time=time.monotonic() - t_start,
                       sim_time=state['sim'], exit_codes=codes, log_dir=sysm.log_dir,

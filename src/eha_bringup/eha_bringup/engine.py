@@ -1,15 +1,13 @@
-"""In-process closed loop: exactly the sampled data flow of architecture.md section 2.
+"""In-process closed loop derived from the block table (eha_common.blocks): exactly the
+sampled data flow of docs/architecture.md section 2, with the same cores the nodes call.
 
 At sample k (t_k = k Ts, k = 0 .. N-1, N = round(duration / Ts)):
-    y_k, truth_k   = plant state and truth at t_k
-    r_k            = trajectory(t_k)
-    outer_k        = outer.step(t_k, y_k, r_k, sigma1_hat_{k-1})
-    sigma1_hat_k   = mismatched.update(v_k, F_k, s_{k-1})
-    sigma2_hat_k   = matched.update(v_k, F_k, u_{k-1})
-    inner_k        = inner.step(t_k, y_k, outer_{k-1}, sigma2_hat_{k-1})
-    plant.step(u_k, Ts)
-Values of step -1 are zeros. The DBC receives 0 estimates (the observers still run and are
-recorded).
+    outputs of the plant at t_k          (its ``sample``: y_k, truth_k)
+    every downstream block's step k      (its ``compute`` from y_k and the outputs of k-1)
+    plant.advance(u_k)                   (the force loop's command of step k)
+Values of step -1 are zeros. Each block's parameter values come from the same sections as
+the nodes' YAML files (eha_bringup.system), so a controller that does not use the observers
+receives 0 estimates here exactly as in the nodes (its core applies ``uses_observers``).
 """
 
 import math
@@ -17,18 +15,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from eha_analysis.metrics import tracking_metrics
+from eha_common.registry import controller as controller_entry
 from eha_controller.gains import ControllerGains
-from eha_controller.ntsmc import ZERO_OUTER
-from eha_controller.registry import USES_OBSERVERS, make_controller
-from eha_controller.trajectory import make_trajectory
-from eha_observers.matched import MatchedObserver
-from eha_observers.mismatched import MismatchedObserver
-from eha_plant.fault import LeakageFault
 from eha_plant.parameters import PlantParameters
-from eha_plant.plant import EHAPlant
 
-FIELDS = ('t', 'z', 'v', 'F', 'z_d', 'u', 'alpha2', 'alpha2_dot', 's', 'e1', 'e3',
-          'sigma1_hat', 'sigma2_hat', 'sigma1', 'sigma2', 'cf', 'p_l', 'wa_norm', 'wc_norm')
+from eha_bringup import system
+from eha_common import blocks
+from eha_common import topics as T
+
+#: recorded per sample: t and every named value of every sampled topic
+FIELDS = ('t',) + tuple(name for topic in T.SAMPLED_TOPICS for name in T.FIELDS[topic])
 
 
 @dataclass
@@ -51,8 +47,19 @@ class SimResult:
         return tracking_metrics(self.data['t'], self.e, self.scenario.t_fault)
 
 
+def block_values(controller, scenario, gains=None, params=None, duration=None):
+    """{block name: parameter values} for one run, as the nodes would resolve them."""
+    sections = (system.plant_sections(params, scenario.Ts), system.gains_sections(gains),
+                system.scenario_sections(scenario), system.run_sections(controller))
+    values = {b.name: system.resolve(b, *sections) for b in blocks.BLOCKS}
+    if duration is not None:
+        values['plant']['duration'] = float(duration)
+    return values
+
+
 def run_in_process(controller, scenario, gains=None, duration=None, params=None):
     scenario.validate()
+    controller_entry(controller)
     gains = (gains or ControllerGains()).validate()
     params = (params or PlantParameters()).validate()
     if duration is not None:
@@ -63,38 +70,25 @@ def run_in_process(controller, scenario, gains=None, duration=None, params=None)
         duration = scenario.duration
     Ts = scenario.Ts
     n = int(round(duration / Ts))
-    traj = make_trajectory(scenario.trajectory)
-    outer, inner = make_controller(controller, gains, params, Ts)
-    use_do = USES_OBSERVERS[controller]
-    fault = None
-    if scenario.fault is not None:
-        fault = LeakageFault(scenario.fault.cf0, scenario.fault.alpha, scenario.fault.t0)
-    r0 = traj(0.0)
-    plant = EHAPlant(params, scenario.disturbance, fault, x0=(r0.z_d, 0.0, 0.0),
-                     substeps=scenario.substeps)
-    do1 = MismatchedObserver(gains.kappa1, params, Ts)
-    do2 = MatchedObserver(gains.kappa2, params, Ts)
+    values = block_values(controller, scenario, gains, params, duration)
+    plant = blocks.PLANT.make_core(values['plant'], Ts)
+    down = [(b, b.make_core(values[b.name], Ts), tuple(i for i in b.inputs if i.lag == 1))
+            for b in blocks.DOWNSTREAM]
+    zeros = {t: (0.0,) * len(T.FIELDS[t]) for t in T.SAMPLED_TOPICS}
+    last = dict(zeros)
     rec = {name: np.empty(n) for name in FIELDS}
-    outer_prev = ZERO_OUTER
-    s1_prev = s2_prev = 0.0
-    u_prev = 0.0
+    columns = [(topic, i, rec[name]) for topic in T.SAMPLED_TOPICS
+               for i, name in enumerate(T.FIELDS[topic])]
+    t_col = rec['t']
     for k in range(n):
         t = k * Ts
-        z, v, F = plant.state
-        tr = plant.truth()
-        ref = traj(t)
-        outer_k = outer.step(t, z, v, F, ref, s1_prev if use_do else 0.0)
-        s1 = do1.update(v, F, outer_prev.s)
-        s2 = do2.update(v, F, u_prev)
-        inner_k = inner.step(t, z, v, F, outer_prev, s2_prev if use_do else 0.0)
-        u = inner_k.u
-        for name, x in (('t', t), ('z', z), ('v', v), ('F', F), ('z_d', ref.z_d), ('u', u),
-                        ('alpha2', outer_k.alpha2), ('alpha2_dot', outer_k.alpha2_dot),
-                        ('s', outer_k.s), ('e1', outer_k.e1), ('e3', inner_k.e3),
-                        ('sigma1_hat', s1), ('sigma2_hat', s2), ('sigma1', tr.sigma1),
-                        ('sigma2', tr.sigma2), ('cf', tr.cf), ('p_l', tr.p_l),
-                        ('wa_norm', inner_k.wa_norm), ('wc_norm', inner_k.wc_norm)):
-            rec[name][k] = x
-        plant.step(u, Ts)
-        outer_prev, s1_prev, s2_prev, u_prev = outer_k, s1, s2, u
+        current = plant.sample(k, t)
+        state = current[T.STATE]
+        for _b, core, lagged in down:
+            current.update(core.compute(k, t, state, {i.name: last[i.topic] for i in lagged}))
+        t_col[k] = t
+        for topic, i, col in columns:
+            col[k] = current[topic][i]
+        plant.advance(current[T.COMMAND][0])
+        last = current
     return SimResult(controller, scenario, rec)

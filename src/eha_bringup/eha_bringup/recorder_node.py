@@ -1,43 +1,56 @@
 """ROS 2 node ``recorder``: records the EHA topics as raw CDR into a rosbag2/MCAP bag.
 
-A thin shell around :class:`eha_analysis.bag.BagWriter` (bag format, log-time choice and crash
-tolerance are documented there). Parameters:
+A thin shell around :class:`eha_analysis.bag.BagWriter` (bag format, log-time choice and
+crash tolerance are documented there). It drains its subscriptions in batches every
+``drain_period`` seconds (one wake-up per batch, not one per message: at 1 kHz that is
+about 8 messages per millisecond) and, after each batch, publishes on
+``/eha/recorder/progress`` the last step it holds on every sampled topic; in lockstep the
+plant never runs more than ``qos.RECORDER_WINDOW`` steps ahead of it, so no writer history
+can overflow, however long the recorder stalls. In the composed layout the same node lives in
+the system's process and the hot loop calls its drain on the same schedule.
 
-- ``bag_path`` (string): bag directory to create; relative paths go under ``bags/``. An existing
-  path is refused (exit 2, one line).
-- ``topics`` (string array): topics to record; default every sampled topic + /clock +
-  /diagnostics. Only topics with a known type (``bag.TOPIC_TYPES``) can be recorded.
-- ``storage`` (string): ``mcap`` (the only storage).
-- ``flush_period`` (double, s): how often the pending chunk and metadata.yaml hit the disk
-  (what a SIGKILL can lose at most); default 0.25.
-
-Subscriptions take raw bytes (``raw=True``) with ``qos.RECORDER_QOS`` for the sampled
-topics and ``AUX_QOS`` (reliable, volatile, same depth) for /clock and /diagnostics; the
-callback only stamps the receive time and appends (rclpy's EventsExecutor: about 2.5x less CPU
-than the SingleThreadedExecutor at 7 kHz; ``EHA_RECORDER_EXECUTOR=single`` switches back).
-SIGINT/SIGTERM: spin until no message arrived for 0.3 s, then finalize the bag and exit 0.
+Parameters: ``bag_path`` (a new directory; relative paths go under ``bags/``; an existing
+path is refused, exit 2, one line; empty: ``rosbag2_<date>-<time>`` as rosbag2 names it),
+``topics`` (default: every sampled topic, /clock, /diagnostics), ``storage`` (``mcap``),
+``flush_period`` (s; what a SIGKILL can lose at most), ``drain_period`` (s), ``run_info``
+(JSON object of strings: what ran, stored as the bag's ``custom_data``).
+SIGINT/SIGTERM: drain until no message arrived for 0.3 s, finalise the bag, exit 0. A write
+error (disk full) stops the recording with one line and exit 1; what was written stays
+readable.
 """
 
-import os
+import json
 import signal
 import sys
 import time
 from pathlib import Path
 
 import rclpy
-from eha_analysis.bag import TOPIC_TYPES, BagError, BagWriter
+from eha_analysis.bag import BagError, BagWriter
+from eha_common.params import COMMON_PARAMS, ParamSpec
+from eha_common.ros_params import declare
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
 from eha_common import qos
-from eha_common import topics as node_io
+from eha_common import topics as T
 
-DEFAULT_TOPICS = [*node_io.SAMPLED_TOPICS, node_io.CLOCK, node_io.DIAGNOSTICS]
-# /clock and /diagnostics: reliable with the recorder's deep queue, but volatile, which matches
-# every reliable publisher (volatile or transient-local, e.g. CLOCK_QOS or a default-QoS
-# diagnostics publisher); a transient-local subscription would refuse volatile publishers.
-AUX_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos.RECORDER_QOS.depth,
-                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+DEFAULT_TOPICS = [*T.SAMPLED_TOPICS, T.CLOCK, T.DIAGNOSTICS]
+
+PARAMS = COMMON_PARAMS + (
+    ParamSpec('bag_path', '', 'Bag directory to create (relative: under bags/; empty: '
+              'rosbag2_<date>-<time>).', read_only=True),
+    ParamSpec('topics', list(DEFAULT_TOPICS), 'Topics to record.', read_only=True),
+    ParamSpec('storage', 'mcap', 'Storage plugin (only mcap).', choices=('mcap',),
+              read_only=True),
+    ParamSpec('flush_period', 0.25, 'Seconds between flushes of the chunk and metadata.yaml '
+              '(what a SIGKILL can lose at most).', min=0.01, max=60.0, read_only=True),
+    ParamSpec('drain_period', 0.01, 'Seconds between two batches taken from the readers.',
+              min=1e-4, max=1.0, read_only=True),
+    ParamSpec('run_info', '{}', 'JSON object: what ran (controller, trajectory, case, mode, '
+              'layout, gains, plant, version), kept as the bag\'s custom_data.',
+              read_only=True),
+)
 
 
 def resolve_bag_path(bag_path, bags_dir='bags'):
@@ -45,53 +58,119 @@ def resolve_bag_path(bag_path, bags_dir='bags'):
     return path if path.is_absolute() else Path(bags_dir) / path
 
 
-def _import_type(msgtype):
-    pkg, _, name = msgtype.split('/')
-    module = __import__(f'{pkg}.msg', fromlist=[name])
-    return getattr(module, name)
-
-
 class Recorder(Node):
-    def __init__(self):
-        super().__init__('recorder')
-        self.declare_parameter('bag_path', '')
-        self.declare_parameter('topics', DEFAULT_TOPICS)
-        self.declare_parameter('storage', 'mcap')
-        self.declare_parameter('flush_period', 0.25)
-        bag_path = self.get_parameter('bag_path').value
-        topics = list(self.get_parameter('topics').value)
-        storage = self.get_parameter('storage').value
-        if storage != 'mcap':
-            raise BagError(f'storage {storage!r} not supported (only mcap)')
-        if not bag_path:
-            bag_path = time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
-        unknown = [t for t in topics if t not in TOPIC_TYPES]
+    def __init__(self, **node_kwargs):
+        super().__init__('recorder', **node_kwargs)
+        p = declare(self, PARAMS)
+        self.params = p
+        topics = list(p['topics'])
+        unknown = [t for t in topics if t not in T.TOPIC_TYPES]
         if unknown:
             raise BagError(f'unknown topic(s) {", ".join(unknown)} (known: '
-                           f'{", ".join(TOPIC_TYPES)})')
-        self.path = resolve_bag_path(bag_path)
-        profiles = {t: qos.RECORDER_QOS if t in node_io.SAMPLED_TOPICS else AUX_QOS
-               for t in topics}
-        self.writer = BagWriter(self.path, {t: TOPIC_TYPES[t] for t in topics}, qos=profiles,
-                                flush_period=self.get_parameter('flush_period').value)
-        self.last_rx = time.monotonic()
+                           f'{", ".join(T.TOPIC_TYPES)})')
+        try:
+            info = json.loads(p['run_info'])
+            if not isinstance(info, dict):
+                raise ValueError('not an object')
+        except ValueError as exc:
+            raise BagError(f'run_info must be a JSON object: {exc}') from None
+        self.path = resolve_bag_path(p['bag_path'] or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))
+        profiles = {t: qos.RECORDER_QOS for t in topics}
+        self.writer = BagWriter(self.path, {t: T.TOPIC_TYPES[t] for t in topics}, qos=profiles,
+                                flush_period=p['flush_period'],
+                                custom_data={k: str(v) for k, v in info.items()})
+        self.ts_ns = int(round(p['control_period'] * 1e9))
         use_sim = self.get_parameter('use_sim_time').value
         clock = self.get_clock()
-        write = self.writer.write
-        now_ns = (lambda: clock.now().nanoseconds) if use_sim else time.time_ns
-        self.subs = []
+        self._now_ns = (lambda: clock.now().nanoseconds) if use_sim else time.time_ns
+        self._subs = []
         for topic in topics:
             conn = self.writer.connections[topic]
 
-            def callback(data, _conn=conn):
-                write(_conn, now_ns(), data)
-            self.subs.append(self.create_subscription(
-                _import_type(TOPIC_TYPES[topic]), topic, callback, profiles[topic], raw=True))
-        self.timer = self.create_timer(0.05, self.writer.maybe_flush)
+            # the batches take the messages (drain); a message an executor takes (parameter
+            # and graph housekeeping) is written here, so none is ever lost
+            def write_one(data, _conn=conn):
+                if self.error is None:
+                    try:
+                        self.writer.write(_conn, self._now_ns(), data)
+                    except BagError as exc:
+                        self._failed(exc)
+            sub = self.create_subscription(qos.message_type(T.TOPIC_TYPES[topic]), topic,
+                                           write_one, qos.RECORDER_QOS, raw=True)
+            self._subs.append((sub, self.writer.connections[topic], topic in T.SAMPLED_TOPICS))
+        self._sampled = [c for _, c, sampled in self._subs if sampled]
+        self._progress = self.create_publisher(JointState, T.RECORDER_PROGRESS,
+                                               qos.control_qos(p['mode']))
+        self._acked = 0
+        self.received = 0
+        self.error = None
+        self.exit_code = 0
+        self.done = False
+        self._next_drain = time.monotonic()
         self.get_logger().info(f'recording {len(topics)} topics to {self.path}')
 
+    # -- draining --------------------------------------------------------------------------
+    def drain(self):
+        """Take every message waiting in the readers, write them, acknowledge; -> count."""
+        if self.error is not None:
+            return 0
+        n = 0
+        now = self._now_ns()
+        write = self.writer.write
+        try:
+            for sub, conn, _ in self._subs:
+                handle = sub.handle
+                while True:
+                    with handle:
+                        taken = handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    write(conn, now, taken[0])
+                    n += 1
+            self.writer.maybe_flush()
+        except BagError as exc:
+            self._failed(exc)
+            return n
+        self.received += n
+        if n:
+            counts = self.writer.counts()
+            held = min(counts.get(c.topic, 0) for c in self._sampled) if self._sampled else 0
+            if held > self._acked:
+                self._acked = held
+                k = held - 1
+                self._progress.publish(T.encode_vector(
+                    T.RECORDER_PROGRESS, k * self.ts_ns / 1e9, (float(held),)))
+        return n
+
+    def _failed(self, exc):
+        self.error = str(exc)
+        self.exit_code = 1
+        self.done = True
+        self.get_logger().error(f'recording stopped: {exc}')
+
+    def hot_timers(self):
+        """The hot loop's schedule for the composed layout: drain every drain_period."""
+        return ((lambda: self._next_drain, self._tick),)
+
+    def _tick(self):
+        self._next_drain = time.monotonic() + self.params['drain_period']
+        self.drain()
+
+    def settle(self, quiet=0.3, timeout=30.0):
+        """Drain until no message arrived for ``quiet`` seconds."""
+        end = time.monotonic() + timeout
+        quiet_since = time.monotonic()
+        while time.monotonic() - quiet_since < quiet and time.monotonic() < end:
+            if self.drain():
+                quiet_since = time.monotonic()
+            time.sleep(0.02)
+
     def finish(self):
-        self.writer.close()
+        try:
+            self.writer.close()
+        except BagError as exc:
+            if self.error is None:
+                self._failed(exc)
         counts = self.writer.counts()
         self.get_logger().info(
             f'closed {self.path}: {sum(counts.values())} messages '
@@ -108,33 +187,28 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, on_signal)
     try:
         node = Recorder()
-    except BagError as exc:
+    except Exception as exc:  # noqa: BLE001 - a bad parameter or path: one line, exit 2
         print(f'recorder: error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    if os.environ.get('EHA_RECORDER_EXECUTOR', 'events') == 'events':
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-    else:
-        executor = rclpy.executors.SingleThreadedExecutor()
+    executor = rclpy.executors.SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while not stop['flag']:
-            executor.spin_once(timeout_sec=0.1)
-        # Drain: keep taking until the queues stayed quiet for 0.3 s.
-        quiet_since = time.monotonic()
-        before = node.writer.count
-        while time.monotonic() - quiet_since < 0.3:
-            executor.spin_once(timeout_sec=0.05)
-            if node.writer.count != before:
-                before = node.writer.count
-                quiet_since = time.monotonic()
+        period = node.params['drain_period']
+        next_hk = time.monotonic()
+        while not stop['flag'] and node.error is None:
+            node.drain()
+            if time.monotonic() >= next_hk:
+                executor.spin_once(timeout_sec=0.0)   # parameters, graph queries
+                next_hk = time.monotonic() + 0.1
+            time.sleep(period)
+        node.settle()
         node.finish()
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return node.exit_code
 
 
 if __name__ == '__main__':

@@ -1,17 +1,15 @@
-"""Canonical scenarios (paper-notes section 4)."""
+"""Canonical scenarios (paper-notes section 4), built from the registry's trajectories and
+cases (eha_common.registry)."""
 
 import math
 from dataclasses import dataclass, field
 
 from eha_plant.disturbance import LumpedDisturbance
 
-TRAJECTORIES = ('vfs', 'ramp')
-CASES = ('case1', 'case2', 'case2-severe')
+from eha_common import registry
 
-FAULT_T0 = 10.0
-FAULT_ALPHA = 10.0
-CF0_CANONICAL = 3.5e-11  # the paper's 3.5e-8 with P_L in MPa, in m^3/(s Pa^0.5)
-CF0_SEVERE = 3.5e-8  # the paper's number read in SI
+TRAJECTORIES = registry.TRAJECTORIES
+CASES = registry.CASE_NAMES
 
 
 @dataclass(frozen=True)
@@ -58,11 +56,11 @@ class Scenario:
 
 
 def get_scenario(trajectory, case):
-    if case not in CASES:
+    if case not in registry.CASES:
         raise ValueError(f'unknown case {case!r} (choose from {CASES})')
+    c = registry.CASES[case]
     fault = None
-    if case == 'case2':
-        fault = FaultSpec(FAULT_T0, FAULT_ALPHA, CF0_CANONICAL)
-    elif case == 'case2-severe':
-        fault = FaultSpec(FAULT_T0, FAULT_ALPHA, CF0_SEVERE)
+    if c.fault == 'leakage':
+        fp = dict(c.fault_parameters)
+        fault = FaultSpec(c.t0, fp['alpha'], fp['cf0'])
     return Scenario(trajectory=trajectory, case=case, fault=fault).validate()

@@ -1,8 +1,17 @@
-"""The system as data: its nodes and the parameter files of each scenario (no ROS imports).
+"""The system's parameters as data (no ROS imports), derived from the block table.
 
-One source for the bringup (``eha run``), the launch file (checked against it by a test)
-and the committed YAML files in ``eha_bringup/config`` (regenerated with
-``python -m eha_bringup.system --write``, checked by a test).
+One source for the in-process engine, the bringup (``eha run``), the launch file and the
+committed YAML files in ``eha_bringup/config`` (regenerated with
+``python -m eha_bringup.system --write``, checked by a test):
+
+- ``plant.yaml``: the control period and the physical parameters (``/**``: every block has
+  the plant model: the plant simulates with it, the others use it as their nominal model);
+- ``gains.yaml``: each gain under the one block that owns it (eha_controller.gain_params);
+- ``scenario_<trajectory>_<case>.yaml``: the plant's scenario settings and the trajectory.
+
+:func:`resolve` merges such sections for one block exactly as rclpy does for a node
+(``/**`` first, then the node's own section, later files win; rows the block does not
+declare are ignored), so the engine and the nodes get the same values.
 """
 
 import argparse
@@ -11,83 +20,97 @@ import sys
 from pathlib import Path
 
 import yaml
+from eha_controller.gain_params import OWNER
 from eha_controller.gains import ControllerGains
 from eha_controller.trajectory import make_trajectory
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 
 from eha_bringup.scenarios import CASES, TRAJECTORIES, get_scenario
-
-
-@dataclasses.dataclass(frozen=True)
-class NodeSpec:
-    package: str
-    executable: str
-    name: str
-    sim_time: bool = True       # lockstep: follows /clock (the plant publishes it)
-
-
-NODES = (
-    NodeSpec('eha_plant', 'plant_node', 'plant', sim_time=False),
-    NodeSpec('eha_observers', 'mismatched_observer_node', 'mismatched_observer'),
-    NodeSpec('eha_observers', 'matched_observer_node', 'matched_observer'),
-    NodeSpec('eha_controller', 'position_loop_node', 'position_loop'),
-    NodeSpec('eha_controller', 'force_loop_node', 'force_loop'),
-)
-RECORDER = NodeSpec('eha_bringup', 'recorder_node', 'recorder')
-
-#: SCHED_FIFO priorities the bringup asks for in real-time mode (critical path first)
-PRIORITIES = {'plant': 60, 'force_loop': 60, 'position_loop': 50, 'mismatched_observer': 50,
-              'matched_observer': 50}
+from eha_common import blocks
 
 #: parameter files every node gets, in order (later files override earlier ones)
 COMMON_FILES = ('plant.yaml', 'gains.yaml')
+ALL = '/**'
 
 
 def scenario_file(trajectory, case):
     return f'scenario_{trajectory}_{case}.yaml'
 
 
-def plant_yaml():
-    p = PlantParameters()
-    return {'/**': {'ros__parameters': {
-        'control_period': 0.001,
-        'plant': {f.name: getattr(p, f.name) for f in dataclasses.fields(p)},
-    }}}
+def plant_sections(params=None, ts=0.001):
+    p = params or PlantParameters()
+    return {ALL: {'control_period': float(ts),
+                  **{f'plant.{f.name}': getattr(p, f.name) for f in dataclasses.fields(p)}}}
 
 
-def gains_yaml():
-    g = ControllerGains()
-    return {'/**': {'ros__parameters': {
-        'gains': {f.name: getattr(g, f.name) for f in dataclasses.fields(g)},
-    }}}
+def gains_sections(gains=None):
+    g = gains or ControllerGains()
+    out = {}
+    for f in dataclasses.fields(g):
+        out.setdefault(OWNER[f.name], {})[f'gains.{f.name}'] = getattr(g, f.name)
+    return {b.name: out[b.name] for b in blocks.BLOCKS if b.name in out}
 
 
-def scenario_yaml(trajectory, case):
-    sc = get_scenario(trajectory, case)
+def scenario_sections(scenario):
+    sc = scenario
     d = sc.disturbance if sc.disturbance is not None else LumpedDisturbance(enabled=False)
     fault = sc.fault
     plant = {
         'duration': float(sc.duration),
         'rk4_substeps': int(sc.substeps),
-        'initial': {'z': float(make_trajectory(trajectory)(0.0).z_d)},
-        'disturbance': {f.name: getattr(d, f.name) for f in dataclasses.fields(d)},
-        'fault': ({'t0': float(fault.t0), 'alpha': float(fault.alpha), 'cf0': float(fault.cf0)}
-                  if fault is not None else {'t0': -1.0}),
+        'initial.z': float(make_trajectory(sc.trajectory)(0.0).z_d),
+        **{f'disturbance.{f.name}': getattr(d, f.name) for f in dataclasses.fields(d)},
+        **({'fault.t0': float(fault.t0), 'fault.alpha': float(fault.alpha),
+            'fault.cf0': float(fault.cf0)} if fault is not None else {'fault.t0': -1.0}),
     }
-    return {
-        '/**': {'ros__parameters': {'control_period': float(sc.Ts)}},
-        'plant': {'ros__parameters': plant},
-        'position_loop': {'ros__parameters': {'trajectory': trajectory}},
-    }
+    return {ALL: {'control_period': float(sc.Ts)}, 'plant': plant,
+            'position_loop': {'trajectory': sc.trajectory}}
+
+
+def run_sections(controller, mode='lockstep'):
+    return {ALL: {'controller': controller, 'mode': mode}}
+
+
+def resolve(block, *section_sets):
+    """{name: value} of every row ``block`` declares: its defaults, then each set's ``/**``
+    and ``block.name`` sections in order."""
+    specs = block.param_specs()
+    values = {s.name: s.default for s in specs}
+    for sections in section_sets:
+        for key in (ALL, block.name):
+            for name, value in sections.get(key, {}).items():
+                if name in values:
+                    spec = next(s for s in specs if s.name == name)
+                    if isinstance(spec.default, float) and isinstance(value, int) \
+                            and not isinstance(value, bool):
+                        value = float(value)
+                    values[name] = value
+    return values
+
+
+def _nest(flat):
+    """{'a.b': 1} -> {'a': {'b': 1}} (the YAML layout ros2 param dump writes)."""
+    out = {}
+    for name, value in flat.items():
+        node = out
+        *path, leaf = name.split('.')
+        for part in path:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return out
+
+
+def to_yaml(sections):
+    return {key: {'ros__parameters': _nest(flat)} for key, flat in sections.items()}
 
 
 def all_files():
     """{file name: YAML text} of every committed parameter file."""
-    files = {'plant.yaml': plant_yaml(), 'gains.yaml': gains_yaml()}
+    files = {'plant.yaml': to_yaml(plant_sections()), 'gains.yaml': to_yaml(gains_sections())}
     for tr in TRAJECTORIES:
         for case in CASES:
-            files[scenario_file(tr, case)] = scenario_yaml(tr, case)
+            files[scenario_file(tr, case)] = to_yaml(scenario_sections(get_scenario(tr, case)))
     header = ('# Generated by `python -m eha_bringup.system --write`; '
               'edit the core, not this file.\n')
     return {name: header + yaml.safe_dump(data, sort_keys=False) for name, data in files.items()}

@@ -39,3 +39,19 @@ class ParamSpec:
 
 class ParameterError(ValueError):
     """A parameter given at start-up is not acceptable."""
+
+
+#: rows every block has
+COMMON_PARAMS = (
+    ParamSpec('mode', 'lockstep', 'Timing mode: lockstep (wait for every input of the step, '
+              'deterministic) or realtime (use the latest inputs at once).',
+              choices=('lockstep', 'realtime'), read_only=True),
+    ParamSpec('control_period', 0.001, 'Control period Ts [s]; stamps are k * Ts.',
+              min=1e-5, max=1.0, read_only=True),
+    ParamSpec('startup.extra_subscribers', 0, 'Readers besides the control chain expected on '
+              'every sampled topic before the first step (1 when a recorder runs): the start '
+              'barrier.', min=0, max=100, read_only=True),
+    ParamSpec('startup.timeout', 30.0, 'Wall-clock seconds to wait for the start barrier '
+              '(every expected reader matched) before giving up with an error naming what is '
+              'missing.', min=0.0, max=3600.0, read_only=True),
+)

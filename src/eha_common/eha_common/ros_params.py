@@ -38,7 +38,7 @@ def validator(build):
     def validate(values):
         try:
             build(values)
-        except ValueError as exc:
+        except (ValueError, TypeError) as exc:
             return str(exc)
         return None
     return validate
@@ -47,53 +47,48 @@ def validator(build):
 def declare(node, specs, validate=None, on_change=None):
     """Declare ``specs`` on ``node``; return {name: value}.
 
-    ``validate(values) -> str | None`` checks a complete candidate set of values (e.g. by
-    building the core dataclass); ``on_change(values)`` applies an accepted live change.
-    Start-up values that fail raise :class:`ParameterError` with the reason.
+    One layer of validation: rclpy's descriptors reject wrong types, out-of-range values
+    and NaN (ranged doubles) and read-only changes, at start-up and live; the pre-set
+    callback adds what they cannot express, the choices of a string row and
+    ``validate(values) -> str | None``, a check of the complete candidate set (e.g. by
+    building the core); ``on_change(values)`` applies an accepted live change from rclpy's
+    post-set callback. Start-up values that fail raise :class:`ParameterError`.
     """
     by_name = {s.name: s for s in specs}
     values = {}
     for s in specs:
-        # integers given for float parameters (YAML "1") are fine: let rclpy coerce them
         try:
             p = node.declare_parameter(s.name, s.default, descriptor(s))
-        except Exception as exc:  # rclpy raises its own exception types for bad overrides
+        except Exception as exc:  # rclpy's own exception types for bad overrides
             raise ParameterError(f'parameter {s.name}: {exc}') from None
-        value = p.value
-        if isinstance(s.default, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        reason = s.check(value)
+        reason = s.check(p.value)
         if reason:
             raise ParameterError(reason)
-        values[s.name] = value
+        values[s.name] = p.value
     if validate is not None:
         reason = validate(values)
         if reason:
             raise ParameterError(reason)
 
-    def callback(params):
+    def check_set(params):
         candidate = dict(values)
         for p in params:
             spec = by_name.get(p.name)
             if spec is None:
                 continue  # use_sim_time and other rclpy parameters
-            value = p.value
-            if isinstance(spec.default, float) and isinstance(value, int) \
-                    and not isinstance(value, bool):
-                value = float(value)
-            reason = spec.check(value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            candidate[p.name] = value
-        if validate is not None:
-            reason = validate(candidate)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        changed = {k: v for k, v in candidate.items() if values.get(k) != v}
-        values.update(candidate)
+            if spec.choices is not None and p.value not in spec.choices:
+                return SetParametersResult(successful=False, reason=spec.check(p.value))
+            candidate[p.name] = p.value
+        reason = validate(candidate) if validate is not None else None
+        return SetParametersResult(successful=reason is None, reason=reason or '')
+
+    def post_set(params):
+        changed = {p.name: p.value for p in params
+                   if p.name in by_name and values.get(p.name) != p.value}
+        values.update(changed)
         if changed and on_change is not None:
             on_change(dict(values))
-        return SetParametersResult(successful=True)
 
-    node.add_on_set_parameters_callback(callback)
+    node.add_on_set_parameters_callback(check_set)
+    node.add_post_set_parameters_callback(post_set)
     return values

@@ -1,8 +1,13 @@
-"""Shell shared by the four blocks downstream of the plant (observers, loops).
+"""The ROS shell of every block downstream of the plant, derived from the block table.
 
-A :class:`SampledNode` subscribes to ``/eha/state`` and to the other blocks' outputs it
-needs, matches them with :class:`~eha_common.step_sync.StepSync` (state of step k with the
-inputs of step k-1), calls the subclass's ``compute`` and publishes its outputs stamped t_k.
+A :class:`SampledNode` for block ``name`` (eha_common.blocks) declares the rows the block
+owns, builds its core, subscribes to ``/eha/state`` and to the other blocks' outputs it reads,
+matches them with :class:`~eha_common.step_sync.StepSync` (state of step k with the inputs
+of step k-1), calls the core's ``compute`` and publishes its outputs stamped t_k.
+
+Start barrier: before its first publication a node waits until every publisher it owns has
+matched every reader the block table expects (plus ``startup.extra_subscribers``, the
+recorder), so with volatile durability no reader misses step 0.
 Malformed or non-finite messages are dropped, counted and warned about (throttled); an
 exception in ``compute`` is logged and counted and never kills the node.
 """
@@ -13,72 +18,61 @@ import traceback
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from eha_common import qos
-from eha_common import topics as node_io
-from eha_common.params import ParameterError, ParamSpec
-from eha_common.ros_params import declare
+from eha_common import blocks, qos
+from eha_common import topics as T
+from eha_common.hot_loop import HotLoop
+from eha_common.params import ParameterError
+from eha_common.ros_params import declare, validator
 from eha_common.step_sync import StepSync
-
-COMMON_PARAMS = (
-    ParamSpec('mode', 'lockstep', 'Timing mode: lockstep (wait for every input of the step, '
-              'deterministic) or realtime (use the latest inputs at once).',
-              choices=('lockstep', 'realtime'), read_only=True),
-    ParamSpec('control_period', 0.001, 'Control period Ts [s]; stamps are k * Ts.',
-              min=1e-5, max=1.0, read_only=True),
-)
 
 
 class SampledNode(Node):
-    """Base class: ``inputs`` maps an input name to its topic (layouts from node_io)."""
+    """The node of a downstream block; ``node_kwargs`` go to rclpy's Node (context, cli_args)."""
 
-    #: input name -> topic; filled by subclasses
-    INPUTS = {}
-    #: topics this node publishes (named vectors)
-    OUTPUTS = ()
-
-    def __init__(self, node_name, specs, validate=None):
-        super().__init__(node_name)
-        self.params = declare(self, COMMON_PARAMS + tuple(specs), validate=validate,
+    def __init__(self, block_name, **node_kwargs):
+        self.block = blocks.block(block_name)
+        super().__init__(self.block.name, **node_kwargs)
+        b = self.block
+        self.params = declare(self, b.param_specs(),
+                              validate=validator(lambda v: b.make_core(v, v['control_period'])),
                               on_change=self._on_params)
-        self.ts = self.params['control_period']
-        self.sync = StepSync({name: len(node_io.LAYOUTS[topic])
-                              for name, topic in self.INPUTS.items()},
-                             lockstep=self.params['mode'] == 'lockstep')
+        p = self.params
+        self.ts = p['control_period']
+        self.lockstep = p['mode'] == 'lockstep'
+        self.core = b.make_core(p, self.ts)
+        lagged = [i for i in b.inputs if i.lag == 1]
+        self.sync = StepSync({i.name: len(T.FIELDS[i.topic]) for i in lagged},
+                             lockstep=self.lockstep)
         self.dropped = 0
         self.compute_errors = 0
-        profile = qos.control_qos(self.params['mode'])
-        self._pubs = {t: self.create_publisher(JointState, t, profile)
-                      for t in self.OUTPUTS}
-        # raw: the nodes decode and encode the CDR themselves (eha_plant.cdr), which is
-        # several times cheaper than rclpy's message objects at 1 kHz
+        self.exit_code = 0
+        self.done = False
+        profile = qos.control_qos(p['mode'])
+        self._pubs = {t: self.create_publisher(JointState, t, profile) for t in b.outputs}
+        extra = p['startup.extra_subscribers']
+        self._expected = {t: len(blocks.readers_of(t)) + extra for t in b.outputs}
+        self._barrier_done = False
+        # raw: the nodes decode and encode the CDR themselves (eha_common.cdr), several
+        # times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
         self.hot_subscriptions = [self.create_subscription(
-            JointState, node_io.STATE, self._on_state, profile, raw=True)]
-        for name, topic in self.INPUTS.items():
+            JointState, T.STATE, self._on_state, profile, raw=True)]
+        for i in lagged:
             self.hot_subscriptions.append(self.create_subscription(
-                JointState, topic, lambda data, n=name, t=topic: self._on_input(n, t, data),
+                JointState, i.topic,
+                lambda data, n=i.name, t=i.topic: self._on_input(n, t, data),
                 profile, raw=True))
-        self.done = False
-        self._diag_pub = self.create_publisher(DiagnosticArray, node_io.DIAGNOSTICS, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
         self.create_timer(1.0, self._publish_diagnostics)
-
-    # -- subclass interface ------------------------------------------------------------
-    def compute(self, k, t, state, prev):
-        """Return {topic: values} for step k; ``prev`` holds the inputs of step k-1."""
-        raise NotImplementedError
-
-    def apply_params(self, values):
-        """Accepted live parameter change: takes effect at the next step."""
 
     # -- callbacks -----------------------------------------------------------------------
     def _on_params(self, values):
         self.params = values
-        self.apply_params(values)
+        self.core.apply(values)
 
     def _drop(self, topic, reason):
         self.dropped += 1
@@ -87,34 +81,60 @@ class SampledNode(Node):
 
     def _on_state(self, data):
         try:
-            ns, state = node_io.decode_state(data)
-        except node_io.BadMessage as exc:
-            self._drop(node_io.STATE, exc)
+            ns, state = T.decode_state(data)
+        except T.BadMessage as exc:
+            self._drop(T.STATE, exc)
             return
         self.sync.add_state(round(ns / self._ts_ns), state)
         self._release()
 
     def _on_input(self, name, topic, data):
         try:
-            ns, values = node_io.decode_vector(topic, data)
-        except node_io.BadMessage as exc:
+            ns, values = T.decode_vector(topic, data)
+        except T.BadMessage as exc:
             self._drop(topic, exc)
             return
         self.sync.add_input(name, round(ns / self._ts_ns), values)
         self._release()
 
+    def unmatched(self):
+        """[(topic, matched, expected)] of this node's publishers still short of readers."""
+        return [(t, self._pubs[t].get_subscription_count(), n)
+                for t, n in self._expected.items() if self._pubs[t].get_subscription_count() < n]
+
+    def _barrier(self):
+        """Wait (once) until every publisher has matched its expected readers."""
+        end = time.monotonic() + self.params['startup.timeout']
+        while True:
+            missing = self.unmatched()
+            if not missing:
+                self._barrier_done = True
+                return True
+            if time.monotonic() > end:
+                text = ', '.join(f'{t} has {m} of {n} readers' for t, m, n in missing)
+                if self.lockstep:
+                    self.get_logger().error(f'start barrier timed out: {text}')
+                    self.exit_code, self.done = 1, True
+                    return False
+                self.get_logger().warn(f'starting without every reader: {text}')
+                self._barrier_done = True
+                return True
+            time.sleep(0.005)
+
     def _release(self):
         for k, state, prev in self.sync.pop_ready():
             t = k * self.ts
             try:
-                outputs = self.compute(k, t, state, prev)
+                outputs = self.core.compute(k, t, state, prev)
             except Exception as exc:  # keep the node alive; the plant's watchdog notices
                 self.compute_errors += 1
                 self.get_logger().error(f'step {k}: {type(exc).__name__}: {exc}',
                                         throttle_duration_sec=1.0)
                 continue
+            if not self._barrier_done and not self._barrier():
+                return
             for topic, values in outputs.items():
-                self._pubs[topic].publish(node_io.encode_vector(topic, t, values))
+                self._pubs[topic].publish(T.encode_vector(topic, t, values))
 
     def _publish_diagnostics(self):
         st = self.sync.stats
@@ -131,83 +151,37 @@ class SampledNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
 
-
-class HotLoop:
-    """Spin a node with a lean wait set on its control-chain subscriptions.
-
-    rclpy's executor rebuilds a wait set of every entity (parameter services, timers, ...)
-    for each callback, a few hundred microseconds per message here; at 1 kHz with several
-    inputs per node that alone exceeds the period. The hot loop waits on the control-chain
-    subscriptions only, takes their messages and calls the same callbacks, and lets the
-    regular executor serve everything else (parameters, services, timers) every
-    ``housekeeping`` seconds. ``deadline()`` may return a monotonic time at which
-    ``on_deadline()`` is due (the real-time plant's tick).
-    """
-
-    def __init__(self, node, subscriptions, housekeeping=0.1):
-        self.node = node
-        self.subs = list(subscriptions)
-        self.housekeeping = housekeeping
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(node)
-        self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
-
-    def spin(self, until=lambda: False, deadline=None, on_deadline=None):
-        context = self.node.context
-        next_hk = time.monotonic()
-        while rclpy.ok(context=context) and not until():
-            try:
-                next_hk = self._spin_once(next_hk, deadline, on_deadline)
-            except (_rclpy.RCLError, ExternalShutdownException):
-                if rclpy.ok(context=context):
-                    raise
-                break  # SIGINT shut the context down between the check and the wait: done
-        self.executor.remove_node(self.node)
-        self.executor.shutdown(timeout_sec=0.0)
-
-    def _spin_once(self, next_hk, deadline, on_deadline):
-        now = time.monotonic()
-        wake = next_hk
-        due = deadline() if deadline is not None else None
-        if due is not None:
-            wake = min(wake, due)
-        ws = self._ws
-        ws.clear_entities()
-        for sub in self.subs:
-            ws.add_subscription(sub.handle)
-        ws.wait(int(max(0.0, wake - now) * 1e9))
-        ready = ws.get_ready_entities('subscription')
-        if ready:
-            for sub in self.subs:
-                if sub.handle.pointer in ready:
-                    with sub.handle:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if taken is not None:
-                        sub.callback(taken[0])
-        now = time.monotonic()
-        if due is not None and now >= due:
-            on_deadline()
-        if now >= next_hk:
-            self.executor.spin_once(timeout_sec=0.0)
-            next_hk = now + self.housekeeping
-        return next_hk
+    # -- spinning ------------------------------------------------------------------------
+    def hot_timers(self):
+        """(due, fire) pairs for the hot loop; none for a sample-driven block."""
+        return ()
 
 
-def run(node_class, args=None):
+def spin(nodes, until=None):
+    """Spin ``nodes`` (one process: one node, or the composed system) with one hot loop."""
+    subs = [s for n in nodes for s in getattr(n, 'hot_subscriptions', ())]
+    timers = [t for n in nodes for t in n.hot_timers()]
+    if until is None:
+        def until():
+            return any(getattr(n, 'done', False) for n in nodes)
+    HotLoop(nodes, subs, timers=timers).spin(until=until)
+
+
+def run(make_node, args=None):
     """``main`` of a node executable (the ros2/examples pattern); exit 2 on bad parameters."""
     code = 0
     try:
         rclpy.init(args=args)
         node = None
         try:
-            node = node_class()
-            if hasattr(node, 'spin_node'):
-                node.spin_node()
-            else:
-                HotLoop(node, node.hot_subscriptions).spin()
+            node = make_node()
+            spin([node])
+            if hasattr(node, 'finish'):
+                node.finish()
             code = getattr(node, 'exit_code', 0)
         except ParameterError as exc:
-            print(f'[{node_class.__name__}] parameter error: {exc}', file=sys.stderr)
+            print(f'[{getattr(make_node, "__name__", "node")}] parameter error: {exc}',
+                  file=sys.stderr)
             code = 2
         finally:
             if node is not None:
@@ -219,3 +193,10 @@ def run(node_class, args=None):
         traceback.print_exc()
         code = 1
     return code
+
+
+def block_main(block_name):
+    """``main(args)`` of the executable of a downstream block."""
+    def main(args=None):
+        return run(lambda: SampledNode(block_name), args)
+    return main

@@ -38,13 +38,19 @@ class TimingStats:
         self._answered.discard(old)  # lockstep never ticks: keep the set bounded too
 
     def command(self, k_cmd, k_now, now):
-        """Command for step k_cmd received while the plant is at step k_now."""
-        t_pub = self._pub_time.get(k_cmd)
-        if t_pub is not None:
-            self._latency.append(now - t_pub)
+        """Command for step k_cmd received while the plant is at step k_now (counted once
+        per step: a duplicate is neither a latency sample nor a step)."""
         if k_cmd == k_now:
+            if k_cmd in self._answered:
+                return
+            t_pub = self._pub_time.get(k_cmd)
+            if t_pub is not None:
+                self._latency.append(now - t_pub)
             self._answered.add(k_cmd)
         elif k_cmd < k_now:
+            t_pub = self._pub_time.get(k_cmd)
+            if t_pub is not None:
+                self._latency.append(now - t_pub)
             self.late += 1
 
     def tick(self, k_next, now, scheduled):

@@ -1,6 +1,7 @@
-"""ROS parameter rows for :class:`~eha_controller.gains.ControllerGains` (``gains.<field>``).
+"""Parameter rows for :class:`~eha_controller.gains.ControllerGains` (``gains.<field>``).
 
-Both loop nodes declare every gain, so one YAML entry under ``/**`` serves the whole system.
+Each gain is declared on exactly the block that uses it (``OWNER``): the position loop owns the
+outer gains, the force loop the inner ones, each observer its kappa. Pure data (no ROS).
 """
 
 import dataclasses
@@ -22,8 +23,8 @@ _DESCRIPTIONS = {
     'k3': 'Force-loop gain k3 [1/s] of eq. (33).',
     'beta_a': 'Actor learning rate beta_a of eq. (34).',
     'beta_c': 'Critic learning rate beta_c of eq. (32).',
-    'kappa1': 'Mismatched observer gain kappa1 [1/s] (eq. 13).',
-    'kappa2': 'Matched observer gain kappa2 [1/s] (eq. 20).',
+    'kappa1': 'Mismatched observer gain kappa1 [1/s] (its bandwidth, eq. 13-14).',
+    'kappa2': 'Matched observer gain kappa2 [1/s] (its bandwidth, eq. 20-21).',
     'n_nodes': 'RBF nodes of the actor and of the critic (eq. 28-34).',
     'centre_min': 'Lowest RBF centre (normalised input units).',
     'centre_max': 'Highest RBF centre (normalised input units).',
@@ -38,18 +39,27 @@ _DESCRIPTIONS = {
     'u_max': 'Valve command saturation [V].',
 }
 
+#: which block uses each gain (the block's node declares it; no other node does)
+OUTER = ('k1', 'gamma1', 'gamma2', 'eta', 'lam', 'theta', 'eta_s', 'nu', 's_floor')
+OBSERVER = {'kappa1': 'mismatched_observer', 'kappa2': 'matched_observer'}
+OWNER = {f.name: ('position_loop' if f.name in OUTER else OBSERVER.get(f.name, 'force_loop'))
+         for f in dataclasses.fields(ControllerGains)}
+
 _RANGES = {'lam': (1e-6, 1.0 - 1e-6), 'theta': (1e-6, 1.0 - 1e-6), 'nu': (1e-6, 1.0 - 1e-6),
            'n_nodes': (1, 10000), 'centre_min': (-1e3, 1e3), 'centre_max': (-1e3, 1e3),
-           'wc0': (-1e6, 1e6), 'wa0': (-1e6, 1e6)}
+           'wc0': (-1e6, 1e6), 'wa0': (-1e6, 1e6), 'kappa1': (1e-6, 1e5), 'kappa2': (1e-6, 1e5)}
 
 #: structural settings: fixed for a run (they size the networks)
 _READ_ONLY = {'n_nodes', 'centre_min', 'centre_max'}
 
 
-def gain_specs():
+def gain_specs(block=None):
+    """The ``gains.*`` rows of ``block`` (every row if None)."""
     defaults = ControllerGains()
     specs = []
     for f in dataclasses.fields(ControllerGains):
+        if block is not None and OWNER[f.name] != block:
+            continue
         value = getattr(defaults, f.name)
         lo, hi = _RANGES.get(f.name, (0.0, 1e9))
         if isinstance(value, bool):
@@ -61,6 +71,7 @@ def gain_specs():
 
 
 def gains_from(values):
-    """Validated ControllerGains from the ``gains.*`` entries of a parameter dict."""
+    """Validated ControllerGains from the ``gains.*`` entries of a parameter dict (the gains
+    a block does not own keep their defaults: it does not use them)."""
     return ControllerGains(**{k.split('.', 1)[1]: v for k, v in values.items()
                               if k.startswith('gains.')}).validate()

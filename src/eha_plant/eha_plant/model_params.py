@@ -1,10 +1,12 @@
-"""ROS parameter rows of the plant's physical parameters (Table 1 + C0), ``plant.*``.
+"""Parameter rows of the plant block (pure data, no ROS) and the physical ``plant.*`` rows.
 
-The plant node simulates with them; the observers and loops use them as their nominal model.
+The plant simulates with ``plant.*`` (Table 1 + C0); the observers and loops use the same rows
+as their nominal model.
 """
 
-from eha_common.params import ParamSpec
+from eha_common.params import COMMON_PARAMS, ParamSpec
 
+from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 
 _T1 = PlantParameters()
@@ -32,3 +34,57 @@ def plant_parameters(values):
     """PlantParameters from the ``plant.*`` entries of a parameter dict (validated)."""
     return PlantParameters(**{k.split('.', 1)[1]: v for k, v in values.items()
                               if k.startswith('plant.')}).validate()
+
+
+_D = LumpedDisturbance()
+
+#: the plant block's rows (eha_common.blocks)
+PLANT_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + (
+    ParamSpec('rk4_substeps', 50, 'RK4 steps per control period (h = Ts / rk4_substeps).',
+              min=1, max=10000, read_only=True),
+    ParamSpec('duration', 30.0, 'Run length [s] of sim time; the node exits 0 at the end. '
+              '0 runs until shut down.', min=0.0, max=1e6, read_only=True),
+    ParamSpec('initial.z', 0.0, 'Initial piston position z(0) [m] (the scenarios use z_d(0)).',
+              min=-10.0, max=10.0, read_only=True),
+    ParamSpec('disturbance.enabled', True, 'Apply the lumped disturbances sigma1 and q_Le.'),
+    ParamSpec('disturbance.friction_amp', _D.friction_amp,
+              'Smoothed Coulomb friction amplitude in sigma1 [N].', min=0.0, max=1e6),
+    ParamSpec('disturbance.friction_vel', _D.friction_vel,
+              'Velocity scale of the tanh friction [m/s].', min=1e-9, max=10.0),
+    ParamSpec('disturbance.load_amp', _D.load_amp, 'Sinusoidal load amplitude in sigma1 [N].',
+              min=0.0, max=1e6),
+    ParamSpec('disturbance.leak_amp', _D.leak_amp, 'Amplitude of the flow disturbance q_Le '
+              '[m^3/s].', min=0.0, max=1e-3),
+    ParamSpec('disturbance.omega', _D.omega, 'Angular frequency of load and q_Le [rad/s].',
+              min=0.0, max=1e4),
+    ParamSpec('fault.cf0', 3.5e-11, 'Leakage fault coefficient Cf0 [m^3/(s Pa^0.5)] (eq. 6).',
+              min=0.0, max=1e-5),
+    ParamSpec('fault.alpha', 10.0, 'Fault evolution rate alpha [1/s] (eq. 6).',
+              min=1e-6, max=1e6),
+    ParamSpec('fault.t0', -1.0, 'Scheduled fault onset T0 [s] of sim time; negative: none '
+              '(use the inject_fault service instead).', min=-1.0, max=1e6),
+    ParamSpec('valve.u_max', 10.0, 'Valve input range [V]: the plant clamps u to +-u_max (a '
+              'real servo valve saturates) and counts and reports every clamp.',
+              min=1e-3, max=1e3),
+    ParamSpec('lockstep.recorder_timeout', 60.0, 'Lockstep: wall-clock seconds the plant waits '
+              'for a lagging recorder (it never runs more than the recorder window ahead of '
+              'the recorder\'s acknowledged step) before stopping with an error.',
+              min=0.01, max=3600.0),
+    ParamSpec('lockstep.wait_for_recorder', False, 'Lockstep: never run more than the '
+              'recorder window ahead of the step the recorder acknowledged on '
+              '/eha/recorder/progress, and wait for it at the end (set when recording).',
+              read_only=True),
+    ParamSpec('lockstep.command_timeout', 5.0, 'Lockstep: wall-clock seconds to wait for the '
+              'command of a step before stopping with an error.', min=0.01, max=3600.0),
+    ParamSpec('startup.settle', 0.5, 'Wall-clock seconds to wait after the graph is complete, '
+              'so every publisher has matched every subscriber.', min=0.0, max=60.0),
+    ParamSpec('realtime.watchdog_periods', 2, 'Realtime: a command older than this many '
+              'periods is stale and the valve is set to 0.', min=1, max=100000),
+    ParamSpec('realtime.max_catchup', 5, 'Realtime: periods the schedule may fall behind and '
+              'catch up; further behind, it restarts from now.', min=0, max=1000),
+    ParamSpec('publish_clock', True, 'Lockstep: publish /clock (sim time).'),
+    ParamSpec('clock_divider', 10, 'Lockstep: publish /clock every this many samples (10: '
+              '100 Hz sim clock at Ts = 1 ms; the nodes stamp and match samples by '
+              'header.stamp, /clock only drives their timers and logs).', min=1, max=100000,
+              read_only=True),
+)

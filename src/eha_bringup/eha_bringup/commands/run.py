@@ -1,7 +1,10 @@
-"""Run one scenario through the five ROS 2 nodes (separate processes) and record it.
+"""Run one scenario through the ROS 2 nodes of the block table and record it.
 
-Example: eha run --controller proposed --trajectory vfs --case case2 --mode lockstep
+Layouts: ``composed`` (default: every node in one process, ``eha_system``; deliveries inside
+a process cost about 15 times less) or ``processes`` (one process per node, as ``ros2 run``
+starts them). Example: eha run --controller proposed --trajectory vfs --case case2
 """
+
 
 import math
 
@@ -9,16 +12,29 @@ import yaml
 from eha_controller.gains import split_assignment
 
 from eha_bringup.commands import UsageError
-from eha_bringup.scenarios import CASES, TRAJECTORIES
+from eha_common import registry
 
-CONTROLLER_CHOICES = ('proposed', 'bsmcdo', 'dbc')
+
+def add_scenario_arguments(p):
+    """--controller, --trajectory, --case with the registry's choices."""
+    p.add_argument('--controller', default=registry.DEFAULT_CONTROLLER,
+                   choices=registry.controller_names())
+    p.add_argument('--trajectory', default=registry.DEFAULT_TRAJECTORY,
+                   choices=registry.TRAJECTORIES)
+    p.add_argument('--case', default=registry.DEFAULT_CASE, choices=registry.CASE_NAMES)
+
+
+def add_system_arguments(p):
+    """--mode and --layout (eha run, eha compare)."""
+    p.add_argument('--mode', default='lockstep', choices=registry.MODES)
+    p.add_argument('--layout', default='composed', choices=registry.LAYOUTS,
+                   help='composed: every node in one process (default, cheapest delivery); '
+                        'processes: one process per node')
 
 
 def add_arguments(p):
-    p.add_argument('--controller', default='proposed', choices=CONTROLLER_CHOICES)
-    p.add_argument('--trajectory', default='vfs', choices=TRAJECTORIES)
-    p.add_argument('--case', default='case1', choices=CASES)
-    p.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'))
+    add_scenario_arguments(p)
+    add_system_arguments(p)
     p.add_argument('--duration', type=float, help='sim seconds (default: the scenario\'s 30 s)')
     p.add_argument('--no-record', action='store_true', help='do not record a bag')
     p.add_argument('--bag', metavar='NAME', help='bag directory name under --bags-dir')
@@ -30,12 +46,9 @@ def add_arguments(p):
 
 
 def known_parameters():
-    """{name: ParamSpec} of every node parameter (for checking --set before starting)."""
-    from eha_controller.position_loop_node import PARAMS as POS
-    from eha_observers.matched_observer_node import PARAMS as MO
-    from eha_observers.mismatched_observer_node import PARAMS as MMO
-    from eha_plant.plant_node import PARAMS as PLANT
-    return {s.name: s for group in (PLANT, MMO, MO, POS) for s in group}
+    """{name: ParamSpec} of every block's parameter (for checking --set before starting)."""
+    from eha_common import blocks
+    return {s.name: s for b in blocks.BLOCKS for s in b.param_specs()}
 
 
 def parse_overrides(pairs):
@@ -74,19 +87,25 @@ def run(args):
     from eha_bringup.bringup import run_scenario
     try:
         outcome = run_scenario(args.controller, args.trajectory, args.case, mode=args.mode,
+                               layout=args.layout,
                                duration=args.duration, record=not args.no_record,
                                bag_name=args.bag, bags_dir=args.bags_dir, overrides=overrides,
                                progress=not args.quiet, domain_id=args.domain_id)
     except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
         raise UsageError(str(exc)) from None
-    print(f'{args.controller} {args.trajectory} {args.case} ({args.mode}): '
+    print(f'{args.controller} {args.trajectory} {args.case} ({args.mode}, {args.layout}): '
           f'{outcome.sim_time:.3f} s sim in {outcome.wall_time:.1f} s wall, exit codes '
           f'{outcome.exit_codes}')
     if outcome.bag_path is not None:
         print(f'bag: {outcome.bag_path}')
         if outcome.returncode == 0:
+            from eha_analysis.bag import BagError
+
             from eha_analysis import scoring
-            score, _ = scoring.score_bag(outcome.bag_path)
+            try:
+                score, _ = scoring.score_bag(outcome.bag_path)
+            except BagError as exc:
+                raise UsageError(f'cannot score {outcome.bag_path}: {exc}') from None
             print(scoring.markdown([score]))
     print(f'logs: {outcome.log_dir}')
     if outcome.message:

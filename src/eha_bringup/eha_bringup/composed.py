@@ -1,0 +1,99 @@
+"""``eha_system``: the composed layout, every block of the table (and optionally the
+recorder) as separate rclpy nodes in one process, spun by one hot loop.
+
+The nodes still exchange every signal over the same topics with the same QoS as in the
+``processes`` layout (Fast DDS delivers inside the participant, about 15 times cheaper than
+between processes), so ``ros2 topic echo``, a recorder in another process or a replacement
+node in another process all still see and can take part (``--exclude force_loop`` leaves
+the force loop to another process). Parameters come from the process's ``--ros-args`` like
+a component container's: ``--params-file`` sections by node name, ``-p`` for all nodes.
+
+    ros2 run eha_bringup eha_system [--record] [--exclude BLOCK ...] --ros-args
+        --params-file plant.yaml --params-file gains.yaml --params-file scenario.yaml
+
+Exits when the plant's run is over (the recorder, if any, drains and finalises its bag
+first) with the highest exit code of its nodes; 2 for a bad parameter.
+"""
+
+import argparse
+import signal
+import sys
+import traceback
+
+import rclpy
+from eha_analysis.bag import BagError
+from eha_common.params import ParameterError
+from eha_common.sampled_node import SampledNode, spin
+from eha_plant.plant_node import PlantNode
+from rclpy.executors import ExternalShutdownException
+
+from eha_bringup.recorder_node import Recorder
+from eha_common import blocks
+
+
+def make_nodes(record=False, exclude=()):
+    nodes = []
+    for b in blocks.BLOCKS:
+        if b.name in exclude:
+            continue
+        nodes.append(PlantNode() if b is blocks.PLANT else SampledNode(b.name))
+    if record:
+        nodes.append(Recorder())
+    return nodes
+
+
+def main(argv=None):
+    argv = list(sys.argv if argv is None else argv)
+    ap = argparse.ArgumentParser(prog='eha_system', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--record', action='store_true', help='run the recorder in this process')
+    ap.add_argument('--exclude', nargs='*', default=[], choices=[b.name for b in blocks.BLOCKS],
+                    metavar='BLOCK', help='blocks another process provides')
+    code = 0
+    nodes = []
+    stop = {'flag': False}
+
+    def on_signal(signum, _frame):
+        stop['flag'] = True
+    try:
+        # own signal handling: on SIGINT the loop ends, the recorder drains and finalises
+        rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        args = ap.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+        try:
+            nodes = make_nodes(args.record, args.exclude)
+            plant = next((n for n in nodes if isinstance(n, PlantNode)), None)
+            recorder = next((n for n in nodes if isinstance(n, Recorder)), None)
+            import os
+            if os.environ.get('EHA_PROFILE'):
+                import cProfile
+                pr = cProfile.Profile()
+                pr.enable()
+                spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
+                pr.disable()
+                pr.dump_stats(os.environ['EHA_PROFILE'])
+            else:
+                spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
+            if recorder is not None:
+                recorder.settle()
+                recorder.finish()
+            if plant is not None:
+                plant.finish()
+            code = max((getattr(n, 'exit_code', 0) for n in nodes), default=0)
+        except (ParameterError, BagError) as exc:
+            print(f'[eha_system] error: {exc}', file=sys.stderr)
+            code = 2
+        finally:
+            for n in nodes:
+                n.destroy_node()
+            rclpy.try_shutdown()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        traceback.print_exc()
+        code = 1
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

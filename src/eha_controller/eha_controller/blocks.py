@@ -1,0 +1,74 @@
+"""The two loop blocks of the block table (eha_common.blocks): cores and parameter rows.
+
+Position loop, step k: r_k = z_d(t_k) and its derivatives, then the desired force alpha2_k
+(NTSMC eq. 11/15 for ``proposed``, the outer halves of DBC and BSMCDO otherwise) from y_k, r_k
+and sigma1_hat_{k-1}. Force loop, step k: the valve command u_k (actor-critic eq. 31-34 for
+``proposed``, the inner halves of the baselines otherwise) from y_k, the position loop's
+output of step k-1 and sigma2_hat_{k-1}, saturated at +-gains.u_max. A controller that does
+not use the observers (registry ``uses_observers``) receives 0 estimates, in the engine and
+in the nodes alike (both call these cores).
+"""
+
+from eha_common.params import COMMON_PARAMS, ParamSpec
+from eha_plant.model_params import PLANT_MODEL_PARAMS, plant_parameters
+
+from eha_common import registry
+from eha_common import topics as T
+from eha_controller.gain_params import gain_specs, gains_from
+from eha_controller.ntsmc import OuterOutput
+from eha_controller.trajectory import make_trajectory
+
+_CONTROLLER = ParamSpec(
+    'controller', registry.DEFAULT_CONTROLLER,
+    'Controller: ' + ', '.join(f'{c.name} ({c.label})' for c in registry.controllers().values())
+    + '.', choices=registry.controller_names(), read_only=True)
+
+POSITION_LOOP_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + gain_specs('position_loop') + (
+    _CONTROLLER,
+    ParamSpec('trajectory', registry.DEFAULT_TRAJECTORY, 'Reference trajectory (Section 4.1).',
+              choices=registry.TRAJECTORIES, read_only=True),
+)
+FORCE_LOOP_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + gain_specs('force_loop') + (
+    _CONTROLLER,)
+
+
+class _LoopCore:
+    HALF = 0                      # 0: outer, 1: inner
+
+    def __init__(self, values, ts):
+        entry = registry.controller(values['controller'])
+        self.uses_observers = entry.uses_observers
+        self.law = entry.classes()[self.HALF](gains_from(values), plant_parameters(values), ts)
+
+    def apply(self, values):
+        # the laws read .gains and .params at every step: the change applies at the next
+        self.law.gains = gains_from(values)
+        self.law.params = plant_parameters(values)
+
+    def _estimate(self, values):
+        return values[0] if self.uses_observers else 0.0
+
+
+class PositionLoopCore(_LoopCore):
+    HALF = 0
+
+    def __init__(self, values, ts):
+        super().__init__(values, ts)
+        self.trajectory = make_trajectory(values['trajectory'])
+
+    def compute(self, k, t, state, prev):
+        z, v, f = state
+        ref = self.trajectory(t)
+        out = self.law.step(t, z, v, f, ref, self._estimate(prev['sigma1']))
+        return {T.REFERENCE: tuple(ref),
+                T.DESIRED_FORCE: (out.alpha2, out.alpha2_dot, out.s, out.e1)}
+
+
+class ForceLoopCore(_LoopCore):
+    HALF = 1
+
+    def compute(self, k, t, state, prev):
+        z, v, f = state
+        out = self.law.step(t, z, v, f, OuterOutput(*prev['desired']),
+                            self._estimate(prev['sigma2']))
+        return {T.COMMAND: (out.u, out.e3, out.wa_norm, out.wc_norm)}
