@@ -4,12 +4,28 @@ from eha_analysis.metrics import rms, tracking_metrics
 from eha_bringup.engine import run_in_process
 from eha_bringup.scenarios import get_scenario
 
-# Bounds (mm) on the vfs reference (10 mm amplitude) over 3 s, case 1. The proposed NTSMC
-# with k1 = 50 N of switching gain dominates every residual (|sigma1_tilde + e3| < k1), so it
-# holds s ~ 0 and tracks to micrometres. The baselines' position stiffness is soft in SI
-# (DBC: k1 k2 = 1000 N/m, BSMCDO: eta k2 = 200 N/m), so force-loop residuals of a few N
-# give errors of several mm; bounded well below the 10 mm amplitude x 2.5 is the check.
-BOUNDS = {'proposed': 0.05, 'bsmcdo': 15.0, 'dbc': 25.0}
+# Tracking is judged against a piston that never moves (z = z_d(0)), on the same window: its
+# error is computed from the reference itself, so a dead or stuck controller scores 1.0.
+# Measured ratios erms / erms_motionless (case 1, current gains):
+#   ramp, 0-5 s:  proposed 0.0014, BSMCDO 0.178, DBC 0.139
+#   vfs,  0-3 s:  proposed 1.0e-4, BSMCDO 0.915, DBC 1.60
+# The baselines' position stiffness is soft in SI (DBC: k1 k2 = 1000 N/m, BSMCDO:
+# eta k2 = 200 N/m), so on the vfs reference (10 mm amplitude, 0.25-0.5 Hz) force-loop
+# residuals of a few N leave them no better than a motionless piston (DBC worse, also over
+# 30 s; BSMCDO about equal): there the ratio says nothing about them and only the proposed
+# controller is bounded. The ramp is where a baseline can be told from a dead one, so the
+# baselines are bounded there (margin about 1.7x over the measured ratio).
+RAMP_RATIO = {'proposed': 0.005, 'bsmcdo': 0.3, 'dbc': 0.25}
+VFS_RATIO_PROPOSED = 1e-3
+
+
+def _ratio(t, z, z_d, n):
+    """erms of z - z_d over the first n samples / erms of a motionless piston (z = z_d(0))."""
+    t, z, z_d = t[:n], z[:n], z_d[:n]
+    erms = tracking_metrics(t, z - z_d)['full']['erms']
+    still = tracking_metrics(t, z_d[0] - z_d)['full']['erms']
+    assert still > 1.0  # mm: the window is long enough for the reference to move
+    return erms / still
 
 
 @pytest.fixture(scope='module')
@@ -18,12 +34,32 @@ def vfs5():
     return {c: run_in_process(c, sc, duration=5.0) for c in ('dbc', 'bsmcdo', 'proposed')}
 
 
+@pytest.fixture(scope='module')
+def ramp5():
+    sc = get_scenario('ramp', 'case1')
+    return {c: run_in_process(c, sc, duration=5.0) for c in ('dbc', 'bsmcdo', 'proposed')}
+
+
 @pytest.mark.parametrize('controller', ['proposed', 'bsmcdo', 'dbc'])
-def test_each_controller_tracks_vfs(vfs5, controller):
-    r = vfs5[controller]
-    m = tracking_metrics(r.t[:3000], r.e[:3000])
-    assert m['full']['erms'] < BOUNDS[controller]
+def test_each_controller_beats_a_motionless_piston_on_ramp(ramp5, controller):
+    r = ramp5[controller]
+    assert _ratio(r.t, r.z, r.z_d, 5000) < RAMP_RATIO[controller]
     assert np.all(np.isfinite(r.u)) and np.max(np.abs(r.u)) <= 10.0
+
+
+def test_proposed_beats_a_motionless_piston_on_vfs(vfs5):
+    r = vfs5['proposed']
+    assert _ratio(r.t, r.z, r.z_d, 3000) < VFS_RATIO_PROPOSED
+    for r in vfs5.values():
+        assert np.all(np.isfinite(r.u)) and np.max(np.abs(r.u)) <= 10.0
+
+
+def test_a_motionless_piston_fails_the_bounds(ramp5, vfs5):
+    # the check itself: a run whose piston stays at z_d(0) scores exactly 1
+    for runs, n in ((ramp5, 5000), (vfs5, 3000)):
+        r = runs['dbc']
+        assert _ratio(r.t, np.full_like(r.z, r.z_d[0]), r.z_d, n) == pytest.approx(1.0)
+    assert max(RAMP_RATIO.values()) < 1.0 and VFS_RATIO_PROPOSED < 1.0
 
 
 def test_ordering_vfs_case1(vfs5):
