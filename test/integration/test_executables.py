@@ -1,6 +1,6 @@
-"""ros2run's rule for every executable, the launch file and the committed parameter files."""
+"""ros2run's rule for every executable of the block table (plus the recorder, the composed
+system and the eha tool) and the committed parameter files."""
 
-import ast
 import os
 import subprocess
 import sys
@@ -10,9 +10,12 @@ import pytest
 from ament_index_python.packages import get_package_prefix
 
 from eha_bringup import system
+from eha_common import blocks
 
 ROOT = Path(__file__).resolve().parents[2]
-EXECUTABLES = [(s.package, s.executable) for s in (*system.NODES, system.RECORDER)]
+#: every executable a user can `ros2 run`: each block's, the recorder's, the composed system
+EXECUTABLES = [(b.package, b.executable) for b in (*blocks.BLOCKS, blocks.RECORDER)] + \
+    [('eha_bringup', 'eha_system')]
 
 
 def _path(package, exe):
@@ -43,26 +46,46 @@ def test_node_executable_resolves_starts_and_rejects_bad_parameters(package, exe
     assert 'Traceback' not in out
 
 
-@pytest.mark.parametrize('value', ['nope', 'nan'])
-def test_unknown_controller_and_non_finite_gain_refused_at_start(value):
-    path = _path('eha_controller', 'force_loop_node')
-    arg = f'controller:={value}' if value == 'nope' else f'gains.k1:={value}'
-    res = subprocess.run([str(path), '--ros-args', '-p', arg], capture_output=True, text=True,
-                         timeout=60, env={**os.environ, 'ROS_DOMAIN_ID': '231'})
+def test_the_table_names_distinct_executables_and_nodes():
+    names = [b.name for b in (*blocks.BLOCKS, blocks.RECORDER)]
+    exes = [(b.package, b.executable) for b in (*blocks.BLOCKS, blocks.RECORDER)]
+    assert len(set(names)) == len(names) and len(set(exes)) == len(exes)
+    assert blocks.PLANT in blocks.BLOCKS and blocks.PLANT not in blocks.DOWNSTREAM
+
+
+#: (executable's block, parameter) pairs a node must refuse at start: an unknown controller,
+#: and a non-finite value of a gain on the one node that owns (declares) it
+REFUSED = [('force_loop', 'controller:=nope', 'controller'),
+           ('position_loop', 'controller:=nope', 'controller'),
+           ('position_loop', 'gains.k1:=nan', 'k1'),
+           ('force_loop', 'gains.k3:=nan', 'k3'),
+           ('mismatched_observer', 'gains.kappa1:=nan', 'kappa1'),
+           ('matched_observer', 'gains.kappa2:=nan', 'kappa2')]
+
+
+@pytest.mark.parametrize('name,arg,word', REFUSED)
+def test_unknown_controller_and_non_finite_gain_refused_at_start(name, arg, word):
+    b = blocks.block(name)
+    res = subprocess.run([str(_path(b.package, b.executable)), '--ros-args', '-p', arg],
+                         capture_output=True, text=True, timeout=60,
+                         env={**os.environ, 'ROS_DOMAIN_ID': '231'})
     assert res.returncode == 2, res.stdout + res.stderr
-    assert ('controller' in res.stderr) or ('k1' in res.stderr), res.stderr
+    assert word in res.stderr, res.stderr
+    assert 'Traceback' not in res.stdout + res.stderr
 
 
-def test_launch_file_names_every_node_and_parameter_file():
-    src = (ROOT / 'src/eha_bringup/launch/eha.launch.py').read_text()
-    tree = ast.parse(src)
-    consts = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)}
-    for spec in (*system.NODES, system.RECORDER):
-        assert {spec.package, spec.executable, spec.name} <= consts, spec
-    for f in system.COMMON_FILES:
-        assert f in consts, f
-    assert "f'scenario_{trajectory}_{case}.yaml'" in src
-    assert system.scenario_file('{trajectory}', '{case}') == 'scenario_{trajectory}_{case}.yaml'
+def test_each_gain_is_declared_only_by_its_owner():
+    """A gain is a parameter of exactly one block (the one whose core uses it)."""
+    from eha_controller.gain_params import OWNER
+    declared = {b.name: {s.name for s in b.param_specs()} for b in blocks.BLOCKS}
+    for gain, owner in OWNER.items():
+        holders = [n for n, rows in declared.items() if f'gains.{gain}' in rows]
+        assert holders == [owner], (gain, holders)
+    assert {'gains.kappa1'} == {r for r in declared['mismatched_observer']
+                                if r.startswith('gains.')}
+    assert {'gains.kappa2'} == {r for r in declared['matched_observer']
+                                if r.startswith('gains.')}
+    assert not any(r.startswith('gains.') for r in declared['plant'])
 
 
 def test_committed_parameter_files_match_the_core():
