@@ -1,14 +1,21 @@
 """Wall time of the numerical core: one plant step, one 30 s scenario, the full table.
 
-    source tools/env.sh && python bench/bench_core.py [--no-table]
+    source tools/env.sh && python bench/bench_core.py [--no-table] [--repeat N]
+
+The numba kernels (plant RK4, actor-critic network) are loaded from numba's on-disk cache
+(compiled once per source change); their first calls in a process are timed separately, so
+the scenario times are those of a warm process. Each scenario is run --repeat times and the
+fastest run is printed (the others are noise from a shared machine).
 """
 
 import argparse
 import time
 
+import numpy as np
 from eha_bringup.commands.sim import format_tables, run_table
 from eha_bringup.engine import run_in_process
 from eha_bringup.scenarios import get_scenario
+from eha_controller.actor_critic import _network
 from eha_controller.gains import ControllerGains
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.plant import JIT, EHAPlant
@@ -17,18 +24,30 @@ from eha_plant.plant import JIT, EHAPlant
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--no-table', action='store_true')
+    ap.add_argument('--repeat', type=int, default=3)
     args = ap.parse_args()
     plant = EHAPlant(disturbance=LumpedDisturbance())
+    t0 = time.perf_counter()
     plant.step(0.0, 1e-3)  # compile / load the cached kernel
+    t1 = time.perf_counter()
+    w = np.full(25, 1.0)
+    _network(w, w, w, 0.0, 0.0, 0.0, 0.25, 1e-3, 5.5, 23.0)
+    t2 = time.perf_counter()
+    print(f'first calls (numba start-up and cache load): plant {t1 - t0:.3f} s, '
+          f'actor-critic {t2 - t1:.3f} s (jit={JIT})')
     n = 5000
     t0 = time.perf_counter()
     for _ in range(n):
         plant.step(0.01, 1e-3)
     print(f'plant step (50 RK4 substeps, jit={JIT}): {(time.perf_counter() - t0) / n * 1e6:.1f} us')
     for controller in ('proposed', 'bsmcdo', 'dbc'):
-        t0 = time.perf_counter()
-        run_in_process(controller, get_scenario('vfs', 'case2'))
-        print(f'one 30 s scenario ({controller}, vfs, case2): {time.perf_counter() - t0:.2f} s')
+        times = []
+        for _ in range(max(1, args.repeat)):
+            t0 = time.perf_counter()
+            run_in_process(controller, get_scenario('vfs', 'case2'))
+            times.append(time.perf_counter() - t0)
+        print(f'one 30 s scenario ({controller}, vfs, case2): {min(times):.2f} s '
+              f'(fastest of {len(times)})')
     if not args.no_table:
         t0 = time.perf_counter()
         results = run_table(ControllerGains(), None, workers=2)
