@@ -1,53 +1,218 @@
 """Benchmark of the distributed system (issue #3): prints numbers, asserts nothing.
 
-For one scenario (proposed, vfs, case1; 30 s by default), with and without the recorder:
-- lockstep: steps per second and speed versus real time;
-- realtime at 1 kHz: period jitter p50/p99, state-to-command latency p50/p99, late and
-  missed commands, watchdog trips and the fraction of periods on time.
-The numbers come from the plant's closing ``timing:`` log line (the same statistics it
-publishes on /diagnostics).
+One run, one machine, one scenario (proposed, vfs, case1; 30 s of sim time per run by
+default), the matrix layout (composed, processes) x mode (lockstep, realtime) x recorder
+(off, on):
+- lockstep: steps per second, speed versus real time, total wall time of the run (start-up
+  and shutdown included);
+- realtime at 1 kHz: fraction of periods on time, period jitter p50/p99, state-to-command
+  latency p50/p99, late and missed commands, watchdog trips;
+- both: samples kept in the bag (recorder on; of the plant's steps, per sampled topic, the
+  worst one) and the processes' exit codes.
+The timing numbers come from the plant's closing ``timing:`` log line (the same statistics it
+publishes on /diagnostics): ``plant.log`` in the processes layout, ``system.log`` in the
+composed one. The machine state (nproc, load average, CPU model) is printed first, a
+markdown table for the README last.
 
-Run: ./eha --help >/dev/null && source tools/env.sh && python bench/bench_nodes.py [--duration S]
+Run: ./eha --help >/dev/null && source tools/env.sh && python bench/bench_nodes.py
+     [--duration S] [--only layout=composed] [--only mode=realtime,recorder=on]
 """
 
 import argparse
+import os
+import platform
 import tempfile
+import time
+from pathlib import Path
 
+from eha_analysis.bag import message_counts, missing_samples
 from eha_bringup.bringup import run_scenario
 
-KEYS = ('steps', 'wall_time', 'speed_factor', 'on_time_fraction', 'period_jitter_p50_us',
-        'period_jitter_p99_us', 'latency_p50_us', 'latency_p99_us', 'late_commands',
-        'missed_commands', 'watchdog_trips')
+LAYOUTS = ('composed', 'processes')
+MODES = ('lockstep', 'realtime')
+RECORDERS = ('off', 'on')
 
 
-def timing(outcome):
-    for line in reversed((outcome.log_dir / 'plant.log').read_text().splitlines()):
+def machine_state():
+    model = ''
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = os.getloadavg()
+    return {'nproc': os.cpu_count(), 'load': load, 'cpu': model or platform.processor(),
+            'kernel': platform.release()}
+
+
+def print_machine(label):
+    m = machine_state()
+    print(f'{label}: nproc={m["nproc"]}, load average (1/5/15 min) '
+          f'{m["load"][0]:.2f} {m["load"][1]:.2f} {m["load"][2]:.2f}, CPU: {m["cpu"]}, '
+          f'kernel {m["kernel"]}', flush=True)
+    return m
+
+
+def timing(outcome, layout):
+    log = Path(outcome.log_dir) / ('system.log' if layout == 'composed' else 'plant.log')
+    try:
+        lines = log.read_text(errors='replace').splitlines()
+    except OSError:
+        return {}
+    for line in reversed(lines):
         if 'timing: ' in line:
-            return dict(kv.split('=', 1) for kv in line.split('timing: ', 1)[1].split())
+            return dict(kv.split('=', 1) for kv in line.split('timing: ', 1)[1].split()
+                        if '=' in kv)
     return {}
 
 
+def log_tail(outcome, n=15):
+    out = []
+    for p in sorted(Path(outcome.log_dir).glob('*.log')):
+        try:
+            lines = p.read_text(errors='replace').splitlines()[-n:]
+        except OSError:
+            continue
+        out.append(f'--- {p.name} (last {len(lines)} lines)')
+        out.extend(lines)
+    return '\n'.join(out)
+
+
+def num(tm, key):
+    try:
+        return float(tm[key])
+    except (KeyError, ValueError):
+        return float('nan')
+
+
+def parse_only(specs):
+    """--only 'layout=composed,mode=realtime' (repeatable) -> {key: set of values}."""
+    keep = {}
+    for spec in specs or ():
+        for item in spec.split(','):
+            key, _, value = item.partition('=')
+            key = key.strip()
+            if key not in ('layout', 'mode', 'recorder'):
+                raise SystemExit(f'--only: unknown key {key!r} (layout, mode, recorder)')
+            keep.setdefault(key, set()).add(value.strip())
+    return keep
+
+
+def bag_kept(outcome, steps):
+    """(kept, steps, worst topic, counts) or None without a bag."""
+    if outcome.bag_path is None:
+        return None
+    try:
+        missing = missing_samples(outcome.bag_path, steps)
+        counts = message_counts(outcome.bag_path)
+    except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not fail
+        return ('error', steps, f'{type(exc).__name__}: {exc}', {})
+    worst = max(missing, key=missing.get) if missing else ''
+    return (steps - missing.get(worst, 0), steps, worst, counts)
+
+
+def fmt(x, spec='.0f'):
+    return 'n/a' if x != x else format(x, spec)   # NaN -> n/a
+
+
+def run_row(layout, mode, rec, duration, out):
+    name = f'{layout}_{mode}_rec-{rec}'
+    o = run_scenario('proposed', 'vfs', 'case1', mode=mode, layout=layout, duration=duration,
+                     record=(rec == 'on'), bags_dir=out, bag_name=name, progress=False)
+    tm = timing(o, layout)
+    steps = int(num(tm, 'steps')) if tm.get('steps') else 0
+    row = {'layout': layout, 'mode': mode, 'recorder': rec, 'outcome': o, 'timing': tm,
+           'steps': steps, 'kept': bag_kept(o, steps) if rec == 'on' else None}
+    head = (f'{layout:9s} {mode:8s} recorder {rec:3s} rc={o.returncode} '
+            f'exit codes {o.exit_codes}')
+    if mode == 'lockstep':
+        wall = num(tm, 'wall_time')
+        body = (f'{fmt(steps / wall if wall == wall and wall > 0 else float("nan"))} steps/s, '
+                f'{fmt(num(tm, "speed_factor"), ".2f")}x real time, '
+                f'run wall time {o.wall_time:.1f} s (start-up/shutdown incl.)')
+    else:
+        body = (f'on time {fmt(num(tm, "on_time_fraction"), ".4f")}, '
+                f'jitter p50/p99 {fmt(num(tm, "period_jitter_p50_us"))}/'
+                f'{fmt(num(tm, "period_jitter_p99_us"))} us, '
+                f'latency p50/p99 {fmt(num(tm, "latency_p50_us"))}/'
+                f'{fmt(num(tm, "latency_p99_us"))} us, late {tm.get("late_commands", "n/a")}, '
+                f'missed {tm.get("missed_commands", "n/a")}, '
+                f'watchdog trips {tm.get("watchdog_trips", "n/a")}, '
+                f'run wall time {o.wall_time:.1f} s')
+    kept = row['kept']
+    if kept is not None:
+        body += f', bag kept {kept[0]}/{kept[1]} samples'
+        if kept[0] != kept[1]:
+            body += f' (worst topic {kept[2]})'
+    print(f'{head}: {body}', flush=True)
+    if o.returncode:
+        msg = '\n'.join((o.message or '').splitlines()[:15])
+        print(f'  FAILED: {msg}\n  log dir {o.log_dir}\n{log_tail(o)}', flush=True)
+    if not tm:
+        print(f'  (no timing: line in the plant log; log dir {o.log_dir})', flush=True)
+    return row
+
+
+def table(rows, duration, machine):
+    lines = [f'proposed / vfs / case1, {duration:g} s of sim time per run; nproc '
+             f'{machine["nproc"]}, load average at start {machine["load"][0]:.2f}, '
+             f'{machine["cpu"]}', '',
+             '| layout | mode | recorder | steps/s | speed | run wall [s] | on time | '
+             'jitter p50/p99 [us] | latency p50/p99 [us] | late | missed | watchdog | '
+             'bag kept | exit |',
+             '|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|']
+    for r in rows:
+        tm, o = r['timing'], r['outcome']
+        wall = num(tm, 'wall_time')
+        if r['mode'] == 'lockstep':
+            sps = fmt(r['steps'] / wall) if wall == wall and wall > 0 else 'n/a'
+            speed = f'{fmt(num(tm, "speed_factor"), ".2f")}x'
+            rt = ['', '', '', '', '', '']
+        else:
+            sps, speed = '', ''
+            rt = [fmt(num(tm, 'on_time_fraction'), '.4f'),
+                  f'{fmt(num(tm, "period_jitter_p50_us"))} / '
+                  f'{fmt(num(tm, "period_jitter_p99_us"))}',
+                  f'{fmt(num(tm, "latency_p50_us"))} / {fmt(num(tm, "latency_p99_us"))}',
+                  tm.get('late_commands', 'n/a'), tm.get('missed_commands', 'n/a'),
+                  tm.get('watchdog_trips', 'n/a')]
+        kept = r['kept']
+        kept_s = '-' if kept is None else f'{kept[0]} / {kept[1]}'
+        bad = ' '.join(f'{k}={v}' for k, v in o.exit_codes.items() if v != 0)
+        why = bad or ((o.message or '').splitlines() or [''])[0][:40]
+        exit_s = 'ok' if o.returncode == 0 else f'rc={o.returncode} ({why})'
+        lines.append(f'| {r["layout"]} | {r["mode"]} | {r["recorder"]} | {sps} | {speed} | '
+                     f'{o.wall_time:.1f} | ' + ' | '.join(str(x) for x in rt) +
+                     f' | {kept_s} | {exit_s} |')
+    return '\n'.join(lines)
+
+
 def main():
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument('--duration', type=float, default=30.0)
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--duration', type=float, default=30.0, help='sim time per run [s]')
+    ap.add_argument('--only', action='append', metavar='KEY=VALUE[,KEY=VALUE]',
+                    help='keep only these rows (layout, mode, recorder; repeatable)')
     args = ap.parse_args()
+    keep = parse_only(args.only)
     out = tempfile.mkdtemp(prefix='eha-bench-')
-    print(f'proposed vfs case1, {args.duration:g} s of sim time per run (bags in {out})')
-    for mode in ('lockstep', 'realtime'):
-        for record in (False, True):
-            o = run_scenario('proposed', 'vfs', 'case1', mode=mode, duration=args.duration,
-                             record=record, bags_dir=out, bag_name=f'{mode}_rec{int(record)}',
-                             progress=False)
-            tm = timing(o)
-            head = f'{mode:8s} recorder {"on " if record else "off"} rc={o.returncode}'
-            if o.returncode:
-                head += f' {o.exit_codes} {o.message.splitlines()[0] if o.message else ""}'
-            if mode == 'lockstep':
-                steps, wall = float(tm.get('steps', 'nan')), float(tm.get('wall_time', 'nan'))
-                print(f'{head}: {steps / wall:.0f} steps/s, {float(tm["speed_factor"]):.2f}x '
-                      f'real time (run incl. start-up/shutdown {o.wall_time:.1f} s)')
-            else:
-                print(f'{head}: ' + ', '.join(f'{k}={tm.get(k)}' for k in KEYS))
+    machine = print_machine('machine')
+    print(f'proposed vfs case1, {args.duration:g} s of sim time per run (bags in {out})',
+          flush=True)
+    rows = []
+    t0 = time.monotonic()
+    for layout in LAYOUTS:
+        for mode in MODES:
+            for rec in RECORDERS:
+                sel = {'layout': layout, 'mode': mode, 'recorder': rec}
+                if any(sel[k] not in v for k, v in keep.items()):
+                    continue
+                rows.append(run_row(layout, mode, rec, args.duration, out))
+    print_machine(f'machine at the end ({time.monotonic() - t0:.0f} s)')
+    print()
+    print(table(rows, args.duration, machine))
 
 
 if __name__ == '__main__':
