@@ -271,18 +271,12 @@ class System:
         self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix='eha-run-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         recording = self.bag_path is not None
-        sections = {'/**': {**self.overrides, 'mode': mode, 'controller': controller,
-                            'startup.extra_subscribers': 1 if recording else 0},
-                    'plant': {'duration': self.duration,
-                              'lockstep.wait_for_recorder': recording and mode == 'lockstep',
-                              **(plant_overrides or {})}}
-        if mode == 'lockstep':
-            for b in (*blocks.BLOCKS, blocks.RECORDER):
-                if b.sim_time:
-                    sections.setdefault(b.name, {})['use_sim_time'] = True
-        if recording:
-            sections.setdefault('recorder', {}).update(
-                bag_path=str(self.bag_path), run_info=json.dumps(self.run_info()))
+        self._plant_overrides = dict(plant_overrides or {})
+        sections = system.run_overrides(controller, mode, duration=self.duration,
+                                        record=recording, bag_path=self.bag_path,
+                                        run_info=self.run_info() if recording else None,
+                                        overrides=self.overrides,
+                                        plant_overrides=self._plant_overrides)
         over_file = self.log_dir / 'overrides.yaml'
         over_file.write_text(yaml.safe_dump(system.to_yaml(sections)))
         self.param_files.append(over_file)
@@ -320,27 +314,25 @@ class System:
         self.lease = DomainLease(self._domain_arg)
         self.domain_id = self.lease.domain_id
         env = self.env()
-        if self.bag_path is not None:
+        recording = self.bag_path is not None
+        if recording:
             if self.bag_path.exists():
                 raise FileExistsError(f'bag {self.bag_path} exists already')
             self.bag_path.parent.mkdir(parents=True, exist_ok=True)
-        if self.layout == 'composed':
-            args = ['--record'] if self.bag_path is not None else []
-            self.procs['plant'] = _Proc(
-                SYSTEM, node_command(SYSTEM, param_files=self.param_files, args=args), env,
-                self.log_dir / 'system.log', on_line=self._on_plant_line,
-                priority=self.priorities.get(SYSTEM.name, 0))
-            return self
-        if self.bag_path is not None:
-            cmd = node_command(blocks.RECORDER, param_files=self.param_files)
-            self.recorder = _Proc(blocks.RECORDER, cmd, env, self.log_dir / 'recorder.log',
-                                  priority=self.priorities.get('recorder', 0))
-        for spec in blocks.BLOCKS:
-            cmd = node_command(spec, param_files=self.param_files)
-            self.procs[spec.name] = _Proc(
-                spec, cmd, env, self.log_dir / f'{spec.name}.log',
-                on_line=self._on_plant_line if spec is blocks.PLANT else None,
-                priority=self.priorities.get(spec.name, 0))
+        for _package, _exe, name, args in system.processes(self.layout, recording):
+            if name is None:
+                spec, log, key = SYSTEM, 'system.log', 'plant'
+            else:
+                spec, log, key = blocks.block(name) if name != 'recorder' else \
+                    blocks.RECORDER, f'{name}.log', name
+            proc = _Proc(spec, node_command(spec, param_files=self.param_files, args=args),
+                         env, self.log_dir / log,
+                         on_line=self._on_plant_line if key == 'plant' else None,
+                         priority=self.priorities.get(spec.name, 0))
+            if key == 'recorder':
+                self.recorder = proc
+            else:
+                self.procs[key] = proc
         return self
 
     def failed_early(self):
@@ -406,8 +398,7 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='compo
                  progress=True, domain_id=None, out=sys.stderr, priorities=None):
     """Run one scenario through the ROS 2 nodes; see the module docstring."""
     t_start = time.monotonic()
-    stamp = time.strftime('%Y%m%d-%H%M%S')
-    name = bag_name or f'{controller}_{trajectory}_{case}_{mode}_{stamp}'
+    name = bag_name or system.default_bag_name(controller, trajectory, case, mode)
     bag_path = (Path(bags_dir) / name).resolve() if record else None
     if bag_path is not None and bag_path.exists():
         raise FileExistsError(f'bag {bag_path} exists already (choose another --bag name)')

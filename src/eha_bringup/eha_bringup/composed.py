@@ -64,16 +64,7 @@ def main(argv=None):
             nodes = make_nodes(args.record, args.exclude)
             plant = next((n for n in nodes if isinstance(n, PlantNode)), None)
             recorder = next((n for n in nodes if isinstance(n, Recorder)), None)
-            import os
-            if os.environ.get('EHA_PROFILE'):
-                import cProfile
-                pr = cProfile.Profile()
-                pr.enable()
-                spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
-                pr.disable()
-                pr.dump_stats(os.environ['EHA_PROFILE'])
-            else:
-                spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
+            spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
             if recorder is not None:
                 recorder.settle()
                 recorder.finish()

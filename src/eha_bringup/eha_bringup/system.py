@@ -16,7 +16,9 @@ declare are ignored), so the engine and the nodes get the same values.
 
 import argparse
 import dataclasses
+import json
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -70,6 +72,42 @@ def scenario_sections(scenario):
 
 def run_sections(controller, mode='lockstep'):
     return {ALL: {'controller': controller, 'mode': mode}}
+
+
+def run_overrides(controller, mode, *, duration, record, bag_path=None, run_info=None,
+                  overrides=None, plant_overrides=None):
+    """The sections a run adds to the committed files: timing mode and controller for every
+    node, the start barrier's extra reader (the recorder), use_sim_time in lockstep, the
+    plant's duration and its waiting for the recorder, the recorder's bag and run labels."""
+    sections = {ALL: {**dict(overrides or {}), 'mode': mode, 'controller': controller,
+                      'startup.extra_subscribers': 1 if record else 0},
+                'plant': {'duration': float(duration),
+                          'lockstep.wait_for_recorder': bool(record) and mode == 'lockstep',
+                          **dict(plant_overrides or {})}}
+    if mode == 'lockstep':
+        for b in (*blocks.BLOCKS, blocks.RECORDER):
+            if b.sim_time:
+                sections.setdefault(b.name, {})['use_sim_time'] = True
+    if record:
+        sections.setdefault('recorder', {}).update(
+            bag_path=str(bag_path or ''), run_info=json.dumps(run_info or {}))
+    return sections
+
+
+def processes(layout, record):
+    """[(package, executable, node name or None, arguments)] of a run's processes, the
+    recorder first (composed: one ``eha_system`` that holds every node)."""
+    if layout == 'composed':
+        return [('eha_bringup', 'eha_system', None, ['--record'] if record else [])]
+    if layout != 'processes':
+        raise ValueError(f'unknown layout {layout!r} (composed or processes)')
+    rec = [blocks.RECORDER] if record else []
+    return [(b.package, b.executable, b.name, []) for b in (*rec, *blocks.BLOCKS)]
+
+
+def default_bag_name(controller, trajectory, case, mode):
+    """Unique per run, timestamped as rosbag2 names its bags."""
+    return f'{controller}_{trajectory}_{case}_{mode}_{time.strftime("%Y%m%d-%H%M%S")}'
 
 
 def resolve(block, *section_sets):

@@ -1,63 +1,107 @@
 """Launch the EHA system on a full ROS 2 install: ``ros2 launch eha_bringup eha.launch.py``.
 
-Arguments: controller (proposed|bsmcdo|dbc), trajectory (vfs|ramp), case
-(case1|case2|case2-severe), mode (lockstep|realtime), record (true|false), bag_path.
-The node list and parameter files are the bringup's (eha_bringup/system.py); a test checks
-that this file names every one of them. ``eha run`` does the same without ros2launch.
+Arguments: controller, trajectory, case (the registry's names), mode (lockstep|realtime),
+layout (composed|processes), record (true|false), bag_path (default: a new timestamped
+directory under bags/, as rosbag2 names its bags), duration (s; default: the scenario's).
+Everything else is derived from the block table and the bringup's parameter sections
+(:func:`node_actions_data`, plain data a test checks); ``eha run`` starts the same processes
+without ros2launch. The launch ends by itself when the plant's run is over (the recorder
+finalising its bag first) and with an error as soon as any process exits with one.
 """
 
 import os
+import tempfile
 
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    OpaqueFunction,
+    RegisterEventHandler,
+    SetEnvironmentVariable,
+)
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = (
-    # (package, executable, name, follows /clock in lockstep)
-    ('eha_plant', 'plant_node', 'plant', False),
-    ('eha_observers', 'mismatched_observer_node', 'mismatched_observer', True),
-    ('eha_observers', 'matched_observer_node', 'matched_observer', True),
-    ('eha_controller', 'position_loop_node', 'position_loop', True),
-    ('eha_controller', 'force_loop_node', 'force_loop', True),
-)
-COMMON_FILES = ('plant.yaml', 'gains.yaml')
+from eha_bringup import system
+from eha_common import registry
+
+ARGUMENTS = {
+    'controller': (registry.DEFAULT_CONTROLLER, 'one of: ' + ', '.join(
+        registry.controller_names())),
+    'trajectory': (registry.DEFAULT_TRAJECTORY, 'one of: ' + ', '.join(registry.TRAJECTORIES)),
+    'case': (registry.DEFAULT_CASE, 'one of: ' + ', '.join(registry.CASE_NAMES)),
+    'mode': ('lockstep', 'one of: ' + ', '.join(registry.MODES)),
+    'layout': ('composed', 'one of: ' + ', '.join(registry.LAYOUTS)),
+    'record': ('true', 'record a bag (true|false)'),
+    'bag_path': ('', 'bag directory (default: bags/<controller>_<trajectory>_<case>_<mode>_'
+                     '<date>-<time>)'),
+    'duration': ('', 'sim seconds (default: the scenario\'s)'),
+}
 
 
-def _nodes(context):
-    cfg = os.path.join(get_package_share_directory('eha_bringup'), 'config')
-    trajectory = LaunchConfiguration('trajectory').perform(context)
-    case = LaunchConfiguration('case').perform(context)
-    mode = LaunchConfiguration('mode').perform(context)
-    controller = LaunchConfiguration('controller').perform(context)
-    files = [os.path.join(cfg, f) for f in COMMON_FILES]
-    files.append(os.path.join(cfg, f'scenario_{trajectory}_{case}.yaml'))
-    record = LaunchConfiguration('record').perform(context).lower() == 'true'
+def node_actions_data(controller, trajectory, case, mode, layout, record, bag_path='',
+                      duration=None, config_dir=None, overrides_dir=None):
+    """The processes of a run as plain data: [{package, executable, name, parameters,
+    arguments}] (parameters: file paths, later ones win)."""
+    if controller not in registry.controller_names():
+        raise ValueError(f'unknown controller {controller!r}')
+    cfg = config_dir or system.config_dir()
+    files = [os.path.join(cfg, f) for f in system.COMMON_FILES]
+    files.append(os.path.join(cfg, system.scenario_file(trajectory, case)))
+    if duration is None:
+        with open(files[-1]) as f:
+            duration = yaml.safe_load(f)['plant']['ros__parameters']['duration']
+    if record and not bag_path:
+        bag_path = os.path.join('bags', system.default_bag_name(controller, trajectory, case,
+                                                                 mode))
+    info = {'controller': controller, 'trajectory': trajectory, 'case': case, 'mode': mode,
+            'layout': layout, 'duration': repr(float(duration)), 'recorded_by': 'ros2 launch'}
+    sections = system.run_overrides(controller, mode, duration=float(duration), record=record,
+                                    bag_path=os.path.abspath(bag_path) if record else None,
+                                    run_info=info)
+    over = os.path.join(overrides_dir or tempfile.mkdtemp(prefix='eha-launch-'),
+                        'overrides.yaml')
+    with open(over, 'w') as f:
+        yaml.safe_dump(system.to_yaml(sections), f)
+    return [{'package': package, 'executable': exe, 'name': name,
+             'parameters': [*files, over], 'arguments': args}
+            for package, exe, name, args in system.processes(layout, record)]
+
+
+def _actions(context):
+    get = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
+    data = node_actions_data(
+        get['controller'], get['trajectory'], get['case'], get['mode'], get['layout'],
+        get['record'].lower() == 'true', get['bag_path'],
+        float(get['duration']) if get['duration'] else None,
+        config_dir=os.path.join(get_package_share_directory('eha_bringup'), 'config'))
     actions = []
-    if record:
-        actions.append(Node(package='eha_bringup', executable='recorder_node', name='recorder',
-                            parameters=[{'bag_path': LaunchConfiguration('bag_path'),
-                                         'use_sim_time': mode == 'lockstep'}],
-                            output='screen'))
-    for package, executable, name, sim_time in NODES:
-        params = [*files, {'mode': mode, 'controller': controller}]
-        if name == 'plant':
-            params.append({'startup.extra_subscribers': 1 if record else 0})
-        if sim_time and mode == 'lockstep':
-            params.append({'use_sim_time': True})
-        actions.append(Node(package=package, executable=executable, name=name,
-                            parameters=params, output='screen'))
+    for d in data:
+        node = Node(package=d['package'], executable=d['executable'], name=d['name'],
+                    parameters=d['parameters'], arguments=d['arguments'], output='screen')
+        actions.append(node)
+        ends_run = d['name'] in (None, 'plant')
+
+        def on_exit(event, _context, ends_run=ends_run):
+            if event.returncode != 0:
+                return [EmitEvent(event=Shutdown(
+                    reason=f'{event.action.name} exited with {event.returncode}'))]
+            if ends_run:
+                return [EmitEvent(event=Shutdown(reason='the plant\'s run is over'))]
+            return []
+        actions.append(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit)))
     return actions
 
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument('controller', default_value='proposed'),
-        DeclareLaunchArgument('trajectory', default_value='vfs'),
-        DeclareLaunchArgument('case', default_value='case1'),
-        DeclareLaunchArgument('mode', default_value='lockstep'),
-        DeclareLaunchArgument('record', default_value='true'),
-        DeclareLaunchArgument('bag_path', default_value='bags/eha_launch'),
-        OpaqueFunction(function=_nodes),
+        SetEnvironmentVariable('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS'),
+        *[DeclareLaunchArgument(name, default_value=default, description=text)
+          for name, (default, text) in ARGUMENTS.items()],
+        OpaqueFunction(function=_actions),
     ])

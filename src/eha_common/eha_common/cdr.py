@@ -50,6 +50,17 @@ class Encoder:
                 fmt += f'{p}x{n}d'
                 off += p + 8 * n
         self._tail = struct.Struct(fmt)
+        self._start = 4 + 8                       # encapsulation, stamp
+        self._end = self._start + len(body)
+        self.size = self._end + self._tail.size
+        # positions of the three counts in the unpacked tail, and of the values
+        counts, values, i = [], [], 0
+        for n in self._sizes:
+            counts.append(i)
+            values.extend(range(i + 1, i + 1 + n))
+            i += 1 + n
+        self._counts = tuple(counts)
+        self._values = tuple(values)
 
     def encode(self, sec, nanosec, position=(), velocity=(), effort=()):
         n_p, n_v, n_e = self._sizes
@@ -61,6 +72,21 @@ class Encoder:
             args.extend(values)
         return (_ENCAP + _STAMP.pack(sec, nanosec) + self._prefix_after_stamp
                 + self._tail.pack(*args))
+
+
+    def decode(self, data):
+        """(sec, nanosec, values) of a message laid out exactly as this encoder writes it
+        (values: position, velocity and effort in order), or None for anything else (other
+        names, sizes, padding or trailing bytes): the caller falls back to :func:`decode`."""
+        if (len(data) != self.size or data[:2] != b'\x00\x01'
+                or data[self._start:self._end] != self._prefix_after_stamp):
+            return None
+        tail = self._tail.unpack_from(data, self._end)
+        for i, n in zip(self._counts, self._sizes, strict=True):
+            if tail[i] != n:
+                return None
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        return sec, nanosec, tuple(tail[i] for i in self._values)
 
 
 def decode(data):

@@ -88,6 +88,12 @@ def encode_vector(topic, t, values):
 
 def decode_state(data):
     """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage."""
+    fast = _STATE_ENCODER.decode(data)
+    if fast is not None:
+        sec, nsec, values = fast
+        if not all(math.isfinite(x) for x in values):
+            raise BadMessage('non-finite state')
+        return sec * 1_000_000_000 + nsec, values
     try:
         sec, nsec, names, pos, vel, eff = cdr.decode(data)
     except ValueError as exc:
@@ -102,6 +108,12 @@ def decode_state(data):
 
 def decode_vector(topic, data):
     """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage."""
+    fast = _ENCODERS[topic].decode(data)
+    if fast is not None:
+        sec, nsec, pos = fast
+        if not all(math.isfinite(x) for x in pos):
+            raise BadMessage(f'non-finite value on {topic}')
+        return sec * 1_000_000_000 + nsec, pos
     try:
         sec, nsec, names, pos, _, _ = cdr.decode(data)
     except ValueError as exc:

@@ -10,11 +10,8 @@ import time
 from pathlib import Path
 
 from eha_bringup.commands import UsageError
-
-CONTROLLERS = ('proposed', 'bsmcdo', 'dbc')
-TRAJECTORIES = ('vfs', 'ramp')
-CASES = ('case1', 'case2', 'case2-severe')
-DEFAULT_CASES = ('case1', 'case2', 'case2-severe')
+from eha_bringup.commands.run import add_system_arguments
+from eha_common import registry
 
 
 def add_arguments(parser):
@@ -22,14 +19,16 @@ def add_arguments(parser):
                         help='report directory (default: reports/compare_<time>)')
     parser.add_argument('--duration', type=float, metavar='S',
                         help='simulated seconds per run (default: the scenario\'s, 30 s)')
-    parser.add_argument('--controllers', nargs='+', default=list(CONTROLLERS),
-                        choices=CONTROLLERS, metavar='C', help='default: all three')
-    parser.add_argument('--trajectories', nargs='+', default=list(TRAJECTORIES),
-                        choices=TRAJECTORIES, metavar='T', help='default: vfs ramp')
-    parser.add_argument('--cases', nargs='+', default=list(DEFAULT_CASES), choices=CASES,
-                        metavar='CASE', help='default: case1 case2 case2-severe')
-    parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
-                        help='timing mode of the runs (default: lockstep)')
+    names = registry.controller_names()
+    parser.add_argument('--controllers', nargs='+', default=list(names), choices=names,
+                        metavar='C', help=f'default: all ({", ".join(names)})')
+    parser.add_argument('--trajectories', nargs='+', default=list(registry.TRAJECTORIES),
+                        choices=registry.TRAJECTORIES, metavar='T',
+                        help=f'default: {" ".join(registry.TRAJECTORIES)}')
+    parser.add_argument('--cases', nargs='+', default=list(registry.CASE_NAMES),
+                        choices=registry.CASE_NAMES, metavar='CASE',
+                        help=f'default: {" ".join(registry.CASE_NAMES)}')
+    add_system_arguments(parser)
     parser.add_argument('--bags', nargs='+', metavar='BAG',
                         help='do not run: build the report from these recorded bags')
 
@@ -64,7 +63,8 @@ def run(args):
         for i, (ctl, traj, case) in enumerate(combos, 1):
             name = f'{ctl}_{traj}_{case}'
             print(f'eha compare: [{i}/{len(combos)}] {name}', file=sys.stderr)
-            outcome = run_scenario(ctl, traj, case, mode=args.mode, duration=args.duration,
+            outcome = run_scenario(ctl, traj, case, mode=args.mode, layout=args.layout,
+                                   duration=args.duration,
                                    record=True, bag_name=name, bags_dir=str(bags_dir),
                                    progress=True)
             if outcome.returncode == 130:
@@ -87,7 +87,7 @@ def run(args):
             runs.append((score, data))
             print(f'eha compare: {name}: {outcome.wall_time:.1f} s wall for '
                   f'{outcome.sim_time:.2f} s simulated', file=sys.stderr)
-        notes = [f'{len(combos)} runs ({args.mode}, duration '
+        notes = [f'{len(combos)} runs ({args.mode}, {args.layout} layout, duration '
                  f'{args.duration if args.duration else "scenario default"} s), '
                  f'{time.monotonic() - t0:.0f} s wall time; bags in `bags/`.']
     from eha_analysis.report import write_report

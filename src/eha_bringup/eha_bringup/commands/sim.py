@@ -10,15 +10,12 @@ import math
 from multiprocessing import Pool
 
 from eha_bringup.commands import UsageError
-
-CONTROLLERS = ('dbc', 'bsmcdo', 'proposed')
-LABELS = {'dbc': 'DBC', 'bsmcdo': 'BSMCDO', 'proposed': 'Proposed'}
+from eha_bringup.commands.run import add_scenario_arguments
+from eha_common import registry
 
 
 def add_arguments(parser):
-    parser.add_argument('--controller', default='proposed', help='proposed, bsmcdo or dbc')
-    parser.add_argument('--trajectory', default='vfs', help='vfs or ramp')
-    parser.add_argument('--case', default='case1', help='case1, case2 or case2-severe')
+    add_scenario_arguments(parser)
     parser.add_argument('--duration', type=str, default=None, help='seconds (default 30)')
     parser.add_argument('--json', action='store_true', help='print the metrics as JSON')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
@@ -56,31 +53,21 @@ def _run_one(job):
     return job[:3], result.metrics()
 
 
-def _check(controller, trajectory, case):
-    from eha_bringup.scenarios import CASES, TRAJECTORIES
-    if controller not in CONTROLLERS:
-        raise UsageError(f'unknown controller {controller!r} '
-                         f'(choose from {", ".join(CONTROLLERS)})')
-    if trajectory not in TRAJECTORIES:
-        raise UsageError(f'unknown trajectory {trajectory!r} '
-                         f'(choose from {", ".join(TRAJECTORIES)})')
-    if case not in CASES:
-        raise UsageError(f'unknown case {case!r} (choose from {", ".join(CASES)})')
-
-
 def format_tables(results, window='full'):
     """Markdown tables like the paper's Tables 2-3 from {(ctrl, traj, case): metrics}."""
-    from eha_bringup.scenarios import CASES, TRAJECTORIES
+    controllers = [c for c in registry.controller_names()
+                   if any(k[0] == c for k in results)]
     lines = []
-    for case in CASES:
+    for case in registry.CASE_NAMES:
         lines.append(f'### {case} (window: {window}, mm)')
         lines.append('')
-        lines.append('| Trajectory | Metric | DBC | BSMCDO | Proposed |')
-        lines.append('|---|---|---|---|---|')
-        for traj in TRAJECTORIES:
+        lines.append('| Trajectory | Metric | ' + ' | '.join(map(registry.label, controllers))
+                     + ' |')
+        lines.append('|---|---|' + '---|' * len(controllers))
+        for traj in registry.TRAJECTORIES:
             for metric, label in (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax')):
                 cells = []
-                for c in CONTROLLERS:
+                for c in controllers:
                     m = results.get((c, traj, case))
                     cells.append('-' if m is None else f'{m[window][metric]:.4f}')
                 lines.append(f'| {traj} | {label} | ' + ' | '.join(cells) + ' |')
@@ -89,8 +76,8 @@ def format_tables(results, window='full'):
 
 
 def run_table(gains, duration, workers=2):
-    from eha_bringup.scenarios import CASES, TRAJECTORIES
-    jobs = [(c, t, k, gains, duration) for k in CASES for t in TRAJECTORIES for c in CONTROLLERS]
+    jobs = [(c, t, k, gains, duration) for k in registry.CASE_NAMES
+            for t in registry.TRAJECTORIES for c in registry.controller_names()]
     if workers > 1:
         with Pool(workers) as pool:
             out = pool.map(_run_one, jobs)
@@ -111,13 +98,12 @@ def run(args):
         else:
             print(format_tables(results))
         return 0
-    _check(args.controller, args.trajectory, args.case)
     _, metrics = _run_one((args.controller, args.trajectory, args.case, gains, duration))
     if args.json:
         print(json.dumps({'controller': args.controller, 'trajectory': args.trajectory,
                           'case': args.case, 'metrics': metrics}, indent=1))
     else:
-        print(f'{LABELS[args.controller]} {args.trajectory} {args.case} (mm)')
+        print(f'{registry.label(args.controller)} {args.trajectory} {args.case} (mm)')
         for window, m in metrics.items():
             print(f'  {window:10s} eRMS {m["erms"]:.4f}  ea {m["ea"]:.4f}  emax {m["emax"]:.4f}')
     return 0
