@@ -1,6 +1,8 @@
-"""The five real node processes over topics: contract, determinism, agreement with the
-in-process engine, fault service, live parameters, watchdogs, clean shutdown."""
+"""The real nodes of the block table over topics, in both layouts (one process per block;
+the composed eha_system): contract, determinism, agreement with the in-process engine for
+every controller, fault service, live parameters, watchdogs, clean shutdown."""
 
+import dataclasses
 import math
 import os
 import signal
@@ -19,12 +21,17 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
+from system_runs import run_system
 
-from eha_common import qos
+from eha_common import blocks, qos, registry
 from eha_common import topics as node_io
 
-DURATION = 2.5
+DURATION = 1.5
 STEPS = int(round(DURATION / 1e-3))
+#: case2 with its fault brought forward into the short run (a plant-only parameter)
+FAULT_T0 = 0.5
+CONTROLLERS = tuple(c.name for c in registry.BUILTIN_CONTROLLERS)
+LAYOUTS = ('processes', 'composed')
 
 
 def _shm_files():
@@ -32,37 +39,66 @@ def _shm_files():
     return dds_shm_files()
 
 
+def _stale_new_shm(before):
+    """Fast DDS /dev/shm files created since ``before`` that no live process uses (what a
+    run of ours would leave behind; other sessions' live processes may add files of their
+    own meanwhile, which are in use)."""
+    from eha_bringup.bringup import _in_use
+    new = _shm_files() - set(before)
+    return new - _in_use(new)
+
+
 @pytest.fixture(scope='module')
-def two_lockstep_runs(tmp_path_factory):
+def lockstep_runs(tmp_path_factory):
+    """One recorded lockstep run of vfs/case2 (fault at FAULT_T0) per controller and layout,
+    plus a repeat of proposed/processes: {(controller, layout[, 'again']): (System, codes)}."""
     bags = tmp_path_factory.mktemp('lockstep')
     shm_before = _shm_files()
-    outcomes = [run_scenario('proposed', 'vfs', 'case2', duration=DURATION, bags_dir=str(bags),
-                             bag_name=f'run{i}', progress=False) for i in range(2)]
-    return outcomes, shm_before
+    runs = {}
+    keys = [(c, lay) for c in CONTROLLERS for lay in LAYOUTS] + [('proposed', 'processes',
+                                                                 'again')]
+    for key in keys:
+        name = '_'.join(key)
+        runs[key] = run_system(key[0], 'vfs', 'case2', layout=key[1], duration=DURATION,
+                               bag_path=bags / name, log_dir=bags / f'logs_{name}',
+                               plant_overrides={'fault.t0': FAULT_T0})
+    return runs, shm_before
 
 
-def test_clean_run_and_shutdown(two_lockstep_runs):
-    outcomes, shm_before = two_lockstep_runs
-    for o in outcomes:
-        assert o.returncode == 0, o.message
-        assert set(o.exit_codes) == {'plant', 'mismatched_observer', 'matched_observer',
-                                     'position_loop', 'force_loop', 'recorder'}
-        assert all(code == 0 for code in o.exit_codes.values()), o.exit_codes
-    # no orphans: nothing still runs with this run's parameter files
-    for o in outcomes:
+def _bag(runs, key):
+    sysm, codes = runs[key]
+    assert all(c == 0 for c in codes.values()), (key, codes)
+    assert not sysm.warning, sysm.warning
+    return load_bag(sysm.bag_path)
+
+
+def test_clean_run_and_shutdown(lockstep_runs):
+    runs, shm_before = lockstep_runs
+    for key, (sysm, codes) in runs.items():
+        if sysm.layout == 'processes':
+            assert set(codes) == {b.name for b in blocks.BLOCKS} | {'recorder'}, codes
+        else:
+            assert set(codes) == {'plant'}, codes   # the one eha_system process
+        assert all(code == 0 for code in codes.values()), (key, codes)
+        assert not sysm.warning, (key, sysm.warning)
+        assert (sysm.bag_path / 'params.yaml').is_file()
+    # no orphans: nothing still runs with these runs' parameter files
+    for sysm, _ in runs.values():
         for pid in filter(str.isdigit, os.listdir('/proc')):
             try:
                 cmdline = Path(f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace')
             except OSError:
                 continue
-            assert str(o.log_dir) not in cmdline, f'orphan process {pid}: {cmdline}'
-    assert _shm_files() <= shm_before, 'Fast DDS shared-memory files left behind'
+            assert str(sysm.log_dir) not in cmdline, f'orphan process {pid}: {cmdline}'
+    assert not _stale_new_shm(shm_before), 'Fast DDS shared-memory files left behind'
 
 
-def test_every_contract_topic_with_type_and_rate(two_lockstep_runs):
-    outcomes, _ = two_lockstep_runs
-    data = load_bag(outcomes[0].bag_path)
-    meta = yaml.safe_load((outcomes[0].bag_path / 'metadata.yaml').read_text())
+@pytest.mark.parametrize('layout', LAYOUTS)
+def test_every_contract_topic_with_type_and_rate(lockstep_runs, layout):
+    runs, _ = lockstep_runs
+    sysm, _ = runs[('proposed', layout)]
+    data = _bag(runs, ('proposed', layout))
+    meta = yaml.safe_load((sysm.bag_path / 'metadata.yaml').read_text())
     types = {e['topic_metadata']['name']: e['topic_metadata']['type']
              for e in meta['rosbag2_bagfile_information']['topics_with_message_count']}
     for topic in node_io.SAMPLED_TOPICS:
@@ -70,23 +106,75 @@ def test_every_contract_topic_with_type_and_rate(two_lockstep_runs):
         t = np.asarray(data.series[topic]['t'])
         assert len(t) == STEPS, topic
         assert np.allclose(np.diff(t), 1e-3, atol=1e-12), f'{topic} is not at 1 kHz sim time'
+        assert data.counts[topic] == STEPS, topic
     assert types['/clock'] == 'rosgraph_msgs/msg/Clock'
     assert data.counts['/clock'] >= STEPS // 10
+    # the plant-only override reached the plant: the fault starts at FAULT_T0
+    truth = data.series[node_io.TRUTH]
+    active = np.asarray(truth['fault_active']) > 0.5
+    t = np.asarray(truth['t'])
+    assert np.array_equal(active, t >= FAULT_T0 - 1e-12)
 
 
-def test_lockstep_is_deterministic_and_matches_the_engine(two_lockstep_runs):
-    outcomes, _ = two_lockstep_runs
-    a, b = (load_bag(o.bag_path) for o in outcomes)
+def _engine(controller):
+    sc = get_scenario('vfs', 'case2')
+    sc = dataclasses.replace(sc, fault=dataclasses.replace(sc.fault, t0=FAULT_T0))
+    return run_in_process(controller, sc, duration=DURATION)
+
+
+def _assert_same(a, b, what):
     for topic in node_io.SAMPLED_TOPICS:
         for key, values in a.series[topic].items():
             assert np.array_equal(np.asarray(values), np.asarray(b.series[topic][key])), \
-                (topic, key)
-    ref = run_in_process('proposed', get_scenario('vfs', 'case2'), duration=DURATION)
-    z = np.asarray(a.series[node_io.STATE]['z'])
-    assert len(z) == len(ref.z) == STEPS
-    assert np.max(np.abs(z - ref.z)) <= 1e-9
-    u = np.asarray(a.series[node_io.COMMAND]['u'])
-    assert np.max(np.abs(u - ref.u)) <= 1e-9
+                (what, topic, key)
+
+
+@pytest.mark.parametrize('controller', CONTROLLERS)
+def test_lockstep_equals_the_engine_in_both_layouts(lockstep_runs, controller):
+    """Sample by sample, every value of every sampled topic, in both layouts, equals the
+    in-process engine's (the same cores: exactly equal, at least to 1e-9 in z and u)."""
+    runs, _ = lockstep_runs
+    ref = _engine(controller)
+    assert ref.fault_active[-1] > 0.5 and ref.fault_active[0] < 0.5
+    for layout in LAYOUTS:
+        data = _bag(runs, (controller, layout))
+        z = np.asarray(data.series[node_io.STATE]['z'])
+        u = np.asarray(data.series[node_io.COMMAND]['u'])
+        assert len(z) == len(ref.z) == len(u) == STEPS
+        assert np.max(np.abs(z - ref.z)) <= 1e-9, (controller, layout)
+        assert np.max(np.abs(u - ref.u)) <= 1e-9, (controller, layout)
+        # stamps: t_k = k Ts as sec + nanosec (exact to the ns), the engine's k * Ts
+        assert np.allclose(np.asarray(data.series[node_io.STATE]['t']), ref.t, rtol=0,
+                           atol=1e-12)
+        for topic in node_io.SAMPLED_TOPICS:
+            for name in node_io.FIELDS[topic]:
+                got = np.asarray(data.series[topic][name])
+                assert np.array_equal(got, ref.data[name]), (controller, layout, topic, name,
+                                                             np.max(np.abs(got - ref.data[name])))
+
+
+@pytest.mark.parametrize('controller', CONTROLLERS)
+def test_the_two_layouts_record_identical_bags(lockstep_runs, controller):
+    runs, _ = lockstep_runs
+    _assert_same(_bag(runs, (controller, 'processes')), _bag(runs, (controller, 'composed')),
+                 controller)
+
+
+def test_lockstep_is_deterministic(lockstep_runs):
+    runs, _ = lockstep_runs
+    _assert_same(_bag(runs, ('proposed', 'processes')),
+                 _bag(runs, ('proposed', 'processes', 'again')), 'repeat')
+
+
+def test_controllers_differ(lockstep_runs):
+    """The comparison above is not vacuous: the three controllers give different commands."""
+    runs, _ = lockstep_runs
+    u = {c: np.asarray(_bag(runs, (c, 'composed')).series[node_io.COMMAND]['u'])
+         for c in CONTROLLERS}
+    for a in CONTROLLERS:
+        for b in CONTROLLERS:
+            if a < b:
+                assert np.max(np.abs(u[a] - u[b])) > 1e-3, (a, b)
 
 
 def test_a_full_30_s_lockstep_run_loses_no_sample(tmp_path):
@@ -111,7 +199,7 @@ def _param(name, value):
 def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_until, call):
     bag = tmp_path / 'fault'
     sysm = make_system('proposed', 'vfs', 'case1', duration=6.0, bag_path=bag,
-                       overrides={'fault.cf0': 3.5e-10})
+                       plant_overrides={'fault.cf0': 3.5e-10})
     node = probe(sysm.domain_id)
     now = {'t': -1.0}
     node.create_subscription(Clock, node_io.CLOCK,
@@ -167,7 +255,7 @@ def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_un
 
 
 def test_killed_controller_stops_the_lockstep_plant_with_an_error(make_system):
-    sysm = make_system('proposed', 'vfs', 'case1', duration=30.0,
+    sysm = make_system('proposed', 'vfs', 'case1', duration=30.0, layout='processes',
                        plant_overrides={'lockstep.command_timeout': 2.0})
     plant = sysm.procs['plant']
     end = time.monotonic() + 60
@@ -180,13 +268,14 @@ def test_killed_controller_stops_the_lockstep_plant_with_an_error(make_system):
     assert code == 1, log
     assert 'no command for step' in log and node_io.COMMAND in log
     sysm.stop(code)
-    assert _shm_files() <= shm_before, 'the killed node\'s shared-memory files were removed'
+    assert not _stale_new_shm(shm_before), 'the killed node\'s shared-memory files remain'
 
 
 
 def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system, probe,
                                                                      spin_until):
-    sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=30.0)
+    sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=30.0,
+                       layout='processes')
     plant = sysm.procs['plant']
     node = probe(sysm.domain_id)
     pub = node.create_publisher(JointState, node_io.COMMAND, qos.CONTROL_QOS)

@@ -1,0 +1,45 @@
+"""Helpers of the integration tests (imported by name: pytest puts this directory on
+sys.path)."""
+
+import time
+
+
+def run_system(controller, trajectory, case, *, bag_path, duration, layout='composed',
+               mode='lockstep', plant_overrides=None, overrides=None, log_dir=None,
+               during=None, timeout=300.0):
+    """Drive a :class:`eha_bringup.bringup.System` as ``run_scenario`` does (start, wait for
+    the plant, stop in order, keep params.yaml, check the bag), with plant-only overrides.
+
+    ``during(sysm, state)`` is called about every 0.1 s while the plant runs (``state['t']``:
+    the plant's last reported sim time). Returns (System, {process: exit code}); every
+    process it started is stopped before it returns or raises.
+    """
+    import re
+
+    from eha_bringup.bringup import System
+    progress = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s')
+    state = {'t': 0.0}
+
+    def on_line(line):
+        m = progress.search(line)
+        if m:
+            state['t'] = float(m.group(1))
+
+    sysm = System(controller, trajectory, case, mode=mode, layout=layout, duration=duration,
+                  bag_path=bag_path, overrides=overrides, plant_overrides=plant_overrides,
+                  log_dir=log_dir, on_plant_line=on_line)
+    plant_code = None
+    try:
+        sysm.start()
+        plant = sysm.procs['plant']
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            plant_code = plant.wait(0.1)
+            if plant_code is not None or sysm.failed_early() is not None:
+                break
+            if during is not None:
+                during(sysm, state)
+    finally:
+        codes = sysm.stop(plant_code)
+    sysm.write_params()
+    return sysm, codes
