@@ -1,0 +1,73 @@
+"""Lockstep recording is lossless by construction: a recorder frozen (SIGSTOP) for longer
+than any writer history could hold makes the plant wait (it never runs more than
+qos.RECORDER_WINDOW steps ahead of the recorder's acknowledgement); after SIGCONT the run
+completes and the finalised bag holds every sample of every sampled topic.
+
+Processes layout only: in the composed layout the recorder shares the one process with the
+blocks, so freezing it would freeze the whole system.
+"""
+
+import os
+import signal
+import time
+
+from eha_analysis.bag import missing_samples
+from system_runs import run_system
+
+from eha_common import qos
+from eha_common import topics as T
+
+DURATION = 5.0
+TS = 1e-3
+STEPS = int(round(DURATION / TS))
+#: the recorder stays stopped longer than the writers' 2 s history at 1 kHz and the
+#: recorder readers' slack: only the back-pressure can keep every sample
+STOP_SECONDS = 7.0
+#: stop the recorder once the plant reports this much sim time
+STOP_AT = 0.8
+
+
+def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path):
+    bag = tmp_path / 'stopped'
+    seen = {'stopped_at': None, 'plant_t_at_stop': None, 'plant_t_at_cont': None,
+            'recorder_pid': None}
+
+    def during(sysm, state):
+        rec = sysm.recorder
+        if seen['stopped_at'] is None and state['t'] >= STOP_AT and rec.alive():
+            seen['recorder_pid'] = rec.popen.pid
+            seen['plant_t_at_stop'] = state['t']
+            seen['stopped_at'] = time.monotonic()
+            os.kill(rec.popen.pid, signal.SIGSTOP)
+        elif seen['stopped_at'] is not None and seen['plant_t_at_cont'] is None and \
+                time.monotonic() - seen['stopped_at'] >= STOP_SECONDS:
+            seen['plant_t_at_cont'] = state['t']
+            os.kill(rec.popen.pid, signal.SIGCONT)
+
+    try:
+        sysm, codes = run_system('proposed', 'vfs', 'case1', layout='processes',
+                                 duration=DURATION, bag_path=bag, log_dir=tmp_path / 'logs',
+                                 during=during)
+    finally:
+        # whatever happened: never leave a stopped process behind (run_system has stopped
+        # or killed it; SIGCONT to a reaped pid would be harmless but is skipped)
+        pid = seen['recorder_pid']
+        if pid is not None and seen['plant_t_at_cont'] is None:
+            try:
+                os.kill(pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
+    assert seen['stopped_at'] is not None, 'the run ended before the recorder was stopped'
+    assert seen['plant_t_at_cont'] is not None, 'the run ended while the recorder was stopped'
+    assert all(c == 0 for c in codes.values()), codes
+    assert set(codes) >= {'plant', 'recorder'}
+    assert not sysm.warning, sysm.warning
+    # the plant waited for the frozen recorder: within 7 s it advanced at most the window
+    # (the stop follows a progress line within 0.1 s: allow 0.5 s of sim time for it)
+    window = qos.RECORDER_WINDOW * TS
+    advanced = seen['plant_t_at_cont'] - seen['plant_t_at_stop']
+    assert advanced <= window + 0.5, (advanced, seen)
+    assert seen['plant_t_at_cont'] < DURATION - 0.5, seen
+    missing = missing_samples(bag, STEPS)
+    assert set(missing) >= set(T.SAMPLED_TOPICS), missing
+    assert all(n == 0 for n in missing.values()), missing
