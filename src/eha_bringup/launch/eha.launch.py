@@ -4,15 +4,13 @@ Arguments: controller, trajectory, case (the registry's names), mode (lockstep|r
 layout (composed|processes), record (true|false), bag_path (default: a new timestamped
 directory under bags/, as rosbag2 names its bags), duration (s; default: the scenario's).
 Everything else is derived from the block table and the bringup's parameter sections
-(:func:`node_actions_data`, plain data a test checks); ``eha run`` starts the same processes
-without ros2launch. The launch ends by itself when the plant's run is over (the recorder
+(:func:`eha_bringup.system.node_actions_data`, plain data a test checks); ``eha run``
+starts the same processes without ros2launch. The launch ends by itself when the plant's run is over (the recorder
 finalising its bag first) and with an error as soon as any process exits with one.
 """
 
 import os
-import tempfile
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (
@@ -44,38 +42,9 @@ ARGUMENTS = {
 }
 
 
-def node_actions_data(controller, trajectory, case, mode, layout, record, bag_path='',
-                      duration=None, config_dir=None, overrides_dir=None):
-    """The processes of a run as plain data: [{package, executable, name, parameters,
-    arguments}] (parameters: file paths, later ones win)."""
-    if controller not in registry.controller_names():
-        raise ValueError(f'unknown controller {controller!r}')
-    cfg = config_dir or system.config_dir()
-    files = [os.path.join(cfg, f) for f in system.COMMON_FILES]
-    files.append(os.path.join(cfg, system.scenario_file(trajectory, case)))
-    if duration is None:
-        with open(files[-1]) as f:
-            duration = yaml.safe_load(f)['plant']['ros__parameters']['duration']
-    if record and not bag_path:
-        bag_path = os.path.join('bags', system.default_bag_name(controller, trajectory, case,
-                                                                 mode))
-    info = {'controller': controller, 'trajectory': trajectory, 'case': case, 'mode': mode,
-            'layout': layout, 'duration': repr(float(duration)), 'recorded_by': 'ros2 launch'}
-    sections = system.run_overrides(controller, mode, duration=float(duration), record=record,
-                                    bag_path=os.path.abspath(bag_path) if record else None,
-                                    run_info=info)
-    over = os.path.join(overrides_dir or tempfile.mkdtemp(prefix='eha-launch-'),
-                        'overrides.yaml')
-    with open(over, 'w') as f:
-        yaml.safe_dump(system.to_yaml(sections), f)
-    return [{'package': package, 'executable': exe, 'name': name,
-             'parameters': [*files, over], 'arguments': args}
-            for package, exe, name, args in system.processes(layout, record)]
-
-
 def _actions(context):
     get = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
-    data = node_actions_data(
+    data = system.node_actions_data(
         get['controller'], get['trajectory'], get['case'], get['mode'], get['layout'],
         get['record'].lower() == 'true', get['bag_path'],
         float(get['duration']) if get['duration'] else None,
