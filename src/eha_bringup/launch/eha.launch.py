@@ -5,8 +5,9 @@ layout (composed|processes), record (true|false), bag_path (default: a new times
 directory under bags/, as rosbag2 names its bags), duration (s; default: the scenario's).
 Everything else is derived from the block table and the bringup's parameter sections
 (:func:`eha_bringup.system.node_actions_data`, plain data a test checks); ``eha run``
-starts the same processes without ros2launch. The launch ends by itself when the plant's run is over (the recorder
-finalising its bag first) and with an error as soon as any process exits with one.
+starts the same processes without ros2launch. The launch ends by itself when the plant's
+run is over (the recorder finalising its bag first) and with an error as soon as any
+process exits with one.
 """
 
 import os
