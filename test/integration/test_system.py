@@ -196,9 +196,11 @@ def _param(name, value):
     return Parameter(name=name, value=pv)
 
 
-def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_until, call):
+@pytest.mark.parametrize('layout', LAYOUTS)
+def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_until, call,
+                                           layout):
     bag = tmp_path / 'fault'
-    sysm = make_system('proposed', 'vfs', 'case1', duration=6.0, bag_path=bag,
+    sysm = make_system('proposed', 'vfs', 'case1', duration=6.0, bag_path=bag, layout=layout,
                        plant_overrides={'fault.cf0': 3.5e-10})
     node = probe(sysm.domain_id)
     now = {'t': -1.0}
