@@ -78,3 +78,19 @@ def test_gains_validation_and_overrides():
         ControllerGains().with_overrides(['nope=1'])
     with pytest.raises(ValueError):
         make_controller('pid', None, P, TS)
+
+
+def test_network_kernel_jitted_equals_python():
+    # EHA_NO_JIT=1 runs the same kernel as Python: the arithmetic must not depend on it
+    from eha_controller.actor_critic import _network
+    if not hasattr(_network, 'py_func'):
+        pytest.skip('numba jit is off')
+    rng = np.random.default_rng(7)
+    centres = np.linspace(-2.5, 2.5, 25)
+    for _ in range(200):
+        wa, wc = rng.uniform(-5, 5, 25), rng.uniform(-1, 1, 25)
+        x = rng.normal(0, 2, 3)
+        args = (wa, wc, centres, *x, 0.25, 1e-3, 5.5, 23.0)
+        a, b = _network(*args), _network.py_func(*args)
+        assert a[0] == b[0]
+        assert np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])

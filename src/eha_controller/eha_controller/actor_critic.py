@@ -71,19 +71,9 @@ class ActorCriticInner:
         self.gains = gains.validate()
         self.params = params
         self.Ts = float(Ts)
-        self._centres_key = None
-        self._centres = None
+        # RBF centres c_i, fixed at construction (n_nodes and the span are read-only at run time)
+        self.centres = np.linspace(gains.centre_min, gains.centre_max, int(gains.n_nodes))
         self.reset()
-
-    @property
-    def centres(self):
-        """The RBF centres c_i of the current .gains (they may be replaced at run time)."""
-        g = self.gains
-        key = (g.centre_min, g.centre_max, g.n_nodes)
-        if key != self._centres_key:
-            self._centres = np.linspace(g.centre_min, g.centre_max, int(g.n_nodes))
-            self._centres_key = key
-        return self._centres
 
     def reset(self):
         g = self.gains
@@ -101,14 +91,14 @@ class ActorCriticInner:
             w += alpha2_dot
         wa = np.ascontiguousarray(self.wa, dtype=float)
         wc = np.ascontiguousarray(self.wc, dtype=float)
-        centres = self.centres
-        if wa.shape != centres.shape or wc.shape != centres.shape:
-            raise ValueError(f'force loop: {wa.size} actor and {wc.size} critic weights for '
-                             f'{centres.size} RBF nodes')
         # |w| as np.linalg.norm computes it (BLAS dot, then sqrt)
         wa_norm = math.sqrt(wa.dot(wa))
         wc_norm = math.sqrt(wc.dot(wc))
         if g.use_actor_critic:
+            centres = self.centres
+            if wa.shape != centres.shape or wc.shape != centres.shape:
+                raise ValueError(f'force loop: {wa.size} actor and {wc.size} critic weights '
+                                 f'for {centres.size} RBF nodes')
             nn, self.wa, self.wc = _network(
                 wa, wc, centres, z / g.z_scale, v / g.v_scale, e3 / g.e3_scale,
                 g.width * g.width, self.Ts, g.beta_a, g.beta_c)
