@@ -70,7 +70,8 @@ def main(argv=None):
                 recorder.finish()
             if plant is not None:
                 plant.finish()
-            code = max((getattr(n, 'exit_code', 0) for n in nodes), default=0)
+            code = max((n.exit_status() if hasattr(n, 'exit_status') else n.exit_code
+                        for n in nodes), default=0)
         except (ParameterError, BagError) as exc:
             print(f'[eha_system] error: {exc}', file=sys.stderr)
             code = 2

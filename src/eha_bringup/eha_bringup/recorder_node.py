@@ -27,6 +27,7 @@ from pathlib import Path
 
 import rclpy
 from eha_analysis.bag import BagError, BagWriter
+from eha_common.guard import ChainGuard
 from eha_common.params import COMMON_PARAMS, ParamSpec
 from eha_common.ros_params import declare
 from rclpy.node import Node
@@ -58,7 +59,7 @@ def resolve_bag_path(bag_path, bags_dir='bags'):
     return path if path.is_absolute() else Path(bags_dir) / path
 
 
-class Recorder(Node):
+class Recorder(ChainGuard, Node):
     def __init__(self, **node_kwargs):
         super().__init__('recorder', **node_kwargs)
         p = declare(self, PARAMS)
@@ -80,6 +81,8 @@ class Recorder(Node):
                                 flush_period=p['flush_period'],
                                 custom_data={k: str(v) for k, v in info.items()})
         self.ts_ns = int(round(p['control_period'] * 1e9))
+        # foreign writers are reported; with a run key, unsigned samples are not recorded
+        self.guard_init([t for t in topics if t in T.SAMPLED_TOPICS], period=0.5)
         use_sim = self.get_parameter('use_sim_time').value
         clock = self.get_clock()
         self._now_ns = (lambda: clock.now().nanoseconds) if use_sim else time.time_ns
@@ -89,8 +92,8 @@ class Recorder(Node):
 
             # the batches take the messages (drain); a message an executor takes (parameter
             # and graph housekeeping) is written here, so none is ever lost
-            def write_one(data, _conn=conn):
-                if self.error is None:
+            def write_one(data, _conn=conn, _topic=topic):
+                if self.error is None and self._authentic(_topic, data):
                     try:
                         self.writer.write(_conn, self._now_ns(), data)
                     except BagError as exc:
@@ -110,23 +113,26 @@ class Recorder(Node):
         self.get_logger().info(f'recording {len(topics)} topics to {self.path}')
 
     # -- draining --------------------------------------------------------------------------
-    def drain(self):
-        """Take every message waiting in the readers, write them, acknowledge; -> count."""
+    def drain(self, budget=None):
+        """Take the messages waiting in the readers (for at most ``budget`` seconds), write
+        them, acknowledge; -> count."""
         if self.error is not None:
             return 0
         n = 0
         now = self._now_ns()
         write = self.writer.write
+        end = time.monotonic() + budget if budget is not None else None
         try:
             for sub, conn, _ in self._subs:
                 handle = sub.handle
-                while True:
+                while end is None or time.monotonic() < end:
                     with handle:
                         taken = handle.take_message(sub.msg_type, True)
                     if taken is None:
                         break
-                    write(conn, now, taken[0])
-                    n += 1
+                    if self._authentic(conn.topic, taken[0]):
+                        write(conn, now, taken[0])
+                        n += 1
             self.writer.maybe_flush()
         except BagError as exc:
             self._failed(exc)
@@ -139,8 +145,17 @@ class Recorder(Node):
                 self._acked = held
                 k = held - 1
                 self._progress.publish(T.encode_vector(
-                    T.RECORDER_PROGRESS, k * self.ts_ns / 1e9, (float(held),)))
+                    T.RECORDER_PROGRESS, k * self.ts_ns / 1e9, (float(held),), self.key))
         return n
+
+    def _authentic(self, topic, data):
+        if self.key is None or T.verify(topic, data, self.key):
+            return True
+        self.refuse_foreign(topic, f'unsigned sample on {topic} not recorded')
+        return False
+
+    def exit_status(self):
+        return self.guard_exit(self.exit_code)
 
     def _failed(self, exc):
         self.error = str(exc)
@@ -149,12 +164,19 @@ class Recorder(Node):
         self.get_logger().error(f'recording stopped: {exc}')
 
     def hot_timers(self):
-        """The hot loop's schedule for the composed layout: drain every drain_period."""
+        """The hot loop's schedule in the composed layout: lockstep, a batch every
+        drain_period; realtime, a small batch every control period, bounded to a quarter of
+        it, so the control chain never waits long for the recorder."""
         return ((lambda: self._next_drain, self._tick),)
 
     def _tick(self):
-        self._next_drain = time.monotonic() + self.params['drain_period']
-        self.drain()
+        if self.params['mode'] == 'realtime':
+            ts = self.params['control_period']
+            self._next_drain = time.monotonic() + ts
+            self.drain(budget=0.25 * ts)
+        else:
+            self._next_drain = time.monotonic() + self.params['drain_period']
+            self.drain()
 
     def settle(self, quiet=0.3, timeout=30.0):
         """Drain until no message arrived for ``quiet`` seconds."""
@@ -208,7 +230,7 @@ def main(argv=None):
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    return node.exit_code
+    return node.exit_status()
 
 
 if __name__ == '__main__':

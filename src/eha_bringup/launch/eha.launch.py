@@ -11,6 +11,7 @@ process exits with one.
 """
 
 import os
+import secrets
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
@@ -28,6 +29,7 @@ from launch_ros.actions import Node
 
 from eha_bringup import system
 from eha_common import registry
+from eha_common.topics import KEY_ENV
 
 ARGUMENTS = {
     'controller': (registry.DEFAULT_CONTROLLER, 'one of: ' + ', '.join(
@@ -71,6 +73,8 @@ def _actions(context):
 def generate_launch_description():
     return LaunchDescription([
         SetEnvironmentVariable('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS'),
+        # one run key per launch: every sample is signed, unsigned samples are refused
+        SetEnvironmentVariable(KEY_ENV, os.environ.get(KEY_ENV) or secrets.token_hex(16)),
         *[DeclareLaunchArgument(name, default_value=default, description=text)
           for name, (default, text) in ARGUMENTS.items()],
         OpaqueFunction(function=_actions),

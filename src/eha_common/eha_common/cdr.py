@@ -26,20 +26,26 @@ def _string(s):
 
 
 class Encoder:
-    """Encoder for JointState messages with fixed names and sizes (a precomputed prefix)."""
+    """Encoder for JointState messages with fixed names and sizes (a precomputed layout).
 
-    def __init__(self, names, n_position, n_velocity=0, n_effort=0, frame_id=''):
-        body = bytearray()
-        body += _string(frame_id)
-        body += b'\x00' * _pad(len(body) + 8, 4)
+    ``tag_len``: ``header.frame_id`` carries a per-message tag of exactly that many ASCII
+    bytes (the sample's authentication code, :mod:`eha_common.topics`); 0: an empty frame_id.
+    """
+
+    def __init__(self, names, n_position, n_velocity=0, n_effort=0, tag_len=0):
+        self.tag_len = int(tag_len)
+        self._head = _U32.pack(self.tag_len + 1)          # frame_id length incl. NUL
+        body = bytearray(b'\x00')                         # the NUL after the tag
+        off = 8 + 4 + self.tag_len + 1                    # stamp, length, tag, NUL
+        body += b'\x00' * _pad(off, 4)
         body += _U32.pack(len(names))
         for name in names:
-            body += b'\x00' * _pad(len(body) + 8, 4)
+            body += b'\x00' * _pad(8 + 4 + self.tag_len + len(body), 4)
             body += _string(name)
-        self._prefix_after_stamp = bytes(body)
+        self._rest = bytes(body)
         self._sizes = (n_position, n_velocity, n_effort)
         # offsets relative to the start of the CDR body (after the 4-byte encapsulation)
-        off = 8 + len(body)
+        off = 8 + 4 + self.tag_len + len(body)
         fmt = '<'
         for n in self._sizes:
             p = _pad(off, 4)
@@ -50,8 +56,9 @@ class Encoder:
                 fmt += f'{p}x{n}d'
                 off += p + 8 * n
         self._tail = struct.Struct(fmt)
-        self._start = 4 + 8                       # encapsulation, stamp
-        self._end = self._start + len(body)
+        self._tag_at = 4 + 8 + 4
+        self._rest_at = self._tag_at + self.tag_len
+        self._end = self._rest_at + len(self._rest)
         self.size = self._end + self._tail.size
         # positions of the three counts in the unpacked tail, and of the values
         counts, values, i = [], [], 0
@@ -61,8 +68,9 @@ class Encoder:
             i += 1 + n
         self._counts = tuple(counts)
         self._values = tuple(values)
+        self._blank = b'0' * self.tag_len
 
-    def encode(self, sec, nanosec, position=(), velocity=(), effort=()):
+    def encode(self, sec, nanosec, position=(), velocity=(), effort=(), tag=None):
         n_p, n_v, n_e = self._sizes
         if len(position) != n_p or len(velocity) != n_v or len(effort) != n_e:
             raise ValueError('sizes do not match the encoder')
@@ -70,16 +78,26 @@ class Encoder:
         for n, values in zip(self._sizes, (position, velocity, effort), strict=True):
             args.append(n)
             args.extend(values)
-        return (_ENCAP + _STAMP.pack(sec, nanosec) + self._prefix_after_stamp
+        tag = self._blank if tag is None else tag
+        if len(tag) != self.tag_len:
+            raise ValueError(f'tag must be {self.tag_len} bytes')
+        return (_ENCAP + _STAMP.pack(sec, nanosec) + self._head + tag + self._rest
                 + self._tail.pack(*args))
 
+    def signed_part(self, data):
+        """The bytes a tag authenticates: the stamp and the values (not the tag itself)."""
+        return data[4:12] + data[self._end:]
+
+    def tag_of(self, data):
+        return data[self._tag_at:self._rest_at]
 
     def decode(self, data):
         """(sec, nanosec, values) of a message laid out exactly as this encoder writes it
         (values: position, velocity and effort in order), or None for anything else (other
-        names, sizes, padding or trailing bytes): the caller falls back to :func:`decode`."""
+        names, sizes, tag length, padding or trailing bytes): the caller falls back to
+        :func:`decode`."""
         if (len(data) != self.size or data[:2] != b'\x00\x01'
-                or data[self._start:self._end] != self._prefix_after_stamp):
+                or data[12:16] != self._head or data[self._rest_at:self._end] != self._rest):
             return None
         tail = self._tail.unpack_from(data, self._end)
         for i, n in zip(self._counts, self._sizes, strict=True):

@@ -14,7 +14,7 @@ from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from eha_common.topics import JOINT, LAYOUTS, BadMessage, split_ns
+from eha_common.topics import BLANK_TAG, JOINT, LAYOUTS, BadMessage, split_ns
 
 #: lockstep: the plant waits when it is this many steps ahead of the recorder's acknowledgement
 RECORDER_WINDOW = 500
@@ -54,6 +54,7 @@ def time_of(stamp):
 def state_msg(t, z, v, f):
     msg = JointState()
     msg.header.stamp = stamp_of(t)
+    msg.header.frame_id = BLANK_TAG
     msg.name = [JOINT]
     msg.position = [float(z)]
     msg.velocity = [float(v)]
@@ -68,6 +69,7 @@ def vector_msg(topic, t, values):
         raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
     msg = JointState()
     msg.header.stamp = stamp_of(t)
+    msg.header.frame_id = BLANK_TAG
     msg.name = list(names)
     msg.position = [float(x) for x in values]
     return msg

@@ -24,14 +24,21 @@ from sensor_msgs.msg import JointState
 
 from eha_common import blocks, qos
 from eha_common import topics as T
+from eha_common.guard import ChainGuard
 from eha_common.hot_loop import HotLoop
 from eha_common.params import ParameterError
 from eha_common.ros_params import declare, validator
 from eha_common.step_sync import StepSync
 
 
-class SampledNode(Node):
-    """The node of a downstream block; ``node_kwargs`` go to rclpy's Node (context, cli_args)."""
+class SampledNode(ChainGuard, Node):
+    """The node of a downstream block; ``node_kwargs`` go to rclpy's Node (context, cli_args).
+
+    Guards (eha_common.guard, issue #11): foreign writers and unsigned samples are refused and
+    reported; stamps outside a window around the current step are refused and counted; in
+    real time an input older than ``realtime.stale_periods`` periods is warned about at once
+    and, where the core has a safe output (the force loop: valve 0), that is published
+    instead."""
 
     def __init__(self, block_name, **node_kwargs):
         self.block = blocks.block(block_name)
@@ -46,7 +53,9 @@ class SampledNode(Node):
         self.core = b.make_core(p, self.ts)
         lagged = [i for i in b.inputs if i.lag == 1]
         self.sync = StepSync({i.name: len(T.FIELDS[i.topic]) for i in lagged},
-                             lockstep=self.lockstep)
+                             lockstep=self.lockstep, ts=self.ts)
+        self.guard_init([i.topic for i in b.inputs])
+        self._stale = {}                # input name -> age when first reported stale
         self.dropped = 0
         self.compute_errors = 0
         self.exit_code = 0
@@ -81,21 +90,59 @@ class SampledNode(Node):
 
     def _on_state(self, data):
         try:
-            ns, state = T.decode_state(data)
+            ns, state = T.decode_state(data, self.key)
+        except T.ForeignSample as exc:
+            self.refuse_foreign(T.STATE, exc)
+            return
         except T.BadMessage as exc:
             self._drop(T.STATE, exc)
             return
-        self.sync.add_state(round(ns / self._ts_ns), state)
+        k = round(ns / self._ts_ns)
+        if not self.sync.add_state(k, state, time.monotonic()):
+            self._refused_stamp(T.STATE, k)
+            return
         self._release()
 
     def _on_input(self, name, topic, data):
         try:
-            ns, values = T.decode_vector(topic, data)
+            ns, values = T.decode_vector(topic, data, self.key)
+        except T.ForeignSample as exc:
+            self.refuse_foreign(topic, exc)
+            return
         except T.BadMessage as exc:
             self._drop(topic, exc)
             return
-        self.sync.add_input(name, round(ns / self._ts_ns), values)
+        k = round(ns / self._ts_ns)
+        if not self.sync.add_input(name, k, values):
+            self._refused_stamp(topic, k)
+            return
         self._release()
+
+    def _refused_stamp(self, topic, k):
+        if k >= self.sync.next_step - 1:  # outside the window, not merely late
+            self.get_logger().warn(
+                f'{topic}: sample stamped for step {k} refused (at step '
+                f'{self.sync.next_step}; window {self.sync.window} steps; '
+                f'{self.sync.stats.rejected_stamps} refused so far)', throttle_duration_sec=1.0)
+
+    def _check_ages(self, k, t, state):
+        """Realtime: warn about stale inputs; the core's safe output if one is stale."""
+        limit = self.params['realtime.stale_periods']
+        stale = {n: a for n, a in self.sync.ages.items() if a >= limit}
+        for name, age in stale.items():
+            if name not in self._stale:
+                self._stale[name] = age
+                topic = self.block.input(name).topic
+                self.get_logger().warn(
+                    f'input {name} ({topic}) is stale: {age} periods old at step {k}'
+                    + ('; safe output (valve 0) until it is fresh again'
+                       if hasattr(self.core, 'safe') else ''))
+        for name in [n for n in self._stale if n not in stale]:
+            del self._stale[name]
+            self.get_logger().info(f'input {name} fresh again at step {k}')
+        if stale and hasattr(self.core, 'safe'):
+            return self.core.safe(k, t, state)
+        return None
 
     def unmatched(self):
         """[(topic, matched, expected)] of this node's publishers still short of readers."""
@@ -125,7 +172,9 @@ class SampledNode(Node):
         for k, state, prev in self.sync.pop_ready():
             t = k * self.ts
             try:
-                outputs = self.core.compute(k, t, state, prev)
+                outputs = None if self.lockstep else self._check_ages(k, t, state)
+                if outputs is None:
+                    outputs = self.core.compute(k, t, state, prev)
             except Exception as exc:  # keep the node alive; the plant's watchdog notices
                 self.compute_errors += 1
                 self.get_logger().error(f'step {k}: {type(exc).__name__}: {exc}',
@@ -133,8 +182,9 @@ class SampledNode(Node):
                 continue
             if not self._barrier_done and not self._barrier():
                 return
+            key = self.key
             for topic, values in outputs.items():
-                self._pubs[topic].publish(T.encode_vector(topic, t, values))
+                self._pubs[topic].publish(T.encode_vector(topic, t, values, key))
 
     def _publish_diagnostics(self):
         st = self.sync.stats
@@ -145,11 +195,16 @@ class SampledNode(Node):
             status.message = 'dropped messages or failed steps'
         pairs = {'steps': st.released, 'dropped_messages': self.dropped,
                  'compute_errors': self.compute_errors, 'skipped_states': st.skipped_states,
-                 'stale_inputs': st.stale_inputs, 'late_inputs': st.late_inputs}
+                 'stale_inputs': st.stale_inputs, 'late_inputs': st.late_inputs,
+                 'rejected_stamps': st.rejected_stamps, 'foreign_samples': self.foreign_samples}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in pairs.items()]
-        arr = DiagnosticArray(status=[status])
+        guard = self.guard_status()
+        arr = DiagnosticArray(status=[status] + ([guard] if guard is not None else []))
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
+
+    def exit_status(self):
+        return self.guard_exit(self.exit_code)
 
     # -- spinning ------------------------------------------------------------------------
     def hot_timers(self):
@@ -178,7 +233,8 @@ def run(make_node, args=None):
             spin([node])
             if hasattr(node, 'finish'):
                 node.finish()
-            code = getattr(node, 'exit_code', 0)
+            code = node.exit_status() if hasattr(node, 'exit_status') else \
+                getattr(node, 'exit_code', 0)
         except ParameterError as exc:
             print(f'[{getattr(make_node, "__name__", "node")}] parameter error: {exc}',
                   file=sys.stderr)

@@ -8,7 +8,14 @@ that are complete.
   every other input of step k-1 are present, so a run is deterministic whatever the
   arrival order.
 - realtime: the newest state is released at once with the latest value of each other input
-  (zeros before the first), and how stale each input was is counted.
+  (zeros before the first), and how stale each input was is counted (``ages``).
+
+Stamps outside a window around the current step are refused and counted, in both modes, so
+no single message can freeze or steer the chain: lockstep accepts states for steps
+``next_step .. next_step + window`` and inputs for ``next_step - 1 .. next_step + window``;
+realtime accepts a state newer than the last one released and at most ``window`` steps
+ahead of where the wall clock says the plant can be (it cannot outrun real time), and
+inputs at most ``window`` steps ahead of the newest state.
 
 Pure Python, no ROS: the node shells feed it and publish what it releases.
 """
@@ -24,6 +31,7 @@ class SyncStats:
     skipped_states: int = 0        # realtime: states replaced by a newer one before use
     stale_inputs: int = 0          # realtime: inputs older than step k-1 when used
     late_inputs: int = 0           # inputs for a step already released (ignored)
+    rejected_stamps: int = 0       # stamps outside the window (refused)
     stale_by_input: dict = field(default_factory=dict)
 
 
@@ -38,8 +46,13 @@ class StepSync:
         Release steps in order when complete (True) or newest-first at once (False).
     """
 
-    def __init__(self, inputs, lockstep=True):
+    def __init__(self, inputs, lockstep=True, window=50, ts=1e-3):
         self.lockstep = bool(lockstep)
+        self.window = int(window)
+        self.ts = float(ts)
+        self._anchor = None             # realtime: (k, wall time) of the last state released
+        self._newest = -1
+        self.ages = {name: 0 for name in inputs}
         self._zeros = {name: (0.0,) * int(n) for name, n in inputs.items()}
         self._states = {}
         self._inputs = {name: {} for name in inputs}
@@ -47,22 +60,45 @@ class StepSync:
         self.next_step = 0
         self.stats = SyncStats(stale_by_input={name: 0 for name in inputs})
 
-    def add_state(self, k, state):
+    def _state_in_window(self, k, now):
+        if self.lockstep:
+            return k <= self.next_step + self.window
+        if self._anchor is None:
+            return k >= 0
+        k0, t0 = self._anchor
+        return k <= k0 + (now - t0) / self.ts + self.window
+
+    def add_state(self, k, state, now=0.0):
+        """Buffer the state of step k (``now``: monotonic wall time, realtime); False if
+        it was refused (late or outside the window)."""
         if k < self.next_step:
             self.stats.late_inputs += 1
-            return
+            return False
+        if not self._state_in_window(k, now):
+            self.stats.rejected_stamps += 1
+            return False
         self._states[k] = state
+        self._newest = max(self._newest, k)
+        if not self.lockstep:
+            self._now = now
+        return True
 
     def add_input(self, name, k, values):
+        """Buffer input ``name`` of step k; False if it was refused."""
         if name not in self._inputs:
             raise KeyError(f'unknown input {name!r}')
+        ahead = self.next_step if self.lockstep else max(self._newest, self.next_step - 1)
+        if k > ahead + self.window:
+            self.stats.rejected_stamps += 1
+            return False
         if k >= self._latest[name][0]:
             self._latest[name] = (k, tuple(values))
         if self.lockstep:
             if k < self.next_step - 1:
                 self.stats.late_inputs += 1
-                return
+                return False
             self._inputs[name][k] = tuple(values)
+        return True
 
     def pop_ready(self):
         """Steps now complete: a list of (k, state, {input: values of step k-1})."""
@@ -99,9 +135,11 @@ class StepSync:
         prev = {}
         for name, (kin, values) in self._latest.items():
             prev[name] = values
+            self.ages[name] = (k - 1) - kin if k > 0 else 0
             if k > 0 and kin < k - 1:
                 self.stats.stale_inputs += 1
                 self.stats.stale_by_input[name] += 1
         self.next_step = k + 1
+        self._anchor = (k, getattr(self, '_now', 0.0))
         self.stats.released += 1
         return [(k, state, prev)]

@@ -8,6 +8,8 @@ their values, ``velocity`` and ``effort`` stay empty (the convention topic_based
 uses for joint-less quantities).
 """
 
+import hashlib
+import hmac
 import math
 
 from eha_common import cdr
@@ -63,9 +65,54 @@ class BadMessage(ValueError):
     """A sample message that is malformed (wrong names or sizes) or non-finite."""
 
 
+class ForeignSample(BadMessage):
+    """A sample whose authentication tag does not match: not written by this run's nodes."""
+
+
+#: ``header.frame_id`` of every sample carries a 16-character tag: with a run key (the
+#: environment variable ``EHA_RUN_KEY``, hex: one random key per run, which the bringup and the
+#: launch file give every process; environment, not a parameter, so it is not readable over
+#: the ROS graph) it is a keyed BLAKE2b MAC of the topic, the stamp and the values, so a
+#: writer that does not hold the key cannot inject a sample that a node accepts; without a
+#: key it is sixteen '0' and nothing is checked (DDS Security is not in these wheels).
+TAG_LEN = 16
+KEY_ENV = 'EHA_RUN_KEY'
+
+
 # -- raw (serialized) messages: what the nodes actually exchange (see eha_plant.cdr) --------
-_ENCODERS = {topic: cdr.Encoder(list(names), len(names)) for topic, names in LAYOUTS.items()}
-_STATE_ENCODER = cdr.Encoder([JOINT], 1, 1, 1)
+_ENCODERS = {topic: cdr.Encoder(list(names), len(names), tag_len=TAG_LEN)
+             for topic, names in LAYOUTS.items()}
+_STATE_ENCODER = _ENCODERS[STATE] = cdr.Encoder([JOINT], 1, 1, 1, tag_len=TAG_LEN)
+BLANK_TAG = '0' * TAG_LEN
+
+
+def run_key(text):
+    """The key bytes of an ``EHA_RUN_KEY`` value (hex), or None for '' / None."""
+    if not text:
+        return None
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise ValueError(f'{KEY_ENV} must be hexadecimal') from None
+    if not 16 <= len(key) <= 64:
+        raise ValueError(f'{KEY_ENV} must be 16 to 64 bytes (32 to 128 hex digits)')
+    return key
+
+
+def _tag(key, topic, enc, data):
+    mac = hashlib.blake2b(topic.encode() + enc.signed_part(data), key=key, digest_size=8)
+    return mac.hexdigest().encode()
+
+
+def _sign(key, topic, enc, data):
+    if key is None:
+        return data
+    return data[:enc._tag_at] + _tag(key, topic, enc, data) + data[enc._rest_at:]
+
+
+def _check(key, topic, enc, data):
+    if key is not None and not hmac.compare_digest(enc.tag_of(data), _tag(key, topic, enc, data)):
+        raise ForeignSample(f'sample on {topic} not signed with this run\'s key: refused')
 
 
 def split_ns(t):
@@ -73,23 +120,29 @@ def split_ns(t):
     return ns // 1_000_000_000, ns % 1_000_000_000
 
 
-def encode_state(t, z, v, f):
-    """Serialized /eha/state sample (bytes for Publisher.publish)."""
-    return _STATE_ENCODER.encode(*split_ns(t), (float(z),), (float(v),), (float(f),))
+def encode_state(t, z, v, f, key=None):
+    """Serialized /eha/state sample (bytes for Publisher.publish), signed with ``key``."""
+    data = _STATE_ENCODER.encode(*split_ns(t), (float(z),), (float(v),), (float(f),))
+    return _sign(key, STATE, _STATE_ENCODER, data)
 
 
-def encode_vector(topic, t, values):
-    """Serialized stamped named vector for ``topic``."""
+def encode_vector(topic, t, values, key=None):
+    """Serialized stamped named vector for ``topic``, signed with ``key``."""
     names = LAYOUTS[topic]
     if len(values) != len(names):
         raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
-    return _ENCODERS[topic].encode(*split_ns(t), tuple(float(x) for x in values))
+    enc = _ENCODERS[topic]
+    return _sign(key, topic, enc, enc.encode(*split_ns(t), tuple(float(x) for x in values)))
 
 
-def decode_state(data):
-    """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage."""
+def decode_state(data, key=None):
+    """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage (ForeignSample
+    when ``key`` is given and the sample is not signed with it)."""
     fast = _STATE_ENCODER.decode(data)
+    if fast is None and key is not None:
+        raise ForeignSample(f'unsigned sample on {STATE}: refused')
     if fast is not None:
+        _check(key, STATE, _STATE_ENCODER, data)
         sec, nsec, values = fast
         if not all(math.isfinite(x) for x in values):
             raise BadMessage('non-finite state')
@@ -106,10 +159,15 @@ def decode_state(data):
     return sec * 1_000_000_000 + nsec, values
 
 
-def decode_vector(topic, data):
-    """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage."""
-    fast = _ENCODERS[topic].decode(data)
+def decode_vector(topic, data, key=None):
+    """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage
+    (ForeignSample when ``key`` is given and the sample is not signed with it)."""
+    enc = _ENCODERS[topic]
+    fast = enc.decode(data)
+    if fast is None and key is not None:
+        raise ForeignSample(f'unsigned sample on {topic}: refused')
     if fast is not None:
+        _check(key, topic, enc, data)
         sec, nsec, pos = fast
         if not all(math.isfinite(x) for x in pos):
             raise BadMessage(f'non-finite value on {topic}')
@@ -124,3 +182,15 @@ def decode_vector(topic, data):
     if not all(math.isfinite(x) for x in pos):
         raise BadMessage(f'non-finite value on {topic}')
     return sec * 1_000_000_000 + nsec, tuple(pos)
+
+
+def verify(topic, data, key):
+    """True if a raw sample of ``topic`` is signed with ``key`` (always True without a key)."""
+    if key is None:
+        return True
+    enc = _ENCODERS.get(topic)
+    if enc is None:
+        return True
+    if enc.decode(data) is None:
+        return False
+    return hmac.compare_digest(enc.tag_of(data), _tag(key, topic, enc, data))

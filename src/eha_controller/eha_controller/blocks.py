@@ -67,6 +67,10 @@ class PositionLoopCore(_LoopCore):
 class ForceLoopCore(_LoopCore):
     HALF = 1
 
+    def safe(self, k, t, state):
+        """The safe output when an input is stale (real time): valve closed."""
+        return {T.COMMAND: (0.0, 0.0, 0.0, 0.0)}
+
     def compute(self, k, t, state, prev):
         z, v, f = state
         out = self.law.step(t, z, v, f, OuterOutput(*prev['desired']),

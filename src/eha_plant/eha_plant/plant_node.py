@@ -27,6 +27,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eha_common.guard import ChainGuard
 from eha_common.ros_params import declare, validator
 from eha_common.sampled_node import run
 from eha_common.timing_stats import TimingStats
@@ -42,7 +43,7 @@ from eha_plant.block import check
 BLOCK = blocks.PLANT
 
 
-class PlantNode(Node):
+class PlantNode(ChainGuard, Node):
 
     def __init__(self, **node_kwargs):
         super().__init__(BLOCK.name, **node_kwargs)
@@ -63,6 +64,7 @@ class PlantNode(Node):
         self.rejected_stamps = 0
         self.watchdog_trips = 0
         self.stats = TimingStats(self.ts)
+        self.guard_init([T.COMMAND])
         self.wait_recorder = self.lockstep and p['lockstep.wait_for_recorder']
         self.acked = -1            # last step the recorder holds on every sampled topic
         self.waiting = None        # 'recorder' while held back by it
@@ -178,9 +180,10 @@ class PlantNode(Node):
         if self.clock_pub is not None and self.k % self.params['clock_divider'] == 0:
             self.clock_pub.publish(Clock(clock=qos.stamp_of(t)))
         self.stats.published(self.k, time.monotonic())
+        key = self.key
         for topic, values in self.core.sample(self.k, t).items():
-            self._pubs[topic].publish(T.encode_vector(topic, t, values) if topic != T.STATE
-                                      else T.encode_state(t, *values))
+            self._pubs[topic].publish(T.encode_vector(topic, t, values, key) if topic != T.STATE
+                                      else T.encode_state(t, *values, key=key))
 
     def _advance(self, u):
         """Integrate [t_k, t_k+1] with u held, then publish sample k+1 (or finish)."""
@@ -201,7 +204,10 @@ class PlantNode(Node):
     # -- inputs --------------------------------------------------------------------------
     def _on_progress(self, data):
         try:
-            ns, _ = T.decode_vector(T.RECORDER_PROGRESS, data)
+            ns, _ = T.decode_vector(T.RECORDER_PROGRESS, data, self.key)
+        except T.ForeignSample as exc:
+            self.refuse_foreign(T.RECORDER_PROGRESS, exc)
+            return
         except T.BadMessage:
             return
         k = round(ns / self._ts_ns)
@@ -217,7 +223,10 @@ class PlantNode(Node):
 
     def _on_command(self, data):
         try:
-            ns, values = T.decode_vector(T.COMMAND, data)
+            ns, values = T.decode_vector(T.COMMAND, data, self.key)
+        except T.ForeignSample as exc:
+            self.refuse_foreign(T.COMMAND, exc)
+            return
         except T.BadMessage as exc:
             self.dropped += 1
             self.get_logger().warn(f'dropped command: {exc} ({self.dropped} so far)',
@@ -317,7 +326,10 @@ class PlantNode(Node):
     def _counters(self):
         return {'steps': self.k, 'watchdog_trips': self.watchdog_trips,
                 'dropped_commands': self.dropped, 'rejected_stamps': self.rejected_stamps,
-                'valve_clamps': self.core.clamped}
+                'valve_clamps': self.core.clamped, 'foreign_samples': self.foreign_samples}
+
+    def exit_status(self):
+        return self.guard_exit(self.exit_code)
 
     def _finish(self):
         self.done = True
@@ -352,7 +364,8 @@ class PlantNode(Node):
             status.level, status.message = DiagnosticStatus.WARN, 'late or missed commands'
         status.values = [KeyValue(key=k, value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
                          for k, v in s.items()]
-        arr = DiagnosticArray(status=[status])
+        guard = self.guard_status()
+        arr = DiagnosticArray(status=[status] + ([guard] if guard is not None else []))
         arr.header.stamp = qos.stamp_of(self.k * self.ts)
         self.diag_pub.publish(arr)
 

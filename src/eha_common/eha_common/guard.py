@@ -1,0 +1,88 @@
+"""Defending the control chain at the application level (DDS Security is not available in
+these wheels): the :class:`ChainGuard` mixin of every node that reads chain topics.
+
+- **Foreign writers.** The block table names the one writer of every chain topic
+  (``blocks.writer_of``). Every few tenths of a second the node counts the publishers of the
+  topics it reads; any other writer is reported at once (ERROR on the console, an ERROR
+  status on ``/diagnostics``), naming its node.
+- **Foreign samples.** With a run key (``EHA_RUN_KEY``, see ``eha_common.topics``) every
+  sample is signed; a sample that is not signed with the key is refused, counted and
+  reported, whoever sent it.
+- A lockstep node whose inputs were touched (a foreign writer seen, or a foreign sample
+  refused) ends with exit code 3 and says so; a realtime node reports it within a second
+  and ends with 3 too.
+"""
+
+import os
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+from eha_common import blocks
+from eha_common import topics as T
+
+TOUCHED_EXIT = 3
+
+
+class ChainGuard:
+    """Mixin for rclpy Nodes; call :meth:`guard_init` after ``Node.__init__``."""
+
+    def guard_init(self, topics, period=0.2):
+        self.key = T.run_key(os.environ.get(T.KEY_ENV, ''))
+        self._watch = {t: blocks.writer_of(t).name for t in topics}
+        self._counts = {t: 1 for t in topics}
+        self.foreign_writers = {}       # topic -> sorted node names of unexpected writers
+        self.foreign_samples = 0
+        self._ever_foreign = False
+        self.create_timer(period, self._check_writers)
+
+    @property
+    def touched(self):
+        return self._ever_foreign or self.foreign_samples > 0
+
+    def _check_writers(self):
+        for topic, writer in self._watch.items():
+            n = self.count_publishers(topic)
+            if n == self._counts[topic] and n <= 1 and topic not in self.foreign_writers:
+                continue
+            self._counts[topic] = n
+            names = [i.node_name for i in self.get_publishers_info_by_topic(topic)]
+            if writer in names:
+                names.remove(writer)
+            extra = sorted(names)
+            if extra and extra != self.foreign_writers.get(topic):
+                self.foreign_writers[topic] = extra
+                self._ever_foreign = True
+                self.get_logger().error(
+                    f'foreign writer on {topic}: {", ".join(extra)} (the block table names '
+                    f'only {writer}); its samples are refused where they can be told apart '
+                    f'(run key), and this run will end with exit code {TOUCHED_EXIT}')
+            elif not extra and topic in self.foreign_writers:
+                self.get_logger().warn(f'foreign writer on {topic} gone')
+                del self.foreign_writers[topic]
+
+    def refuse_foreign(self, topic, exc):
+        self.foreign_samples += 1
+        self.get_logger().error(f'{exc} ({self.foreign_samples} foreign samples so far)',
+                                throttle_duration_sec=1.0)
+
+    def guard_status(self):
+        """A DiagnosticStatus when the chain was touched, else None."""
+        if not self.touched:
+            return None
+        st = DiagnosticStatus(level=DiagnosticStatus.ERROR, hardware_id='eha',
+                              name=f'{self.get_name()}: foreign writers',
+                              message='control chain touched by a foreign writer')
+        st.values = [KeyValue(key='foreign_samples', value=str(self.foreign_samples))] + [
+            KeyValue(key=f'writers {t}', value=', '.join(n))
+            for t, n in self.foreign_writers.items()]
+        return st
+
+    def guard_exit(self, code):
+        """The node's exit code given the guard's findings (reported once)."""
+        if code == 0 and self.touched:
+            self.get_logger().error(
+                f'the control chain was touched by a foreign writer '
+                f'({self.foreign_samples} foreign samples refused; writers: '
+                f'{self.foreign_writers or "gone"}): exit code {TOUCHED_EXIT}')
+            return TOUCHED_EXIT
+        return code
