@@ -191,13 +191,26 @@ class BagWriter:
     in metadata.yaml (string -> string; scoring reads the run labels RUN_KEYS from it).
     ``write`` takes the raw CDR bytes and a log time in ns. Call ``maybe_flush()`` from a
     timer; ``close()`` finalizes. OSErrors become :class:`BagError`.
+
+    ``path`` is a new directory, or an existing *empty* one (a directory the caller claimed
+    atomically beforehand, as the bringup does with ``os.mkdir``); a non-empty directory or
+    any other existing path (a file) is refused with :class:`BagError`.
     """
 
     def __init__(self, path, topics, *, qos=None, flush_period=0.25, custom_data=None,
                  chunk_size=1024 * 1024):
         from mcap.writer import CompressionType, Writer
         self.path = Path(path)
-        if self.path.exists():
+        claimed = self.path.is_dir() and not self.path.is_symlink()
+        if claimed:
+            try:
+                claimed = not any(self.path.iterdir())
+            except OSError as exc:
+                raise BagError(f'{self.path}: cannot read the directory '
+                               f'({exc.strerror or exc})') from None
+            if not claimed:
+                raise BagError(f'{self.path}: exists and is not empty, refusing to overwrite')
+        elif os.path.lexists(self.path):
             raise BagError(f'{self.path}: exists already, refusing to overwrite')
         self.flush_period = float(flush_period)
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
@@ -214,8 +227,9 @@ class BagWriter:
         store = _typestore()
         self.connections = {}
         try:
-            self.path.mkdir(parents=True)
-            self._file = open(self.mcap_path, 'wb')  # noqa: SIM115 - closed in close()/_fail()
+            if not claimed:
+                self.path.mkdir(parents=True)
+            self._file = open(self.mcap_path, 'xb')  # noqa: SIM115 - closed in close()/_fail()
             self._mcap = Writer(self._file, chunk_size=int(chunk_size),
                                 compression=CompressionType.NONE)
             self._mcap.start(profile='ros2', library='eha_analysis.bag (python mcap)')

@@ -20,7 +20,17 @@
   with six processes on two cores this is what keeps the 1 kHz period. Lockstep runs flat
   out and stays at normal scheduling, so that no block starves another (``priorities``
   overrides both);
-- shows progress (sim time / duration, speed factor) from the plant's log;
+- claims the bag directory first, atomically (``os.mkdir``): of two runs with the same bag
+  name the loser stops at once, before it starts anything, and never touches the winner's
+  files; a bag name that would leave the bags directory, or a bags directory that cannot be
+  one, is refused the same way (:func:`bag_name_problem`, :func:`bags_dir_problem`);
+- shows progress (sim time / duration, speed factor) from the plant's log, and echoes every
+  process's WARN and ERROR lines to the console, at most one per node per second
+  (:class:`LogEcho`; the composed layout's one log is throttled per ``[node]`` tag);
+- stops the run at once when the recorder fails (disk full: one line naming the cause) and,
+  in lockstep, when any other node exits; in real time a node other than the plant that
+  exits is reported at once and the run goes on to its end (the plant's watchdog makes the
+  valve safe), then fails;
 - when the plant finishes (or fails, or any process exits with an error, or on Ctrl-C)
   stops the nodes with SIGINT, the recorder last so that it drains and finalises the bag,
   checks every exit code and, from the finalised bag, that it holds every sample.
@@ -52,6 +62,161 @@ SYSTEM = blocks.Block('system', 'eha_bringup', 'eha_system', '', (), (), '', sim
 
 LOCK_DIR = Path(tempfile.gettempdir()) / 'eha-domain-locks'
 _PROGRESS = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s.*\(([0-9.]+)x real time\)')
+#: a ROS log line: [LEVEL] [stamp] [node]: text
+_ROS_LINE = re.compile(r'^\[(DEBUG|INFO|WARN|ERROR|FATAL)\] \[[0-9.]+\] \[([^\]]+)\]')
+#: a node's own one-line error outside the ROS logger ("recorder: error: ...")
+_PLAIN_ERROR = re.compile(r'(?:^|[\s:\]])(?:error|warning):', re.IGNORECASE)
+#: the recorder's one line when a write fails (disk full)
+_RECORDING_STOPPED = re.compile(r'\[recorder\]: recording stopped: (.*)$')
+
+
+def bag_name_problem(name):
+    """Why ``name`` cannot be a bag directory name inside the bags directory, or None."""
+    seps = {os.sep, '/'} | ({os.altsep} if os.altsep else set())
+    if not name or not name.strip():
+        return 'the bag name is empty'
+    if any(c in name for c in seps) or '..' in name or name == '.' or '\0' in name:
+        return (f'bag name {name!r} would leave the bags directory (no path separators, '
+                f'no "..": use --bags-dir for the location)')
+    return None
+
+
+def _read_only(path):
+    try:
+        return bool(os.statvfs(path).f_flag & os.ST_RDONLY)
+    except OSError:
+        return False
+
+
+def bags_dir_problem(bags_dir):
+    """Why ``bags_dir`` cannot hold a new bag directory, or None. Creates nothing."""
+    path = Path(bags_dir)
+    for p in (path, *path.absolute().parents):
+        if os.path.lexists(p) and not p.exists():
+            return f'{path}: {p} is a dangling symbolic link'
+        if not p.exists():
+            continue
+        if not p.is_dir():
+            return (f'{path}: exists and is not a directory' if p == path else
+                    f'{path}: cannot be a directory, {p} is a file')
+        if _read_only(p):
+            return f'{path}: {p} is on a read-only file system'
+        if not os.access(p, os.W_OK | os.X_OK):
+            return f'{path}: {p} is not writable'
+        return None
+    return None
+
+
+def claim_bag_dir(bag_path):
+    """Create ``bag_path`` (and missing parents) atomically as this run's bag directory.
+
+    FileExistsError if it exists (another run holds it); RuntimeError (one line) if it cannot
+    be created. Returns the parents it created (removed again by :func:`release_bag_dir`)."""
+    bag_path = Path(bag_path)
+    created = []
+    for p in reversed(bag_path.parents):
+        if not p.exists():
+            try:
+                os.mkdir(p)
+                created.append(p)
+            except FileExistsError:
+                pass
+            except OSError as exc:
+                release_bag_dir(None, created)
+                raise RuntimeError(f'cannot create the bags directory {p}: '
+                                   f'{exc.strerror or exc}') from None
+    try:
+        os.mkdir(bag_path)
+    except FileExistsError:
+        release_bag_dir(None, created)
+        raise FileExistsError(f'bag {bag_path} exists already (choose another --bag name)') \
+            from None
+    except OSError as exc:
+        release_bag_dir(None, created)
+        raise RuntimeError(f'cannot create the bag directory {bag_path}: '
+                           f'{exc.strerror or exc}') from None
+    return created
+
+
+def release_bag_dir(bag_path, created=()):
+    """Remove ``bag_path`` if it is still empty, then the parents :func:`claim_bag_dir`
+    created if they are empty; True if the bag directory is gone."""
+    gone = True
+    if bag_path is not None:
+        try:
+            os.rmdir(bag_path)
+        except FileNotFoundError:
+            pass
+        except OSError:
+            gone = False
+    for p in reversed(list(created)):
+        with contextlib.suppress(OSError):
+            os.rmdir(p)
+    return gone
+
+
+class LogEcho:
+    """Echo the WARN, ERROR and FATAL lines of every process to ``out``, at most one line per
+    node and ``period``; a node's next echoed line is preceded by the count of its lines
+    suppressed meanwhile (:meth:`flush` reports what is still suppressed at the end).
+
+    The node is the ROS log line's ``[node]`` tag (the composed layout's processes share one
+    log), else the process's name, which then prefixes the echoed line."""
+
+    def __init__(self, out, period=1.0, clock=time.monotonic, before_write=None):
+        self.out, self.period, self.clock = out, float(period), clock
+        self._before = before_write
+        self._lock = threading.Lock()
+        self._last = {}
+        self._suppressed = {}
+        self.echoed = 0
+
+    def classify(self, process, line):
+        """(node, text to echo) if ``line`` is a warning or an error, else None."""
+        line = line.rstrip('\n')
+        m = _ROS_LINE.match(line)
+        if m:
+            return (m.group(2), line) if m.group(1) in ('WARN', 'ERROR', 'FATAL') else None
+        if _PLAIN_ERROR.search(line):
+            return process, f'[{process}] {line}'
+        return None
+
+    def __call__(self, process, line):
+        hit = self.classify(process, line)
+        if hit is None:
+            return
+        node, text = hit
+        with self._lock:
+            now = self.clock()
+            last = self._last.get(node)
+            if last is not None and now - last < self.period:
+                self._suppressed[node] = self._suppressed.get(node, 0) + 1
+                return
+            self._last[node] = now
+            lines = []
+            n = self._suppressed.pop(node, 0)
+            if n:
+                lines.append(f'[{node}] ({n} more warning/error line{"s" * (n != 1)} '
+                             f'suppressed)')
+            lines.append(text)
+            self._write(lines)
+
+    def flush(self):
+        with self._lock:
+            lines = [f'[{node}] ({n} more warning/error line{"s" * (n != 1)} suppressed; '
+                     f'see the log)' for node, n in self._suppressed.items() if n]
+            self._suppressed.clear()
+            if lines:
+                self._write(lines)
+
+    def _write(self, lines):
+        if self._before is not None:
+            self._before()
+        for text in lines:
+            self.out.write(text + '\n')
+        self.echoed += len(lines)
+        with contextlib.suppress(Exception):
+            self.out.flush()
 
 
 @dataclasses.dataclass
@@ -247,7 +412,7 @@ class System:
 
     def __init__(self, controller, trajectory, case, *, mode='lockstep', layout='composed',
                  duration=None, bag_path=None, overrides=None, domain_id=None, log_dir=None,
-                 plant_overrides=None, on_plant_line=None, priorities=None):
+                 plant_overrides=None, on_plant_line=None, priorities=None, on_line=None):
         if layout not in ('composed', 'processes'):
             raise ValueError(f'unknown layout {layout!r} (composed or processes)')
         if priorities is None:
@@ -282,6 +447,7 @@ class System:
         self.param_files.append(over_file)
         self._domain_arg = domain_id
         self._on_plant_line = on_plant_line
+        self._on_line = on_line
         self.lease = None
         self.warning = ''
         self.procs = {}
@@ -316,7 +482,9 @@ class System:
         env = self.env()
         recording = self.bag_path is not None
         if recording:
-            if self.bag_path.exists():
+            # an existing empty directory is this run's claim (run_scenario, claim_bag_dir)
+            if os.path.lexists(self.bag_path) and not (
+                    self.bag_path.is_dir() and not any(self.bag_path.iterdir())):
                 raise FileExistsError(f'bag {self.bag_path} exists already')
             self.bag_path.parent.mkdir(parents=True, exist_ok=True)
         for _package, _exe, name, args in system.processes(self.layout, recording):
@@ -327,13 +495,36 @@ class System:
                     blocks.RECORDER, f'{name}.log', name
             proc = _Proc(spec, node_command(spec, param_files=self.param_files, args=args),
                          env, self.log_dir / log,
-                         on_line=self._on_plant_line if key == 'plant' else None,
+                         on_line=self._line_handler(key, spec.name),
                          priority=self.priorities.get(spec.name, 0))
             if key == 'recorder':
                 self.recorder = proc
             else:
                 self.procs[key] = proc
         return self
+
+    def _line_handler(self, key, process):
+        plant = self._on_plant_line if key == 'plant' else None
+        every = self._on_line
+        if every is None:
+            return plant
+
+        def handle(line):
+            if plant is not None:
+                plant(line)
+            every(process, line)
+        return handle
+
+    def exited(self):
+        """{name: exit code} of the processes other than the plant that have exited."""
+        out = {}
+        for name, p in [*self.procs.items(), ('recorder', self.recorder)]:
+            if p is None or name == 'plant':
+                continue
+            code = p.popen.poll()
+            if code is not None:
+                out[name] = code
+        return out
 
     def failed_early(self):
         """A process other than the plant that has already exited with an error."""
@@ -379,31 +570,62 @@ class System:
         """Keep the scenario's parameters in the bag directory (params.yaml)."""
         if self.bag_path is None or not self.bag_path.is_dir():
             return ''
+        target = self.bag_path / 'params.yaml'
+        tmp = self.bag_path / '.params.yaml.tmp'
         try:
-            (self.bag_path / 'params.yaml').write_text(yaml.safe_dump({
-                'controller': self.controller, 'trajectory': self.trajectory,
-                'case': self.case, 'mode': self.mode, 'layout': self.layout,
-                'duration': self.duration, 'domain_id': self.domain_id,
-                'overrides': self.overrides,
-                'parameter_files': {f.name: yaml.safe_load(f.read_text())
-                                    for f in self.param_files},
-            }, sort_keys=False))
+            # whole or not at all (a full disk leaves no empty or partial params.yaml)
+            with open(tmp, 'w') as f:
+                f.write(yaml.safe_dump({
+                    'controller': self.controller, 'trajectory': self.trajectory,
+                    'case': self.case, 'mode': self.mode, 'layout': self.layout,
+                    'duration': self.duration, 'domain_id': getattr(self, 'domain_id', None),
+                    'overrides': self.overrides,
+                    'parameter_files': {f.name: yaml.safe_load(f.read_text())
+                                        for f in self.param_files},
+                }, sort_keys=False))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, target)
         except OSError as exc:
-            return f'cannot write {self.bag_path / "params.yaml"}: {exc.strerror or exc}'
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            return f'cannot write {target}: {exc.strerror or exc}'
         return ''
 
 
 def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='composed',
                  duration=None, record=True, bag_name=None, bags_dir='bags', overrides=None,
-                 progress=True, domain_id=None, out=sys.stderr, priorities=None):
-    """Run one scenario through the ROS 2 nodes; see the module docstring."""
+                 progress=True, domain_id=None, out=sys.stderr, priorities=None,
+                 echo_period=1.0):
+    """Run one scenario through the ROS 2 nodes; see the module docstring.
+
+    Raises, with nothing started and nothing left behind: FileExistsError if the bag exists
+    (another run claimed it), RuntimeError (one line) for a bag name or bags directory that
+    cannot be used, FileNotFoundError for a missing parameter file."""
     t_start = time.monotonic()
     name = bag_name or system.default_bag_name(controller, trajectory, case, mode)
-    bag_path = (Path(bags_dir) / name).resolve() if record else None
-    if bag_path is not None and bag_path.exists():
-        raise FileExistsError(f'bag {bag_path} exists already (choose another --bag name)')
-    state = {'sim': 0.0, 'speed': 0.0, 'shown': 0.0}
+    bag_path, created = None, []
+    if record:
+        problem = bag_name_problem(name) or bags_dir_problem(bags_dir)
+        if problem:
+            raise RuntimeError(problem)
+        bag_path = (Path(bags_dir) / name).resolve()
+        created = claim_bag_dir(bag_path)     # atomic: the loser of a race stops here
+    state = {'sim': 0.0, 'speed': 0.0, 'shown': 0.0, 'drawn': False, 'recorder_error': None}
     tty = progress and hasattr(out, 'isatty') and out.isatty()
+
+    def clear_progress():
+        if state['drawn']:
+            out.write('\r\033[K')
+            state['drawn'] = False
+
+    echo = LogEcho(out, echo_period, before_write=clear_progress)
+
+    def on_line(process, line):
+        m = _RECORDING_STOPPED.search(line.rstrip())
+        if m and state['recorder_error'] is None:
+            state['recorder_error'] = m.group(1).strip()
+        echo(process, line)
 
     def on_plant_line(line):
         m = _PROGRESS.search(line)
@@ -415,16 +637,20 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='compo
                 if tty:
                     out.write('\r' + text + '   ')
                     out.flush()
+                    state['drawn'] = True
                 elif time.monotonic() - state['shown'] > 5.0:
                     out.write(text + '\n')
                     state['shown'] = time.monotonic()
-        elif ' ERROR]' in line or '[ERROR]' in line:
-            out.write(line)
 
-    sysm = System(controller, trajectory, case, mode=mode, layout=layout, duration=duration,
-                  bag_path=bag_path, overrides=overrides, domain_id=domain_id,
-                  log_dir=tempfile.mkdtemp(prefix=f'eha-{name}-'), on_plant_line=on_plant_line,
-                  priorities=priorities)
+    try:
+        sysm = System(controller, trajectory, case, mode=mode, layout=layout,
+                      duration=duration, bag_path=bag_path, overrides=overrides,
+                      domain_id=domain_id, log_dir=tempfile.mkdtemp(prefix=f'eha-{name}-'),
+                      on_plant_line=on_plant_line, on_line=on_line, priorities=priorities)
+    except BaseException:
+        if bag_path is not None:
+            release_bag_dir(bag_path, created)
+        raise
     message = ''
     plant_code = None
     interrupted = False
@@ -434,34 +660,64 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='compo
         nonlocal interrupted
         interrupted = True
 
+    def tail(pname):
+        return (sysm.recorder if pname == 'recorder' else sysm.procs[pname]).tail()
+
     main_thread = threading.current_thread() is threading.main_thread()
     if main_thread:
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
     codes = {}
+    died = {}           # real time: nodes that exited during the run (the run goes on)
     try:
-        sysm.start()
-        plant = sysm.procs['plant']
-        while not interrupted:
-            plant_code = plant.wait(0.1)
-            if plant_code is not None:
-                break
-            early = sysm.failed_early()
-            if early is not None:
-                message = f'{early[0]} exited with {early[1]} during the run:\n' + \
-                    (sysm.recorder if early[0] == 'recorder' else sysm.procs[early[0]]).tail()
-                break
-        if interrupted and plant_code is None:
-            message = 'interrupted'
-    finally:
-        codes = sysm.stop(plant_code)
-        if tty:
-            out.write('\n')
-        if main_thread:
-            signal.signal(signal.SIGINT, previous)
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    params_error = sysm.write_params()
-    if sysm.warning:
+        try:
+            sysm.start()
+            plant = sysm.procs['plant']
+            while not interrupted:
+                plant_code = plant.wait(0.1)
+                if plant_code is not None:
+                    break
+                failed = {n: c for n, c in sysm.exited().items() if c != 0 and n not in died}
+                if not failed:
+                    continue
+                pname, code = next(iter(failed.items()))
+                if pname == 'recorder' or mode != 'realtime':
+                    # the recording is the run's product; lockstep cannot go on without
+                    # every node
+                    message = f'{pname} exited with {code} during the run:\n' + tail(pname)
+                    break
+                for pname, code in failed.items():
+                    died[pname] = code
+                    clear_progress()
+                    out.write(f'eha: {pname} exited with {code} during the run; the run goes '
+                              'on to its end (the plant\'s watchdog makes the valve safe)\n')
+                    out.flush()
+            if interrupted and plant_code is None:
+                message = 'interrupted'
+        finally:
+            codes = sysm.stop(plant_code)
+            echo.flush()
+            if tty:
+                out.write('\n')
+            if main_thread:
+                signal.signal(signal.SIGINT, previous)
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    except BaseException:
+        if bag_path is not None:
+            release_bag_dir(bag_path, created)
+        raise
+    if not message and died:
+        message = '; '.join(f'{n} exited with {c} during the run' for n, c in died.items()) \
+            + ':\n' + tail(next(iter(died)))
+    recorder_error = state['recorder_error']
+    if recorder_error:
+        message = f'recording failed: {recorder_error}'
+    params_error = ''
+    if bag_path is not None and release_bag_dir(bag_path, created):
+        bag_path = None     # nothing was recorded (the system failed before the recorder)
+    else:
+        params_error = sysm.write_params()
+    if sysm.warning and not recorder_error:
         out.write(f'warning: {sysm.warning}\n')
     ok = all(c == 0 for c in codes.values()) and not message and not params_error
     if not ok and not message:

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from eha_bringup.commands import UsageError
-from eha_bringup.commands.run import add_system_arguments
+from eha_bringup.commands.run import add_system_arguments, check_duration
 from eha_common import registry
 
 
@@ -38,19 +38,42 @@ def _score_all(paths, warn):
     return load_scores(paths, 'rosbags', warn)
 
 
+def fault_after_end(cases, duration):
+    """One note per case whose fault is scheduled at or after the end of a ``duration`` run
+    (such a run is the same as case1)."""
+    if duration is None:
+        return []
+    notes = []
+    for name in cases:
+        case = registry.CASES[name]
+        if case.fault is not None and case.t0 is not None and case.t0 >= duration:
+            notes.append(f'{name}: its fault is scheduled at {case.t0:g} s, at or after the '
+                         f'end of these {duration:g} s runs, so {name} runs without a fault '
+                         f'(the same as case1).')
+    return notes
+
+
 def run(args):
     def warn(text):
         print(f'eha compare: warning: {text}', file=sys.stderr)
-    if args.duration is not None and not args.duration > 0:
-        raise UsageError(f'--duration must be > 0, got {args.duration}')
+    check_duration(args.duration)
     out = Path(args.out or f'reports/compare_{time.strftime("%Y%m%d-%H%M%S")}')
     if args.bags:
         runs = _score_all(args.bags, warn)
         failures = []
         notes = [f'Built from {len(runs)} recorded bags.']
     else:
+        if out.exists() and not out.is_dir():
+            raise UsageError(f'--out {out}: exists and is not a directory')
         if out.exists() and any(out.iterdir()):
             raise UsageError(f'{out}: exists and is not empty (choose another --out)')
+        from eha_bringup.bringup import bags_dir_problem
+        problem = bags_dir_problem(out / 'bags')
+        if problem:
+            raise UsageError(f'--out {problem}')
+        fault_notes = fault_after_end(args.cases, args.duration)
+        for text in fault_notes:
+            warn(text)
         from eha_analysis.bag import BagError
         from eha_analysis.scoring import score_bag
 
@@ -63,10 +86,14 @@ def run(args):
         for i, (ctl, traj, case) in enumerate(combos, 1):
             name = f'{ctl}_{traj}_{case}'
             print(f'eha compare: [{i}/{len(combos)}] {name}', file=sys.stderr)
-            outcome = run_scenario(ctl, traj, case, mode=args.mode, layout=args.layout,
-                                   duration=args.duration,
-                                   record=True, bag_name=name, bags_dir=str(bags_dir),
-                                   progress=True)
+            try:
+                outcome = run_scenario(ctl, traj, case, mode=args.mode, layout=args.layout,
+                                       duration=args.duration,
+                                       record=True, bag_name=name, bags_dir=str(bags_dir),
+                                       progress=True)
+            except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
+                failures.append((name, str(exc)))
+                continue
             if outcome.returncode == 130:
                 print('eha compare: interrupted', file=sys.stderr)
                 return 130
@@ -90,6 +117,7 @@ def run(args):
         notes = [f'{len(combos)} runs ({args.mode}, {args.layout} layout, duration '
                  f'{args.duration if args.duration else "scenario default"} s), '
                  f'{time.monotonic() - t0:.0f} s wall time; bags in `bags/`.']
+        notes += [f'Note: {text}' for text in fault_notes]
     from eha_analysis.report import write_report
     path = write_report(runs, out, failures=failures, notes=notes)
     print(f'eha compare: report written to {path}', file=sys.stderr)

@@ -6,7 +6,9 @@ starts them). Example: eha run --controller proposed --trajectory vfs --case cas
 """
 
 
+import difflib
 import math
+import sys
 
 import yaml
 from eha_controller.gains import split_assignment
@@ -51,6 +53,31 @@ def known_parameters():
     return {s.name: s for b in blocks.BLOCKS for s in b.param_specs()}
 
 
+def parse_value(text):
+    """The value of a ``--set`` text: an int or a float for every literal Python's int() or
+    float() accepts (``4e1``, ``1e-3``, ``40.0e0``, which YAML would read as strings), else
+    YAML (booleans, strings, lists)."""
+    for convert in (int, float):
+        try:
+            return convert(text)
+        except ValueError:
+            pass
+    return yaml.safe_load(text)
+
+
+def _coerce(spec, value):
+    """An integer for a float row becomes a float; a whole float for an integer row an int."""
+    if isinstance(spec.default, bool) or isinstance(value, bool):
+        return value
+    if isinstance(spec.default, float) and isinstance(value, int):
+        return float(value)
+    if isinstance(spec.default, int) and isinstance(value, float):
+        if not value.is_integer():
+            raise UsageError(f'{spec.name} must be an integer, got {value}')
+        return int(value)
+    return value
+
+
 def parse_overrides(pairs):
     specs = known_parameters()
     out = {}
@@ -61,16 +88,16 @@ def parse_overrides(pairs):
             raise UsageError(str(exc)) from None
         spec = specs.get(name)
         if spec is None:
-            raise UsageError(f'unknown parameter {name!r}')
+            near = difflib.get_close_matches(name, specs, n=3)
+            raise UsageError(f'unknown parameter {name!r}' +
+                             (f' (did you mean {", ".join(near)}?)' if near else ''))
         if spec.read_only or name in ('controller', 'trajectory', 'mode'):
             raise UsageError(f'{name} is set by the scenario or another option, not by --set')
         try:
-            value = yaml.safe_load(text)
+            value = parse_value(text)
         except yaml.YAMLError:
             raise UsageError(f'cannot parse the value of {name}: {text!r}') from None
-        if isinstance(spec.default, float) and isinstance(value, int) \
-                and not isinstance(value, bool):
-            value = float(value)
+        value = _coerce(spec, value)
         reason = spec.check(value)
         if reason:
             raise UsageError(reason)
@@ -78,12 +105,38 @@ def parse_overrides(pairs):
     return out
 
 
+def check_duration(value, option='--duration'):
+    """UsageError unless ``value`` is a positive duration the plant's ``duration`` row
+    accepts (eha_common.blocks.PLANT), so that nothing is started with one it refuses."""
+    if value is None:
+        return
+    from eha_common import blocks
+    if not (math.isfinite(value) and value > 0):
+        raise UsageError(f'{option} must be a positive number of seconds, got {value}')
+    spec = next(s for s in blocks.PLANT.param_specs() if s.name == 'duration')
+    reason = spec.check(float(value))
+    if reason:
+        raise UsageError(f'{option}: {reason}')
+
+
+def check_bag_location(bag, bags_dir):
+    """UsageError unless ``--bag`` stays inside ``--bags-dir`` and that can hold it."""
+    from eha_bringup.bringup import bag_name_problem, bags_dir_problem
+    problem = bag_name_problem(bag) if bag is not None else None
+    if problem:
+        raise UsageError(f'--bag: {problem}')
+    problem = bags_dir_problem(bags_dir)
+    if problem:
+        raise UsageError(f'--bags-dir {problem}')
+
+
 def run(args):
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise UsageError(f'--duration must be a positive number of seconds, got {args.duration}')
+    check_duration(args.duration)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f'--domain-id must be in 0..232, got {args.domain_id}')
     overrides = parse_overrides(args.set)
+    if not args.no_record:
+        check_bag_location(args.bag, args.bags_dir)
     from eha_bringup.bringup import run_scenario
     try:
         outcome = run_scenario(args.controller, args.trajectory, args.case, mode=args.mode,
@@ -109,5 +162,9 @@ def run(args):
             print(scoring.markdown([score]))
     print(f'logs: {outcome.log_dir}')
     if outcome.message:
-        print(outcome.message)
+        first, _, rest = outcome.message.partition('\n')
+        print(f'eha run: error: {first}' if outcome.returncode not in (0, 130) else first,
+              file=sys.stderr)
+        if rest:
+            print(rest.rstrip('\n'), file=sys.stderr)
     return outcome.returncode

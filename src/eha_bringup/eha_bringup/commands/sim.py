@@ -34,6 +34,8 @@ def _duration(text):
         raise UsageError(f'--duration must be a number, got {text!r}') from None
     if not math.isfinite(d) or d <= 0:
         raise UsageError(f'--duration must be finite and > 0, got {text!r}')
+    from eha_bringup.commands.run import check_duration
+    check_duration(d)       # the plant's duration row: the range the nodes accept
     return d
 
 
