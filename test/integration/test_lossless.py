@@ -57,7 +57,9 @@ def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path):
                 os.kill(pid, signal.SIGCONT)
             except ProcessLookupError:
                 pass
-    assert seen['stopped_at'] is not None, 'the run ended before the recorder was stopped'
+    logs = {n: p.tail() for n, p in [*sysm.procs.items(), ('recorder', sysm.recorder)]}
+    assert seen['stopped_at'] is not None, ('the run ended before the recorder was stopped',
+                                            codes, logs)
     assert seen['plant_t_at_cont'] is not None, 'the run ended while the recorder was stopped'
     assert all(c == 0 for c in codes.values()), codes
     assert set(codes) >= {'plant', 'recorder'}
