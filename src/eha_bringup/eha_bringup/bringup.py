@@ -55,6 +55,7 @@ import yaml
 
 from eha_bringup import system
 from eha_common import blocks
+from eha_common import topics as node_io
 
 #: the composed layout's process
 SYSTEM = blocks.Block('system', 'eha_bringup', 'eha_system', '', (), (), '', sim_time=False,
@@ -466,12 +467,22 @@ class System:
                                                                        self.case), {})),
                 'overrides': json.dumps(self.overrides)}
 
+    @property
+    def run_key(self):
+        if getattr(self, '_run_key', None) is None:
+            import secrets
+            self._run_key = os.environ.get(node_io.KEY_ENV) or secrets.token_hex(16)
+        return self._run_key
+
     def env(self):
         env = dict(os.environ)
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
         env.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
+        # the run key every process signs its samples with (eha_common.topics); yours if
+        # EHA_RUN_KEY is set (so you can add a replacement node), else a new one per run
+        env[node_io.KEY_ENV] = self.run_key
         env['PYTHONUNBUFFERED'] = '1'
         return env
 
@@ -555,14 +566,16 @@ class System:
         codes = {}
         plant = self.procs.get('plant')
         if plant is not None:
-            codes['plant'] = plant_code if plant_code is not None else _stop([plant])['plant']
+            codes['plant'] = plant_code if plant_code is not None else \
+                next(iter(_stop([plant]).values()))
         codes.update(_stop([p for n, p in self.procs.items() if n != 'plant']))
         if self.recorder is not None:
             codes.update(_stop([self.recorder], timeout=60.0))
         if self.lease is not None:
             self.lease.release()
         remove_stale_shm(getattr(self, '_shm_before', set()))
-        if self.bag_path is not None and codes.get('plant') == 0 and self.bag_path.is_dir():
+        # only a run the plant finished itself (not one stopped early) must hold every sample
+        if self.bag_path is not None and plant_code == 0 and self.bag_path.is_dir():
             self.warning = self.check_bag()
         return codes
 

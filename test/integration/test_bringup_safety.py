@@ -1,0 +1,166 @@
+"""The bringup under trouble (issue #11): two runs with one bag name, a full disk, a node
+that dies during the run (real time: reported at once, the run goes on; lockstep: the run
+stops at once), the nodes' warnings echoed to the console, throttled."""
+
+import contextlib
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+
+def _popen(*args):
+    return subprocess.Popen([sys.executable, '-m', 'eha_bringup.cli', *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=os.environ.copy())
+
+
+def eha(*args, timeout=300):
+    return subprocess.run([sys.executable, '-m', 'eha_bringup.cli', *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
+
+
+def _children(pid):
+    """{pid: cmdline} of the processes whose parent is ``pid``."""
+    out = {}
+    for p in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            stat = Path(f'/proc/{p}/stat').read_text()
+            ppid = int(stat.rsplit(')', 1)[1].split()[1])
+            if ppid == pid:
+                out[int(p)] = Path(f'/proc/{p}/cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+def _wait_child(pid, needle, timeout=30.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for child, cmd in _children(pid).items():
+            if needle in cmd:
+                return child
+        time.sleep(0.05)
+    raise AssertionError(f'no child process {needle} of {pid}')
+
+
+def _sim_time(stdout):
+    m = re.search(r': ([0-9.]+) s sim in ([0-9.]+) s wall', stdout)
+    assert m, stdout
+    return float(m.group(1))
+
+
+def test_two_runs_with_one_bag_name(tmp_path):
+    procs = [_popen('run', '--bags-dir', tmp_path, '--bag', 'same', '--duration', '2',
+                    '--quiet', '--controller', 'dbc') for _ in range(2)]
+    t0 = time.monotonic()
+    ended = {}
+    while len(ended) < 2 and time.monotonic() - t0 < 300:
+        for i, p in enumerate(procs):
+            if i not in ended and p.poll() is not None:
+                ended[i] = time.monotonic() - t0
+        time.sleep(0.02)
+    results = []
+    for i, p in enumerate(procs):
+        out, err = p.communicate(timeout=60)
+        results.append((p.returncode, out, err, ended.get(i, 1e9)))
+    codes = sorted(r[0] for r in results)
+    assert codes == [0, 2], results
+    winner = next(r for r in results if r[0] == 0)
+    loser = next(r for r in results if r[0] == 2)
+    lines = loser[2].strip().splitlines()
+    assert len(lines) == 1 and 'exists already' in lines[0] and 'Traceback' not in loser[2]
+    assert loser[1] == ''                       # nothing ran: no summary
+    assert loser[3] < winner[3]                 # it stopped before the winner's run ended
+    bag = tmp_path / 'same'
+    assert sorted(p.name for p in bag.iterdir()) == ['metadata.yaml', 'params.yaml',
+                                                     'same.mcap']
+    from eha_analysis.scoring import score_bag
+    score, _ = score_bag(bag)
+    assert not score['warnings']
+
+
+@contextlib.contextmanager
+def _tmpfs(path, size):
+    path.mkdir()
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here ({r.stderr.strip() or r.returncode})')
+    try:
+        yield path
+    finally:
+        subprocess.run(['umount', '-l', str(path)], capture_output=True)
+
+
+@pytest.mark.parametrize('layout', ['composed', 'processes'])
+def test_disk_full_ends_the_run_with_one_line(tmp_path, layout):
+    with _tmpfs(tmp_path / 'small', '300k') as bags:
+        t0 = time.monotonic()
+        r = eha('run', '--bags-dir', bags, '--bag', 'b', '--duration', '20', '--quiet',
+                '--layout', layout, timeout=120)
+        wall = time.monotonic() - t0
+        assert r.returncode not in (0, 2), (r.returncode, r.stderr)
+        assert 'Traceback' not in r.stderr + r.stdout
+        errors = [ln for ln in r.stderr.splitlines() if ln.startswith('eha run: error:')]
+        assert len(errors) == 1, r.stderr
+        assert 'recording failed: disk full' in errors[0], errors[0]
+        assert _sim_time(r.stdout) < 20.0 and wall < 60.0
+        params = bags / 'b' / 'params.yaml'
+        assert not params.exists() or params.stat().st_size > 0
+        assert not list((bags / 'b').glob('.*.tmp'))
+
+
+def test_realtime_node_death_is_reported_at_once_and_the_run_goes_on(tmp_path):
+    duration = 5.0
+    p = _popen('run', '--bags-dir', tmp_path, '--bag', 'rt', '--duration', duration,
+               '--mode', 'realtime', '--layout', 'processes', '--quiet', '--controller', 'dbc')
+    try:
+        victim = _wait_child(p.pid, 'force_loop_node')
+        _wait_child(p.pid, 'plant_node')
+        time.sleep(3.0)                         # the plant has started (barrier ~1 s)
+        os.kill(victim, signal.SIGKILL)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 1, err
+    assert 'Traceback' not in err
+    notice = [ln for ln in err.splitlines() if ln.startswith('eha: force_loop exited with -9')]
+    assert len(notice) == 1, err
+    assert abs(_sim_time(out) - duration) < 0.05, out    # the run went on to its end
+    assert any(ln.startswith('eha run: error: force_loop exited with -9') for ln in
+               err.splitlines()), err
+    # the plant's watchdog warnings are echoed, at most about one per second
+    plant_lines = [ln for ln in err.splitlines() if '[plant]' in ln]
+    assert plant_lines, err
+    assert len(plant_lines) <= 2 * (duration + 2), err
+    assert all(('[WARN]' in ln or '[ERROR]' in ln or 'suppressed' in ln) for ln in plant_lines)
+
+
+def test_lockstep_node_death_stops_the_run_at_once(tmp_path):
+    p = _popen('run', '--bags-dir', tmp_path, '--bag', 'ls', '--duration', '200',
+               '--layout', 'processes', '--quiet', '--controller', 'dbc')
+    try:
+        victim = _wait_child(p.pid, '/matched_observer_node')
+        _wait_child(p.pid, 'plant_node')
+        time.sleep(3.0)
+        os.kill(victim, signal.SIGKILL)
+        t_kill = time.monotonic()
+        out, err = p.communicate(timeout=120)
+        after = time.monotonic() - t_kill
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 1, err
+    assert 'Traceback' not in err
+    assert any(ln.startswith('eha run: error: matched_observer exited with -9') for ln in
+               err.splitlines()), err
+    assert _sim_time(out) < 200.0 and after < 30.0
