@@ -105,6 +105,7 @@ class Recorder(ChainGuard, Node):
         self._progress = self.create_publisher(JointState, T.RECORDER_PROGRESS,
                                                qos.control_qos(p['mode']))
         self._acked = 0
+        self._acked_count = 0
         self.received = 0
         self.error = None
         self.exit_code = 0
@@ -138,7 +139,13 @@ class Recorder(ChainGuard, Node):
             self._failed(exc)
             return n
         self.received += n
-        if n:
+        self._acknowledge()
+        return n
+
+    def _acknowledge(self):
+        """Publish the last step held on every sampled topic, if it advanced."""
+        if self.writer.count != self._acked_count:
+            self._acked_count = self.writer.count
             counts = self.writer.counts()
             held = min(counts.get(c.topic, 0) for c in self._sampled) if self._sampled else 0
             if held > self._acked:
@@ -146,7 +153,6 @@ class Recorder(ChainGuard, Node):
                 k = held - 1
                 self._progress.publish(T.encode_vector(
                     T.RECORDER_PROGRESS, k * self.ts_ns / 1e9, (float(held),), self.key))
-        return n
 
     def _authentic(self, topic, data):
         if self.key is None or T.verify(topic, data, self.key):
@@ -167,7 +173,9 @@ class Recorder(ChainGuard, Node):
         """The hot loop's schedule in the composed layout: lockstep, a batch every
         drain_period; realtime, a small batch every control period, bounded to a quarter of
         it, so the control chain never waits long for the recorder."""
-        return ((lambda: self._next_drain, self._tick),)
+        period = (self.params['control_period'] if self.params['mode'] == 'realtime'
+                  else self.params['drain_period'])
+        return ((lambda: self._next_drain, self._tick, period),)
 
     def _tick(self):
         if self.params['mode'] == 'realtime':

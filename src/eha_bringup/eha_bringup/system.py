@@ -109,7 +109,8 @@ def processes(layout, record):
 
 def default_bag_name(controller, trajectory, case, mode):
     """Unique per run, timestamped as rosbag2 names its bags."""
-    return f'{controller}_{trajectory}_{case}_{mode}_{time.strftime("%Y%m%d-%H%M%S")}'
+    ms = time.time_ns() // 1_000_000 % 1000
+    return f'{controller}_{trajectory}_{case}_{mode}_{time.strftime("%Y%m%d-%H%M%S")}-{ms:03d}'
 
 
 def resolve(block, *section_sets):

@@ -14,6 +14,7 @@ import os
 import secrets
 
 from ament_index_python.packages import get_package_share_directory
+from eha_common.topics import KEY_ENV
 from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
@@ -29,7 +30,6 @@ from launch_ros.actions import Node
 
 from eha_bringup import system
 from eha_common import registry
-from eha_common.topics import KEY_ENV
 
 ARGUMENTS = {
     'controller': (registry.DEFAULT_CONTROLLER, 'one of: ' + ', '.join(

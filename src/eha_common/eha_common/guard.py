@@ -44,8 +44,10 @@ class ChainGuard:
             n = self.count_publishers(topic)
             if n == self._counts[topic] and n <= 1 and topic not in self.foreign_writers:
                 continue
-            self._counts[topic] = n
             names = [i.node_name for i in self.get_publishers_info_by_topic(topic)]
+            if '_NODE_NAME_UNKNOWN_' in names:
+                continue  # discovered before its node's name: look again at the next check
+            self._counts[topic] = n
             if writer in names:
                 names.remove(writer)
             extra = sorted(names)

@@ -13,7 +13,12 @@ is next due, or None (the real-time plant's tick, the in-process recorder's drai
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import (
+    ExternalShutdownException,
+    ShutdownException,
+    SingleThreadedExecutor,
+    TimeoutException,
+)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 
@@ -48,6 +53,15 @@ class HotLoop:
                 self.executor.remove_node(node)
             self.executor.shutdown(timeout_sec=0.0)
 
+    def _housekeep_once(self):
+        """Run one ready callback of the regular executor; False if none was ready."""
+        try:
+            handler, _entity, _node = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
+        except (TimeoutException, ShutdownException):
+            return False
+        handler()
+        return True
+
     def _spin_once(self, next_hk):
         now = time.monotonic()
         wake = next_hk
@@ -76,6 +90,10 @@ class HotLoop:
             if d is not None and now >= d:
                 fire()
         if now >= next_hk:
-            self.executor.spin_once(timeout_sec=0.0)
+            # serve everything that is ready (parameters, services, timers of every node),
+            # not just one callback: in the composed layout one process holds them all
+            for _ in range(100):
+                if not self._housekeep_once():
+                    break
             next_hk = now + self.housekeeping
         return next_hk

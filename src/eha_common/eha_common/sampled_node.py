@@ -12,6 +12,7 @@ Malformed or non-finite messages are dropped, counted and warned about (throttle
 exception in ``compute`` is logged and counted and never kills the node.
 """
 
+import os
 import sys
 import time
 import traceback
@@ -208,18 +209,59 @@ class SampledNode(ChainGuard, Node):
 
     # -- spinning ------------------------------------------------------------------------
     def hot_timers(self):
-        """(due, fire) pairs for the hot loop; none for a sample-driven block."""
+        """(due, fire, period) triples for the loop; none for a sample-driven block."""
         return ()
 
 
-def spin(nodes, until=None):
-    """Spin ``nodes`` (one process: one node, or the composed system) with one hot loop."""
-    subs = [s for n in nodes for s in getattr(n, 'hot_subscriptions', ())]
-    timers = [t for n in nodes for t in n.hot_timers()]
+#: how the nodes of one process are spun: ``hot`` (HotLoop: a lean wait set on the chain's
+#: subscriptions; the default) or ``events`` (rclpy's EventsExecutor). In a two-node ping-pong
+#: the EventsExecutor is cheaper (bench/bench_delivery.py), but for the whole composed system
+#: in lockstep with the recorder it cost more CPU per step than the hot loop, in every pair of
+#: runs measured (/tmp harness, 8 s: 3.6-4.6 s CPU against 2.4-3.5 s), so ``hot`` stays.
+EXECUTORS = ('hot', 'events')
+
+
+def spin(nodes, until=None, executor=None):
+    """Spin ``nodes`` (one process: one node, or the composed system) until ``until()``
+    (default: any node is done). ``executor``: see EXECUTORS (default: $EHA_EXECUTOR, else
+    ``hot``)."""
     if until is None:
         def until():
             return any(getattr(n, 'done', False) for n in nodes)
-    HotLoop(nodes, subs, timers=timers).spin(until=until)
+    executor = executor or os.environ.get('EHA_EXECUTOR') or 'hot'
+    if executor not in EXECUTORS:
+        raise ValueError(f'unknown executor {executor!r} (choose from {EXECUTORS})')
+    timers = [t for n in nodes for t in n.hot_timers()]
+    if executor == 'hot':
+        subs = [s for n in nodes for s in getattr(n, 'hot_subscriptions', ())]
+        HotLoop(nodes, subs, timers=[(due, fire) for due, fire, _ in timers]).spin(until=until)
+        return
+    from rclpy.clock import Clock, ClockType
+    from rclpy.experimental import EventsExecutor
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    made = []
+    for (due, fire, period), owner in [(t, n) for n in nodes for t in n.hot_timers()]:
+        def poll(due=due, fire=fire):
+            d = due()
+            if d is not None and time.monotonic() >= d:
+                fire()
+        # steady clock: a node on sim time (lockstep) must not freeze its own schedule
+        made.append((owner, owner.create_timer(period, poll, clock=steady)))
+    ex = EventsExecutor(context=nodes[0].context)
+    for n in nodes:
+        ex.add_node(n)
+    context = nodes[0].context
+    try:
+        while rclpy.ok(context=context) and not until():
+            ex.spin_once(timeout_sec=0.05)
+    except ExternalShutdownException:
+        pass
+    finally:
+        for owner, timer in made:
+            owner.destroy_timer(timer)
+        for n in nodes:
+            ex.remove_node(n)
+        ex.shutdown(timeout_sec=0.0)
 
 
 def run(make_node, args=None):

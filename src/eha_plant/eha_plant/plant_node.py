@@ -271,7 +271,8 @@ class PlantNode(ChainGuard, Node):
 
     # -- real-time mode ------------------------------------------------------------------
     def hot_timers(self):
-        return ((self.realtime_deadline, self.realtime_tick),)
+        """(due, fire, period): the real-time tick (lockstep is sample-driven: none)."""
+        return () if self.lockstep else ((self.realtime_deadline, self.realtime_tick, self.ts),)
 
     def realtime_deadline(self):
         return None if self.done else self.next_tick
