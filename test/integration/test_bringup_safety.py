@@ -164,3 +164,25 @@ def test_lockstep_node_death_stops_the_run_at_once(tmp_path):
     assert any(ln.startswith('eha run: error: matched_observer exited with -9') for ln in
                err.splitlines()), err
     assert _sim_time(out) < 200.0 and after < 30.0
+
+
+def test_bag_writer_takes_an_empty_claimed_directory_only(tmp_path):
+    from eha_analysis.bag import BagError, BagWriter
+
+    from eha_common import topics as T
+    topics = {T.STATE: T.TOPIC_TYPES[T.STATE]}
+    claimed = tmp_path / 'claimed'
+    claimed.mkdir()
+    w = BagWriter(claimed, topics)
+    w.write(w.connections[T.STATE], 1, T.encode_state(0.0, 0, 0, 0))
+    w.close()
+    assert sorted(p.name for p in claimed.iterdir()) == ['claimed.mcap', 'metadata.yaml']
+    before = {p.name: p.read_bytes() for p in claimed.iterdir()}
+    with pytest.raises(BagError, match='not empty'):
+        BagWriter(claimed, topics)
+    assert {p.name: p.read_bytes() for p in claimed.iterdir()} == before
+    f = tmp_path / 'afile'
+    f.write_text('x')
+    with pytest.raises(BagError, match='exists already'):
+        BagWriter(f, topics)
+    assert f.read_text() == 'x'

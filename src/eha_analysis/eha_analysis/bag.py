@@ -209,7 +209,8 @@ class BagWriter:
                 raise BagError(f'{self.path}: cannot read the directory '
                                f'({exc.strerror or exc})') from None
             if not claimed:
-                raise BagError(f'{self.path}: exists and is not empty, refusing to overwrite')
+                raise BagError(f'{self.path}: exists already and is not empty, refusing to '
+                               'overwrite')
         elif os.path.lexists(self.path):
             raise BagError(f'{self.path}: exists already, refusing to overwrite')
         self.flush_period = float(flush_period)
@@ -229,7 +230,7 @@ class BagWriter:
         try:
             if not claimed:
                 self.path.mkdir(parents=True)
-            self._file = open(self.mcap_path, 'xb')  # noqa: SIM115 - closed in close()/_fail()
+            self._file = open(self.mcap_path, 'wb')  # noqa: SIM115 - closed in close()/_fail()
             self._mcap = Writer(self._file, chunk_size=int(chunk_size),
                                 compression=CompressionType.NONE)
             self._mcap.start(profile='ros2', library='eha_analysis.bag (python mcap)')
