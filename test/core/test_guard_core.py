@@ -1,0 +1,94 @@
+"""The chain's application-level defences, pure parts: signed samples and stamp windows."""
+
+import os
+
+import pytest
+from eha_common.step_sync import StepSync
+
+from eha_common import topics as T
+
+KEY = bytes(range(16))
+
+
+@pytest.mark.parametrize('topic', [t for t in T.SAMPLED_TOPICS if t != T.STATE])
+def test_signed_vector_round_trips_and_foreign_ones_are_refused(topic):
+    n = len(T.LAYOUTS[topic])
+    data = T.encode_vector(topic, 1.25, tuple(float(i) for i in range(n)), KEY)
+    assert T.decode_vector(topic, data, KEY) == (1_250_000_000, tuple(float(i) for i in range(n)))
+    assert T.verify(topic, data, KEY)
+    # unsigned, signed with another key, signed for another topic, one value changed
+    with pytest.raises(T.ForeignSample):
+        T.decode_vector(topic, T.encode_vector(topic, 1.25, (0.0,) * n), KEY)
+    with pytest.raises(T.ForeignSample):
+        T.decode_vector(topic, T.encode_vector(topic, 1.25, (0.0,) * n, os.urandom(16)), KEY)
+    tampered = bytearray(data)
+    tampered[-1] ^= 0x01
+    with pytest.raises(T.ForeignSample):
+        T.decode_vector(topic, bytes(tampered), KEY)
+    assert not T.verify(topic, bytes(tampered), KEY)
+    # without a key nothing is checked (and the unsigned sample decodes)
+    assert T.decode_vector(topic, T.encode_vector(topic, 1.25, (0.0,) * n))[0] == 1_250_000_000
+
+
+def test_signed_state_and_a_tag_bound_to_its_topic():
+    data = T.encode_state(0.002, 0.01, -0.02, 30.0, key=KEY)
+    assert T.decode_state(data, KEY) == (2_000_000, (0.01, -0.02, 30.0))
+    with pytest.raises(T.ForeignSample):
+        T.decode_state(T.encode_state(0.002, 0.01, -0.02, 30.0), KEY)
+    # the same bytes presented on another topic with the same layout do not verify
+    s1 = T.encode_vector(T.SIGMA1, 0.5, (3.0,), KEY)
+    with pytest.raises(T.ForeignSample):
+        T.decode_vector(T.SIGMA2, s1, KEY)
+
+
+def test_run_key_parsing():
+    assert T.run_key('') is None
+    assert T.run_key('00' * 16) == bytes(16)
+    with pytest.raises(ValueError, match='hexadecimal'):
+        T.run_key('xyz')
+    with pytest.raises(ValueError, match='16 to 64 bytes'):
+        T.run_key('00')
+
+
+def test_lockstep_window_refuses_far_future_stamps_and_counts_them():
+    sync = StepSync({'u': 1}, lockstep=True, window=50)
+    assert sync.add_state(0, (0.0, 0.0, 0.0))
+    assert not sync.add_state(640, (1e300, 0.0, 0.0))          # 640 steps ahead: refused
+    assert not sync.add_input('u', 700, (10.0,))
+    assert sync.stats.rejected_stamps == 2
+    [(k, _, prev)] = sync.pop_ready()
+    assert k == 0 and prev == {'u': (0.0,)}
+    # the poisoned step never appears when its step comes
+    for k in range(1, 641):
+        sync.add_input('u', k - 1, (0.5,))
+        sync.add_state(k, (0.0, 0.0, 0.0))
+        assert [s[0] for s in sync.pop_ready()] == [k]
+    assert sync.next_step == 641
+
+
+def test_realtime_window_follows_the_wall_clock_and_tolerates_stalls():
+    sync = StepSync({'u': 1}, lockstep=False, window=10, ts=1e-3)
+    assert sync.add_state(0, (0.0,) * 3, now=100.0)
+    sync.pop_ready()
+    # one state stamped 100000 s ahead: refused; the chain does not freeze
+    assert not sync.add_state(100_000_000, (0.0,) * 3, now=100.001)
+    assert sync.add_state(1, (0.0,) * 3, now=100.001)
+    assert [s[0] for s in sync.pop_ready()] == [1]
+    # a node stalled for 2 s accepts the plant's step 2001 (the wall clock moved on) ...
+    assert sync.add_state(2001, (0.0,) * 3, now=102.001)
+    assert [s[0] for s in sync.pop_ready()] == [2001]
+    # ... but nothing further ahead than the clock allows
+    assert not sync.add_state(2100, (0.0,) * 3, now=102.002)
+    assert not sync.add_input('u', 5000, (1.0,))
+    assert sync.stats.rejected_stamps == 3
+
+
+def test_realtime_ages_of_inputs():
+    sync = StepSync({'u': 1}, lockstep=False, ts=1e-3)
+    sync.add_input('u', 0, (1.0,))
+    sync.add_state(1, (0.0,) * 3, now=0.0)
+    sync.pop_ready()
+    assert sync.ages == {'u': 0}
+    sync.add_state(5, (0.0,) * 3, now=0.004)
+    sync.pop_ready()
+    assert sync.ages == {'u': 4}            # u of step 0 used at step 5: 4 periods old

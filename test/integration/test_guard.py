@@ -1,0 +1,89 @@
+"""Issue #11: nothing hijacks the valve. A foreign writer on the control chain is refused
+and reported, and a lockstep run it touched does not end with exit 0; in real time a dead
+input makes the force loop command its safe output (valve 0) within two periods."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from system_runs import run_system
+
+HERE = Path(__file__).resolve().parent
+
+
+def _start_intruder(sysm, topic):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(sysm.domain_id))
+    env.pop('EHA_RUN_KEY', None)                       # the intruder does not hold the key
+    return subprocess.Popen([sys.executable, str(HERE / 'foreign_writer.py'), topic], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+
+
+def _logs(sysm):
+    return '\n'.join(p.read_text() for p in Path(sysm.log_dir).glob('*.log'))
+
+
+@pytest.mark.parametrize('layout', ['composed', 'processes'])
+@pytest.mark.parametrize('topic', ['/eha/force_loop/command', '/eha/state'])
+def test_foreign_writer_is_refused_reported_and_fails_the_run(tmp_path, layout, topic):
+    from eha_analysis.bag import load_bag
+    from eha_bringup.engine import run_in_process
+    from eha_bringup.scenarios import get_scenario
+    intruder = {}
+
+    def during(sysm, state):
+        if 'p' not in intruder and state['t'] >= 0.0:
+            intruder['p'] = _start_intruder(sysm, topic)
+            intruder['t'] = time.monotonic()
+    try:
+        sysm, codes = run_system('proposed', 'vfs', 'case1', bag_path=tmp_path / 'bag',
+                                 duration=4.0, layout=layout, during=during,
+                                 log_dir=tmp_path / 'logs')
+    finally:
+        if 'p' in intruder:
+            intruder['p'].kill()
+            intruder['p'].wait(10)
+    logs = _logs(sysm)
+    assert 'foreign writer on ' + topic in logs, logs[-3000:]
+    assert 'intruder' in logs
+    # not exit 0: the chain was touched (exit code 3 of every node that reads the topic)
+    assert any(c == 3 for c in codes.values()), codes
+    # and nothing it sent was used: the recorded run equals the engine
+    data = load_bag(tmp_path / 'bag')
+    ref = run_in_process('proposed', get_scenario('vfs', 'case1'), duration=4.0)
+    z = data.series['/eha/state']['z']
+    assert len(z) == len(ref.z)
+    assert np.max(np.abs(np.asarray(z) - ref.z)) <= 1e-9
+
+
+def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp_path):
+    killed = {}
+
+    def during(sysm, state):
+        if 'k' not in killed and state['t'] >= 1.0:
+            proc = sysm.procs['position_loop']
+            os.kill(proc.popen.pid, signal.SIGKILL)
+            killed['k'] = time.monotonic()
+    sysm, codes = run_system('proposed', 'vfs', 'case1', bag_path=tmp_path / 'bag',
+                             duration=4.0, layout='processes', mode='realtime', during=during,
+                             log_dir=tmp_path / 'logs')
+    assert 'k' in killed
+    force_log = (Path(sysm.log_dir) / 'force_loop.log').read_text()
+    assert 'is stale' in force_log and 'safe output' in force_log, force_log[-2000:]
+    from eha_analysis import bag as bagmod
+    from eha_common import topics as T
+    desired_steps, commands = [], []
+    for topic, _type, _t, raw in bagmod.iter_raw(bagmod.open_bag(tmp_path / 'bag'),
+                                                 topics=[T.DESIRED_FORCE, T.COMMAND]):
+        ns, values = T.decode_vector(topic, raw)
+        k = round(ns / 1e6)
+        (desired_steps if topic == T.DESIRED_FORCE else commands).append((k, values))
+    k_last = max(k for k, _ in desired_steps)
+    after = [(k, v[0]) for k, v in commands if k >= k_last + 3]
+    assert after, 'no command recorded after the position loop died'
+    assert all(u == 0.0 for _, u in after), after[:10]
