@@ -57,8 +57,8 @@ def payloads():
 
 
 def profile(durability):
-    from rclpy.qos import DurabilityPolicy
     from eha_common.qos import reliable
+    from rclpy.qos import DurabilityPolicy
     return reliable(100, DurabilityPolicy.TRANSIENT_LOCAL if durability == 'transient_local'
                     else DurabilityPolicy.VOLATILE)
 

@@ -195,11 +195,16 @@ def main():
     ap.add_argument('--duration', type=float, default=30.0, help='sim time per run [s]')
     ap.add_argument('--only', action='append', metavar='KEY=VALUE[,KEY=VALUE]',
                     help='keep only these rows (layout, mode, recorder; repeatable)')
+    ap.add_argument('--executor', choices=('hot', 'events'),
+                    help='how each process spins its nodes (EHA_EXECUTOR; default: hot)')
     args = ap.parse_args()
+    if args.executor:
+        os.environ['EHA_EXECUTOR'] = args.executor
     keep = parse_only(args.only)
     out = tempfile.mkdtemp(prefix='eha-bench-')
     machine = print_machine('machine')
-    print(f'proposed vfs case1, {args.duration:g} s of sim time per run (bags in {out})',
+    print(f'proposed vfs case1, {args.duration:g} s of sim time per run, executor '
+          f'{os.environ.get("EHA_EXECUTOR", "hot")} (bags in {out})',
           flush=True)
     rows = []
     t0 = time.monotonic()
