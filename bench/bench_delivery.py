@@ -275,7 +275,7 @@ def main():
     keys = {k.strip() for k in args.only.split(',') if k.strip()}
     domains = random.sample(range(150, 231), len(SETTINGS))
     rows = []
-    for setting, domain in zip(SETTINGS, domains):
+    for setting, domain in zip(SETTINGS, domains, strict=True):
         if keys and setting[0] not in keys:
             continue
         key, desc = setting[0], setting[1]
