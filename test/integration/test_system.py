@@ -284,8 +284,10 @@ def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system
     end = time.monotonic() + 60
     while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
         time.sleep(0.2)
-    bad = qos.vector_msg(node_io.COMMAND, 0.0, (0.0, 0.0, 0.0, 0.0))
-    bad.position = [math.nan, 0.0, 0.0, 0.0]
+    # a writer holding the run key sends a non-finite command (dropped as bad input); an
+    # unsigned, wrongly sized one is refused as foreign
+    key = node_io.run_key(sysm.run_key)
+    bad = node_io.encode_vector(node_io.COMMAND, 0.0, (math.nan, 0.0, 0.0, 0.0), key)
     short = qos.vector_msg(node_io.COMMAND, 0.0, (0.0, 0.0, 0.0, 0.0))
     short.position = [1.0]
     spin_until(node, lambda: pub.get_subscription_count() >= 2, 10)
@@ -296,11 +298,14 @@ def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system
     time.sleep(1.5)
     assert plant.alive(), 'the real-time plant keeps running without a controller'
     plant.signal(signal.SIGINT)
-    assert plant.wait(20) == 0
+    # exit 3: a foreign writer (the probe) touched the command topic, and it says so
+    assert plant.wait(20) == 3
     log = Path(plant.log_path).read_text()
     assert 'dropped command' in log, log
+    assert 'non-finite' in log
+    assert 'foreign writer on /eha/force_loop/command: test_probe' in log, log
+    assert 'not signed' in log or 'unsigned' in log, log
     assert 'valve set to 0' in log, log
-    assert 'non-finite' in log or 'nan' in log.lower()
 
 
 def test_eha_run_command_records_and_prints_the_scores(tmp_path):

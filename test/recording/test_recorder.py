@@ -88,10 +88,11 @@ def test_records_every_message_then_sigint_finalizes(tmp_path, procs):
 def test_refuses_to_overwrite(tmp_path, procs):
     path = tmp_path / 'exists'
     path.mkdir()
+    (path / 'x').write_text('')       # an empty directory is a claimed bag: accepted
     rec = start_recorder(procs, path)
     out, err = rec.communicate(timeout=30)
     assert rec.returncode == 2
-    assert 'exists already, refusing to overwrite' in err and str(path) in err
+    assert 'exists already' in err and str(path) in err
 
 
 def test_sigkill_leaves_a_readable_bag(tmp_path, procs):

@@ -90,17 +90,23 @@ def score_data(data):
     out['t_fault'] = t_fault
     out['tracking'] = None
     out['samples'] = 0
-    if state is not None and ref is not None:
+    # the error of the true position (truth's z_true); the measured /eha/state only when a
+    # bag has no truth (it equals the truth in the canonical ideal scenarios)
+    pos, zname = (truth, 'z_true') if truth is not None else (state, 'z')
+    if pos is not None and ref is not None:
+        state = pos
         ia, (z_d,) = join(state, ref, 'z_d')
-        t, e = state['t'][ia], state['z'][ia] - z_d
+        t, e = state['t'][ia], state[zname][ia] - z_d
         if ia.size < max(state['t'].size, ref['t'].size):
-            notes.append(f'{data.path}: /eha/state and /eha/reference share {ia.size} of '
+            src = node_io.TRUTH if zname == 'z_true' else node_io.STATE
+            notes.append(f'{data.path}: {src} and /eha/reference share {ia.size} of '
                          f'{state["t"].size} / {ref["t"].size} samples')
         out['samples'] = int(ia.size)
         out['duration'] = float(t[-1]) if t.size else 0.0
         out['tracking'] = tracking_metrics(t, e, t_fault)
     else:
-        notes.append(f'{data.path}: no tracking metrics (needs /eha/state and /eha/reference)')
+        notes.append(f'{data.path}: no tracking metrics (needs /eha/plant/truth or /eha/state, '
+                     f'and /eha/reference)')
     out['observer_rms'] = {}
     for topic, est, true in ((node_io.SIGMA1, 'sigma1_hat', 'sigma1'),
                              (node_io.SIGMA2, 'sigma2_hat', 'sigma2')):

@@ -232,12 +232,25 @@ class RunOutcome:
 
 
 class DomainLease:
-    """An exclusive ROS_DOMAIN_ID on this machine, held until :meth:`release`."""
+    """An exclusive ROS_DOMAIN_ID on this machine, held until :meth:`release`.
+
+    The least recently released domain is taken first: the graph of a domain keeps a killed
+    participant until its DDS lease expires, and a new run there would see the old run's
+    nodes as foreign writers."""
 
     def __init__(self, domain_id=None):
         LOCK_DIR.mkdir(parents=True, exist_ok=True)
-        candidates = [domain_id] if domain_id is not None else \
-            random.Random(os.getpid() ^ time.time_ns()).sample(range(1, 101), 100)
+        if domain_id is not None:
+            candidates = [domain_id]
+        else:
+            shuffled = random.Random(os.getpid() ^ time.time_ns()).sample(range(1, 101), 100)
+
+            def last_used(d):
+                try:
+                    return (LOCK_DIR / f'{d}.lock').stat().st_mtime
+                except OSError:
+                    return 0.0
+            candidates = sorted(shuffled, key=last_used)
         for d in candidates:
             fd = os.open(LOCK_DIR / f'{d}.lock', os.O_CREAT | os.O_RDWR, 0o644)
             try:
@@ -253,6 +266,8 @@ class DomainLease:
 
     def release(self):
         if self._fd is not None:
+            with contextlib.suppress(OSError):
+                os.utime(LOCK_DIR / f'{self.domain_id}.lock')   # released now
             os.close(self._fd)
             self._fd = None
 

@@ -41,7 +41,8 @@ class SimResult:
 
     @property
     def e(self):
-        return self.data['z'] - self.data['z_d']
+        """Tracking error of the true position (the measured one may carry sensor noise)."""
+        return self.data['z_true'] - self.data['z_d']
 
     def metrics(self):
         return tracking_metrics(self.data['t'], self.e, self.scenario.t_fault)

@@ -9,8 +9,9 @@ plant never runs more than ``qos.RECORDER_WINDOW`` steps ahead of it, so no writ
 can overflow, however long the recorder stalls. In the composed layout the same node lives in
 the system's process and the hot loop calls its drain on the same schedule.
 
-Parameters: ``bag_path`` (a new directory; relative paths go under ``bags/``; an existing
-path is refused, exit 2, one line; empty: ``rosbag2_<date>-<time>`` as rosbag2 names it),
+Parameters: ``bag_path`` (a new or empty directory, e.g. one the bringup claimed; relative
+paths go under ``bags/``; a file or a non-empty directory is refused, exit 2, one line;
+empty: ``rosbag2_<date>-<time>`` as rosbag2 names it),
 ``topics`` (default: every sampled topic, /clock, /diagnostics), ``storage`` (``mcap``),
 ``flush_period`` (s; what a SIGKILL can lose at most), ``drain_period`` (s), ``run_info``
 (JSON object of strings: what ran, stored as the bag's ``custom_data``).

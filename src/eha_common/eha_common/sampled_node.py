@@ -272,7 +272,10 @@ def run(make_node, args=None):
         node = None
         try:
             node = make_node()
-            spin([node])
+            try:
+                spin([node])
+            except (KeyboardInterrupt, ExternalShutdownException):
+                pass  # Ctrl-C / SIGINT ends the run: the node's findings still count
             if hasattr(node, 'finish'):
                 node.finish()
             code = node.exit_status() if hasattr(node, 'exit_status') else \

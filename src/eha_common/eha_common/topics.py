@@ -31,7 +31,7 @@ JOINT = 'piston'
 # Named-vector layouts: topic -> quantity names (units in the README's topic table).
 LAYOUTS = {
     REFERENCE: ('z_d', 'z_d_dot', 'z_d_ddot', 'z_d_dddot'),
-    TRUTH: ('sigma1', 'sigma2', 'cf', 'p_l', 'fault_active'),
+    TRUTH: ('sigma1', 'sigma2', 'cf', 'p_l', 'fault_active', 'z_true', 'v_true', 'F_true'),
     SIGMA1: ('sigma1_hat',),
     SIGMA2: ('sigma2_hat',),
     DESIRED_FORCE: ('alpha2', 'alpha2_dot', 's', 'e1'),

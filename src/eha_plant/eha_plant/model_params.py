@@ -63,6 +63,9 @@ PLANT_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + (
               min=1e-6, max=1e6),
     ParamSpec('fault.t0', -1.0, 'Scheduled fault onset T0 [s] of sim time; negative: none '
               '(use the inject_fault service instead).', min=-1.0, max=1e6),
+    ParamSpec('seed', 0, 'Seed of the one random generator of every random plant stage '
+              '(sensor noise and the like; the canonical ideal scenarios draw nothing).',
+              min=0, max=2 ** 31 - 1, read_only=True),
     ParamSpec('valve.u_max', 10.0, 'Valve input range [V]: the plant clamps u to +-u_max (a '
               'real servo valve saturates) and counts and reports every clamp.',
               min=1e-3, max=1e3),
