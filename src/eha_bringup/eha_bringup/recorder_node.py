@@ -30,7 +30,7 @@ import rclpy
 from eha_analysis.bag import BagError, BagWriter
 from eha_common.guard import ChainGuard
 from eha_common.params import COMMON_PARAMS, ParamSpec
-from eha_common.ros_params import declare
+from eha_common.ros_params import NamedUndeclared, declare
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -60,7 +60,7 @@ def resolve_bag_path(bag_path, bags_dir='bags'):
     return path if path.is_absolute() else Path(bags_dir) / path
 
 
-class Recorder(ChainGuard, Node):
+class Recorder(NamedUndeclared, ChainGuard, Node):
     def __init__(self, **node_kwargs):
         super().__init__('recorder', **node_kwargs)
         p = declare(self, PARAMS)

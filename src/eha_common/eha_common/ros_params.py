@@ -33,6 +33,21 @@ def descriptor(spec):
     return d
 
 
+class NamedUndeclared:
+    """Node mixin: a set of an undeclared parameter (``ros2 param set /node nope 1``) is
+    refused with a reason that names it and the node (rclpy's own says "...: []")."""
+
+    def set_parameters_atomically(self, parameter_list):
+        missing = [p.name for p in parameter_list if not self.has_parameter(p.name)]
+        if missing:
+            return SetParametersResult(
+                successful=False,
+                reason=f'parameter {", ".join(repr(m) for m in missing)} is not declared on '
+                       f'{self.get_fully_qualified_name()} (ros2 param list '
+                       f'{self.get_fully_qualified_name()} shows what is)')
+        return super().set_parameters_atomically(parameter_list)
+
+
 def validator(build):
     """A ``validate`` for :func:`declare`: ``build(values)`` raises ValueError to refuse."""
     def validate(values):

@@ -28,11 +28,11 @@ from eha_common import topics as T
 from eha_common.guard import ChainGuard
 from eha_common.hot_loop import HotLoop
 from eha_common.params import ParameterError
-from eha_common.ros_params import declare, validator
+from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.step_sync import StepSync
 
 
-class SampledNode(ChainGuard, Node):
+class SampledNode(NamedUndeclared, ChainGuard, Node):
     """The node of a downstream block; ``node_kwargs`` go to rclpy's Node (context, cli_args).
 
     Guards (eha_common.guard, issue #11): foreign writers and unsigned samples are refused and

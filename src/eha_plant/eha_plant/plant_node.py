@@ -28,7 +28,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eha_common.guard import ChainGuard
-from eha_common.ros_params import declare, validator
+from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.sampled_node import run
 from eha_common.timing_stats import TimingStats
 from rclpy.node import Node
@@ -43,7 +43,7 @@ from eha_plant.block import check
 BLOCK = blocks.PLANT
 
 
-class PlantNode(ChainGuard, Node):
+class PlantNode(NamedUndeclared, ChainGuard, Node):
 
     def __init__(self, **node_kwargs):
         super().__init__(BLOCK.name, **node_kwargs)
