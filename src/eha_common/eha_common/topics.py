@@ -135,53 +135,56 @@ def encode_vector(topic, t, values, key=None):
     return _sign(key, topic, enc, enc.encode(*split_ns(t), tuple(float(x) for x in values)))
 
 
+def _finite(ns, values, topic):
+    if not all(math.isfinite(x) for x in values):
+        raise BadMessage(f'non-finite value on {topic}')
+    return ns, tuple(values)
+
+
+def _decode(topic, data, key):
+    """The fixed-layout (signed) path of both decoders: (ns, values), or None when the data
+    is not in our exact layout (then: refused with a key, the generic decoder without)."""
+    enc = _ENCODERS[topic]
+    fast = enc.decode(data)
+    if fast is None:
+        if key is not None:
+            raise ForeignSample(f'unsigned sample on {topic}: refused')
+        return None
+    _check(key, topic, enc, data)
+    sec, nsec, values = fast
+    return _finite(sec * 1_000_000_000 + nsec, values, topic)
+
+
+def _generic(data):
+    try:
+        return cdr.decode(data)
+    except ValueError as exc:
+        raise BadMessage(str(exc)) from None
+
+
 def decode_state(data, key=None):
     """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage (ForeignSample
     when ``key`` is given and the sample is not signed with it)."""
-    fast = _STATE_ENCODER.decode(data)
-    if fast is None and key is not None:
-        raise ForeignSample(f'unsigned sample on {STATE}: refused')
-    if fast is not None:
-        _check(key, STATE, _STATE_ENCODER, data)
-        sec, nsec, values = fast
-        if not all(math.isfinite(x) for x in values):
-            raise BadMessage('non-finite state')
-        return sec * 1_000_000_000 + nsec, values
-    try:
-        sec, nsec, names, pos, vel, eff = cdr.decode(data)
-    except ValueError as exc:
-        raise BadMessage(str(exc)) from None
+    out = _decode(STATE, data, key)
+    if out is not None:
+        return out
+    sec, nsec, names, pos, vel, eff = _generic(data)
     if names != [JOINT] or len(pos) != 1 or len(vel) != 1 or len(eff) != 1:
         raise BadMessage(f'expected joint {JOINT!r} with one position, velocity and effort')
-    values = (pos[0], vel[0], eff[0])
-    if not all(math.isfinite(x) for x in values):
-        raise BadMessage('non-finite state')
-    return sec * 1_000_000_000 + nsec, values
+    return _finite(sec * 1_000_000_000 + nsec, (pos[0], vel[0], eff[0]), STATE)
 
 
 def decode_vector(topic, data, key=None):
     """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage
     (ForeignSample when ``key`` is given and the sample is not signed with it)."""
-    enc = _ENCODERS[topic]
-    fast = enc.decode(data)
-    if fast is None and key is not None:
-        raise ForeignSample(f'unsigned sample on {topic}: refused')
-    if fast is not None:
-        _check(key, topic, enc, data)
-        sec, nsec, pos = fast
-        if not all(math.isfinite(x) for x in pos):
-            raise BadMessage(f'non-finite value on {topic}')
-        return sec * 1_000_000_000 + nsec, pos
-    try:
-        sec, nsec, names, pos, _, _ = cdr.decode(data)
-    except ValueError as exc:
-        raise BadMessage(str(exc)) from None
+    out = _decode(topic, data, key)
+    if out is not None:
+        return out
+    sec, nsec, names, pos, _, _ = _generic(data)
     expected = LAYOUTS[topic]
     if tuple(names) != expected or len(pos) != len(expected):
         raise BadMessage(f'{topic} expects names {list(expected)} with one position each')
-    if not all(math.isfinite(x) for x in pos):
-        raise BadMessage(f'non-finite value on {topic}')
-    return sec * 1_000_000_000 + nsec, tuple(pos)
+    return _finite(sec * 1_000_000_000 + nsec, pos, topic)
 
 
 def verify(topic, data, key):
