@@ -16,16 +16,13 @@ first) with the highest exit code of its nodes; 2 for a bad parameter.
 """
 
 import argparse
-import signal
 import sys
-import traceback
 
-import rclpy
 from eha_analysis.bag import BagError
 from eha_common.params import ParameterError
-from eha_common.sampled_node import SampledNode, spin
+from eha_common.sampled_node import SampledNode, run
 from eha_plant.plant_node import PlantNode
-from rclpy.executors import ExternalShutdownException
+from rclpy.utilities import remove_ros_args
 
 from eha_bringup.recorder_node import Recorder
 from eha_common import blocks
@@ -38,7 +35,9 @@ def make_nodes(record=False, exclude=()):
             continue
         nodes.append(PlantNode() if b is blocks.PLANT else SampledNode(b.name))
     if record:
-        nodes.append(Recorder())
+        recorder = Recorder()
+        recorder.shares_process = True
+        nodes.append(recorder)
     return nodes
 
 
@@ -48,43 +47,9 @@ def main(argv=None):
     ap.add_argument('--record', action='store_true', help='run the recorder in this process')
     ap.add_argument('--exclude', nargs='*', default=[], choices=[b.name for b in blocks.BLOCKS],
                     metavar='BLOCK', help='blocks another process provides')
-    code = 0
-    nodes = []
-    stop = {'flag': False}
-
-    def on_signal(signum, _frame):
-        stop['flag'] = True
-    try:
-        # own signal handling: on SIGINT the loop ends, the recorder drains and finalises
-        rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
-        args = ap.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-        try:
-            nodes = make_nodes(args.record, args.exclude)
-            plant = next((n for n in nodes if isinstance(n, PlantNode)), None)
-            recorder = next((n for n in nodes if isinstance(n, Recorder)), None)
-            spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
-            if recorder is not None:
-                recorder.settle()
-                recorder.finish()
-            if plant is not None:
-                plant.finish()
-            code = max((n.exit_status() if hasattr(n, 'exit_status') else n.exit_code
-                        for n in nodes), default=0)
-        except (ParameterError, BagError) as exc:
-            print(f'[eha_system] error: {exc}', file=sys.stderr)
-            code = 2
-        finally:
-            for n in nodes:
-                n.destroy_node()
-            rclpy.try_shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        traceback.print_exc()
-        code = 1
-    return code
+    args = ap.parse_args(remove_ros_args(argv)[1:])
+    return run(lambda: make_nodes(args.record, args.exclude), argv, name='eha_system',
+               startup_errors=(ParameterError, BagError))
 
 
 if __name__ == '__main__':

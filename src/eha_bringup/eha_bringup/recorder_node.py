@@ -15,22 +15,22 @@ empty: ``rosbag2_<date>-<time>`` as rosbag2 names it),
 ``topics`` (default: every sampled topic, /clock, /diagnostics), ``storage`` (``mcap``),
 ``flush_period`` (s; what a SIGKILL can lose at most), ``drain_period`` (s), ``run_info``
 (JSON object of strings: what ran, stored as the bag's ``custom_data``).
-SIGINT/SIGTERM: drain until no message arrived for 0.3 s, finalise the bag, exit 0. A write
+SIGINT/SIGTERM: drain until no message arrived for 0.3 s, finalise the bag, exit 0 (3 if a
+foreign writer touched the recorded topics). A write
 error (disk full) stops the recording with one line and exit 1; what was written stays
 readable.
 """
 
 import json
-import signal
 import sys
 import time
 from pathlib import Path
 
-import rclpy
 from eha_analysis.bag import BagError, BagWriter
 from eha_common.guard import ChainGuard
-from eha_common.params import COMMON_PARAMS, ParamSpec
+from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
 from eha_common.ros_params import NamedUndeclared, declare
+from eha_common.sampled_node import run
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -107,6 +107,8 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                                                qos.control_qos(p['mode']))
         self._acked = 0
         self._acked_count = 0
+        #: in the composed layout's process (set by eha_system): small batches every period
+        self.shares_process = False
         self.received = 0
         self.error = None
         self.exit_code = 0
@@ -174,12 +176,13 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         """The hot loop's schedule in the composed layout: lockstep, a batch every
         drain_period; realtime, a small batch every control period, bounded to a quarter of
         it, so the control chain never waits long for the recorder."""
-        period = (self.params['control_period'] if self.params['mode'] == 'realtime'
+        period = (self.params['control_period']
+                  if self.params['mode'] == 'realtime' and self.shares_process
                   else self.params['drain_period'])
         return ((lambda: self._next_drain, self._tick, period),)
 
     def _tick(self):
-        if self.params['mode'] == 'realtime':
+        if self.params['mode'] == 'realtime' and self.shares_process:
             ts = self.params['control_period']
             self._next_drain = time.monotonic() + ts
             self.drain(budget=0.25 * ts)
@@ -197,6 +200,8 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             time.sleep(0.02)
 
     def finish(self):
+        """Drain until quiet, then finalise the bag."""
+        self.settle()
         try:
             self.writer.close()
         except BagError as exc:
@@ -209,37 +214,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
 
 
 def main(argv=None):
-    stop = {'flag': False}
-
-    def on_signal(signum, _frame):
-        stop['flag'] = True
-    rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    try:
-        node = Recorder()
-    except Exception as exc:  # noqa: BLE001 - a bad parameter or path: one line, exit 2
-        print(f'recorder: error: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        period = node.params['drain_period']
-        next_hk = time.monotonic()
-        while not stop['flag'] and node.error is None:
-            node.drain()
-            if time.monotonic() >= next_hk:
-                executor.spin_once(timeout_sec=0.0)   # parameters, graph queries
-                next_hk = time.monotonic() + 0.1
-            time.sleep(period)
-        node.settle()
-        node.finish()
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return node.exit_status()
+    return run(Recorder, argv, name='recorder', startup_errors=(ParameterError, BagError))
 
 
 if __name__ == '__main__':

@@ -69,12 +69,16 @@ class HotLoop:
             d = due()
             if d is not None and d < wake:
                 wake = d
-        ws = self._ws
-        ws.clear_entities()
-        for sub in self.subs:
-            ws.add_subscription(sub.handle)
-        ws.wait(int(max(0.0, wake - now) * 1e9))
-        ready = ws.get_ready_entities('subscription')
+        if not self.subs:  # e.g. the recorder alone: only its timers and housekeeping
+            time.sleep(max(0.0, wake - now))
+            ready = ()
+        else:
+            ws = self._ws
+            ws.clear_entities()
+            for sub in self.subs:
+                ws.add_subscription(sub.handle)
+            ws.wait(int(max(0.0, wake - now) * 1e9))
+            ready = ws.get_ready_entities('subscription')
         if ready:
             for pointer in ready:
                 sub = self._by_pointer.get(pointer)

@@ -13,6 +13,7 @@ exception in ``compute`` is logged and counted and never kills the node.
 """
 
 import os
+import signal
 import sys
 import time
 import traceback
@@ -264,28 +265,37 @@ def spin(nodes, until=None, executor=None):
         ex.shutdown(timeout_sec=0.0)
 
 
-def run(make_node, args=None):
-    """``main`` of a node executable (the ros2/examples pattern); exit 2 on bad parameters."""
+def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
+    """``main`` of an executable (the ros2/examples pattern): create the node(s) that
+    ``make_nodes()`` returns (one node or a list: the composed layout), spin them until one
+    is done or SIGINT/SIGTERM, let each finish (last created first: the recorder drains and
+    finalises its bag before the plant says goodbye) and return the highest exit code
+    (2: a bad parameter or another ``startup_errors`` at start-up, one line)."""
     code = 0
+    nodes = []
+    stop = {'flag': False}
+
+    def on_signal(_signum, _frame):
+        stop['flag'] = True
     try:
-        rclpy.init(args=args)
-        node = None
+        # own signal handling: the loop ends at the next wake-up and every node finishes
+        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
         try:
-            node = make_node()
-            try:
-                spin([node])
-            except (KeyboardInterrupt, ExternalShutdownException):
-                pass  # Ctrl-C / SIGINT ends the run: the node's findings still count
-            if hasattr(node, 'finish'):
-                node.finish()
-            code = node.exit_status() if hasattr(node, 'exit_status') else \
-                getattr(node, 'exit_code', 0)
-        except ParameterError as exc:
-            print(f'[{getattr(make_node, "__name__", "node")}] parameter error: {exc}',
-                  file=sys.stderr)
+            made = make_nodes()
+            nodes = list(made) if isinstance(made, (list, tuple)) else [made]
+            spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
+            for node in reversed(nodes):
+                if hasattr(node, 'finish'):
+                    node.finish()
+            code = max((n.exit_status() if hasattr(n, 'exit_status') else
+                        getattr(n, 'exit_code', 0) for n in nodes), default=0)
+        except startup_errors as exc:
+            print(f'[{name}] error: {exc}', file=sys.stderr)
             code = 2
         finally:
-            if node is not None:
+            for node in nodes:
                 node.destroy_node()
             rclpy.try_shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -299,5 +309,5 @@ def run(make_node, args=None):
 def block_main(block_name):
     """``main(args)`` of the executable of a downstream block."""
     def main(args=None):
-        return run(lambda: SampledNode(block_name), args)
+        return run(lambda: SampledNode(block_name), args, name=block_name)
     return main

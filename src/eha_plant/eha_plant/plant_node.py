@@ -372,7 +372,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
 
 
 def main(args=None):
-    return run(PlantNode, args)
+    return run(PlantNode, args, name='plant')
 
 
 if __name__ == '__main__':
