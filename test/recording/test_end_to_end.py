@@ -4,15 +4,11 @@ import math
 import warnings
 
 import pytest
+from eha_analysis.bag import load_bag
 
-bringup = pytest.importorskip('eha_bringup.bringup')
-engine = pytest.importorskip('eha_bringup.engine')
-scenarios = pytest.importorskip('eha_bringup.scenarios')
-
-from eha_analysis.bag import load_bag  # noqa: E402
-
-from eha_analysis import scoring  # noqa: E402
-from eha_common import topics as node_io  # noqa: E402
+from eha_analysis import scoring
+from eha_bringup import bringup, engine, scenarios
+from eha_common import topics as node_io
 
 DURATION = 2.5
 STEPS = int(round(DURATION / 1e-3))

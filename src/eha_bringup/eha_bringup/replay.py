@@ -23,12 +23,6 @@ REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def _msg_class(msgtype):
-    pkg, _, name = msgtype.split('/')
-    module = __import__(f'{pkg}.msg', fromlist=[name])
-    return getattr(module, name)
-
-
 def load_messages(path, topics=None):
     """[(topic, msgtype, log_time_ns, raw)] of a bag, in log-time order; BagError if unusable."""
     bag = bagmod.open_bag(path)
@@ -51,7 +45,7 @@ def replay(node, messages, *, rate=1.0, clock=False, loop=False, wait_subscriber
     for topic, msgtype, _t, _data in messages:
         if topic not in pubs:
             profile = qos.CLOCK_QOS if topic == node_io.CLOCK else REPLAY_QOS
-            pubs[topic] = node.create_publisher(_msg_class(msgtype), topic, profile)
+            pubs[topic] = node.create_publisher(qos.message_type(msgtype), topic, profile)
     clock_pub = node.create_publisher(Clock, node_io.CLOCK, qos.CLOCK_QOS) if clock else None
     if wait_subscribers > 0:
         deadline = time.monotonic() + wait_subscribers
