@@ -9,8 +9,11 @@ blocks, so freezing it would freeze the whole system.
 
 import os
 import signal
+import subprocess
+import sys
 import time
 
+import pytest
 from eha_analysis.bag import missing_samples
 from system_runs import run_system
 
@@ -27,7 +30,19 @@ STOP_SECONDS = 7.0
 STOP_AT = 0.8
 
 
-def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path):
+@pytest.fixture
+def cpu_hogs(request):
+    """``n`` busy-looping processes competing for the two cores, killed at the end."""
+    procs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                              start_new_session=True) for _ in range(request.param)]
+    yield len(procs)
+    for p in procs:
+        p.kill()
+        p.wait(10)
+
+
+@pytest.mark.parametrize('cpu_hogs', [0, 2], indirect=True, ids=['idle', 'two-cpu-hogs'])
+def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path, cpu_hogs):
     bag = tmp_path / 'stopped'
     seen = {'stopped_at': None, 'plant_t_at_stop': None, 'plant_t_at_cont': None,
             'recorder_pid': None}
