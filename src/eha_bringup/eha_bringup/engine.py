@@ -48,17 +48,20 @@ class SimResult:
         return tracking_metrics(self.data['t'], self.e, self.scenario.t_fault)
 
 
-def block_values(controller, scenario, gains=None, params=None, duration=None):
-    """{block name: parameter values} for one run, as the nodes would resolve them."""
+def block_values(controller, scenario, gains=None, params=None, duration=None, sections=()):
+    """{block name: parameter values} for one run, as the nodes would resolve them
+    (``sections``: further section sets applied last, e.g. system.profile_sections)."""
     sections = (system.plant_sections(params, scenario.Ts), system.gains_sections(gains),
-                system.scenario_sections(scenario), system.run_sections(controller))
+                system.scenario_sections(scenario), system.run_sections(controller),
+                *sections)
     values = {b.name: system.resolve(b, *sections) for b in blocks.BLOCKS}
     if duration is not None:
         values['plant']['duration'] = float(duration)
     return values
 
 
-def run_in_process(controller, scenario, gains=None, duration=None, params=None):
+def run_in_process(controller, scenario, gains=None, duration=None, params=None,
+                   sections=()):
     scenario.validate()
     controller_entry(controller)
     gains = (gains or ControllerGains()).validate()
@@ -71,7 +74,7 @@ def run_in_process(controller, scenario, gains=None, duration=None, params=None)
         duration = scenario.duration
     Ts = scenario.Ts
     n = int(round(duration / Ts))
-    values = block_values(controller, scenario, gains, params, duration)
+    values = block_values(controller, scenario, gains, params, duration, sections)
     plant = blocks.PLANT.make_core(values['plant'], Ts)
     down = [(b, b.make_core(values[b.name], Ts), tuple(i for i in b.inputs if i.lag == 1))
             for b in blocks.DOWNSTREAM]

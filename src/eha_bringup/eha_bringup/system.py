@@ -80,12 +80,22 @@ def run_overrides(controller, mode, *, duration, record, bag_path=None, run_info
                   overrides=None, plant_overrides=None):
     """The sections a run adds to the committed files: timing mode and controller for every
     node, the start barrier's extra reader (the recorder), use_sim_time in lockstep, the
-    plant's duration and its waiting for the recorder, the recorder's bag and run labels."""
-    sections = {ALL: {**dict(overrides or {}), 'mode': mode, 'controller': controller,
+    plant's duration and its waiting for the recorder, the recorder's bag and run labels.
+
+    ``overrides``: {name: value} for every node (``/**``); an entry whose value is a dict
+    is a whole section {name: value} for the node it names (``/**`` or a block), e.g. the
+    sections of :func:`profile_sections` or :func:`gain_file_sections`."""
+    overrides = dict(overrides or {})
+    nested = {k: v for k, v in overrides.items() if isinstance(v, dict)}
+    flat = {k: v for k, v in overrides.items() if not isinstance(v, dict)}
+    sections = {ALL: {**dict(nested.pop(ALL, {})), **flat, 'mode': mode,
+                      'controller': controller,
                       'startup.extra_subscribers': 1 if record else 0},
-                'plant': {'duration': float(duration),
+                'plant': {**dict(nested.pop('plant', {})), 'duration': float(duration),
                           'lockstep.wait_for_recorder': bool(record) and mode == 'lockstep',
                           **dict(plant_overrides or {})}}
+    for key, section in nested.items():
+        sections.setdefault(key, {}).update(section)
     if mode == 'lockstep':
         for b in (*blocks.BLOCKS, blocks.RECORDER):
             if b.sim_time:
@@ -94,6 +104,74 @@ def run_overrides(controller, mode, *, duration, record, bag_path=None, run_info
         sections.setdefault('recorder', {}).update(
             bag_path=str(bag_path or ''), run_info=json.dumps(run_info or {}))
     return sections
+
+
+#: scenario profiles (``eha sim/run --profile``): ``ideal`` adds nothing (the canonical runs)
+PROFILES = ('ideal', 'realistic')
+
+#: the realistic profile's sensing and actuation (plant rows ``realism.*``; sources in
+#: docs/paper-mapping.md section 7)
+REALISTIC = {
+    'realism.z_quantum': 1e-6,       # 1 um encoder resolution (e.g. Renishaw RGH24, 1 um)
+    'realism.z_noise': 0.5e-6,       # sub-LSB electrical / vibration noise, std
+    'realism.v_from_z': True,        # no velocity sensor: differenced encoder
+    'realism.v_cutoff': 200.0,       # [Hz] first-order low-pass on the difference
+    'realism.p_sensors': 2,          # two chamber transducers, F = A (P1 - P2)
+    'realism.p_noise': 12.5e3,       # [Pa] 0.05 % of a 250 bar (25 MPa) range, std
+    'realism.p_quantum': 25e6 / 2 ** 16,   # 16-bit ADC over 25 MPa: 381 Pa
+    'realism.valve_order': 2,        # servo valve, 2nd order
+    'realism.valve_bandwidth': 100.0,  # [Hz] -90 deg point (Moog G761 class)
+    'realism.valve_damping': 0.7,
+    'realism.valve_gain': 0.9,       # rated-flow tolerance +-10 % (Moog G761 class)
+}
+
+#: nominal / true factors of the controllers' and observers' plant model (realistic):
+#: the set amounts, and the ranges a random draw (``random_mismatch``) takes them from
+MISMATCH = {'beta_e': 0.8, 'Vc': 1.1, 'ks': 1.0, 'kb': 0.5, 'm': 1.2, 'C0': 2.0}
+MISMATCH_RANGE = {'beta_e': (0.7, 1.3), 'Vc': (0.9, 1.1), 'ks': (1.0, 1.0), 'kb': (0.5, 1.5),
+                  'm': (0.8, 1.2), 'C0': (0.5, 2.0)}
+VALVE_GAIN_RANGE = (0.9, 1.1)
+
+
+def profile_sections(profile='ideal', seed=0, random_mismatch=False, params=None,
+                     mismatch=None):
+    """The sections a profile adds (applied after the scenario's): ``ideal`` nothing;
+    ``realistic`` the plant's ``realism.*`` rows and ``seed`` (its noise) and, for every
+    downstream block, a nominal ``plant.*`` model that differs from the plant's (which keeps
+    the true values): by the set ``MISMATCH`` factors, or, with ``random_mismatch``, by
+    factors drawn from ``MISMATCH_RANGE`` (C0 log-uniform) and a valve gain drawn from
+    ``VALVE_GAIN_RANGE``, with a generator seeded by ``seed`` (not the plant's: that one
+    draws the noise). ``mismatch`` overrides the factors (e.g. all 1.0: no mismatch)."""
+    if profile == 'ideal':
+        return {}
+    if profile != 'realistic':
+        raise ValueError(f'unknown profile {profile!r} (choose from {PROFILES})')
+    import math
+
+    import numpy as np
+    p = params or PlantParameters()
+    plant = {**REALISTIC, 'seed': int(seed)}
+    factors = dict(MISMATCH)
+    if random_mismatch:
+        rng = np.random.default_rng([int(seed), 9])
+        for name, (lo, hi) in MISMATCH_RANGE.items():
+            if name == 'C0':
+                factors[name] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+            else:
+                factors[name] = float(rng.uniform(lo, hi))
+        plant['realism.valve_gain'] = float(rng.uniform(*VALVE_GAIN_RANGE))
+    factors.update(mismatch or {})
+    nominal = {f'plant.{name}': float(getattr(p, name) * f) for name, f in factors.items()}
+    out = {'plant': plant}
+    for b in blocks.DOWNSTREAM:
+        out[b.name] = dict(nominal)
+    return out
+
+
+def gain_file_sections(path_or_name, controller):
+    """The ``gains.*`` sections of a gain file (``eha sim/run --gains``) for ``controller``."""
+    from eha_bringup.gainsets import load
+    return gains_sections(load(path_or_name, controller))
 
 
 def processes(layout, record):

@@ -7,6 +7,7 @@ as their nominal model.
 from eha_common.params import COMMON_PARAMS, ParamSpec
 
 from eha_plant.disturbance import LumpedDisturbance
+from eha_plant.faults import param_rows as fault_rows
 from eha_plant.parameters import PlantParameters
 
 _T1 = PlantParameters()
@@ -63,6 +64,7 @@ PLANT_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + (
               min=1e-6, max=1e6),
     ParamSpec('fault.t0', -1.0, 'Scheduled fault onset T0 [s] of sim time; negative: none '
               '(use the inject_fault service instead).', min=-1.0, max=1e6),
+    *fault_rows(),
     ParamSpec('seed', 0, 'Seed of the one random generator of every random plant stage '
               '(sensor noise and the like; the canonical ideal scenarios draw nothing).',
               min=0, max=2 ** 31 - 1, read_only=True),
@@ -91,3 +93,33 @@ PLANT_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + (
               'header.stamp, /clock only drives their timers and logs).', min=1, max=100000,
               read_only=True),
 )
+
+#: realistic sensing and actuation (eha_plant.realism): every default is "off" (the
+#: canonical ideal profile); the realistic profile's values are in eha_bringup.system
+REALISM_PARAMS = (
+    ParamSpec('realism.z_quantum', 0.0, 'Position encoder resolution [m] (measured z is '
+              'rounded to it); 0: none.', min=0.0, max=1e-2, read_only=True),
+    ParamSpec('realism.z_noise', 0.0, 'Position sensor noise, standard deviation [m], added '
+              'before quantisation; 0: none.', min=0.0, max=1e-2, read_only=True),
+    ParamSpec('realism.v_from_z', False, 'Measured velocity = backward difference of the '
+              'measured position (low-passed at realism.v_cutoff); false: the true v.',
+              read_only=True),
+    ParamSpec('realism.v_cutoff', 0.0, 'Cut-off [Hz] of the exact first-order low-pass on '
+              'the differenced velocity; 0: none.', min=0.0, max=1e5, read_only=True),
+    ParamSpec('realism.p_sensors', 0, 'Force sensing F = A P_L: 0 true F, 1 one differential '
+              'P_L sensor, 2 two chamber sensors (P1 - P2).', min=0, max=2, read_only=True),
+    ParamSpec('realism.p_noise', 0.0, 'Pressure sensor noise, standard deviation [Pa] per '
+              'sensor.', min=0.0, max=1e8, read_only=True),
+    ParamSpec('realism.p_quantum', 0.0, 'Pressure sensor resolution [Pa] (ADC step); 0: none.',
+              min=0.0, max=1e8, read_only=True),
+    ParamSpec('realism.valve_order', 0, 'Servo-valve spool dynamics: 0 none, 1 first order, '
+              '2 second order (exact over the control period).', min=0, max=2, read_only=True),
+    ParamSpec('realism.valve_bandwidth', 100.0, 'Servo-valve bandwidth [Hz] (first order: '
+              '-3 dB; second order: natural frequency).', min=1e-3, max=1e5, read_only=True),
+    ParamSpec('realism.valve_damping', 0.7, 'Servo-valve damping ratio (second order).',
+              min=1e-3, max=10.0, read_only=True),
+    ParamSpec('realism.valve_gain', 1.0, 'True valve flow gain / nominal ks (tolerance).',
+              min=1e-3, max=1e3, read_only=True),
+)
+
+PLANT_PARAMS = PLANT_PARAMS + REALISM_PARAMS

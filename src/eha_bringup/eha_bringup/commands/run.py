@@ -45,6 +45,22 @@ def add_arguments(p):
     p.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                    help='override a node parameter, e.g. gains.k1=40 (repeatable)')
     p.add_argument('--quiet', action='store_true', help='no progress display')
+    from eha_bringup.commands.sim import add_profile_arguments
+    add_profile_arguments(p)
+
+
+def profile_overrides(profile, seed, gains_file, controller):
+    """The sections ``--profile``/``--seed``/``--gains`` add to a run's overrides (nested:
+    system.run_overrides puts each under its node), exactly those the engine applies."""
+    from eha_bringup import system
+    from eha_bringup.commands.sim import load_gains, profile_sections
+    out = {}
+    if gains_file is not None:
+        for key, section in system.gains_sections(load_gains(gains_file, controller)).items():
+            out.setdefault(key, {}).update(section)
+    for key, section in profile_sections(profile, seed).items():
+        out.setdefault(key, {}).update(section)
+    return out
 
 
 def known_parameters():
@@ -135,6 +151,14 @@ def run(args):
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f'--domain-id must be in 0..232, got {args.domain_id}')
     overrides = parse_overrides(args.set)
+    # --set wins over the gain file: flat /** entries are overridden by a node's own section,
+    # so a --set gain is also written into its owner's section
+    nested = profile_overrides(args.profile, args.seed, args.gains, args.controller)
+    for name, value in overrides.items():
+        for section in nested.values():
+            if name in section:
+                section[name] = value
+    overrides = {**overrides, **nested}
     if not args.no_record:
         check_bag_location(args.bag, args.bags_dir)
     from eha_bringup.bringup import run_scenario

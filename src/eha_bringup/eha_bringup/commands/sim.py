@@ -3,6 +3,8 @@
 eha sim --controller proposed --trajectory vfs --case case1 [--duration S] [--json]
         [--set NAME=VALUE ...]
 eha sim --table    all controllers x trajectories x cases, markdown like the paper's Tables 2-3
+eha sim ... --profile realistic [--seed S]   sensing, servo valve and model mismatch
+eha sim ... --gains NAME|FILE                a gain set (paper, tuned) or gain file
 """
 
 import json
@@ -23,6 +25,35 @@ def add_arguments(parser):
     parser.add_argument('--table', action='store_true',
                         help='run every controller x trajectory x case and print tables')
     parser.add_argument('--workers', type=int, default=2, help='processes for --table')
+    add_profile_arguments(parser)
+
+
+def add_profile_arguments(parser):
+    """--profile, --seed, --gains (eha sim, eha run)."""
+    from eha_bringup.system import PROFILES
+    parser.add_argument('--profile', default='ideal', choices=PROFILES,
+                        help='ideal (canonical, default) or realistic (sensor noise and '
+                             'quantisation, servo-valve dynamics, model mismatch)')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the realistic profile\'s noise (default 0)')
+    parser.add_argument('--gains', default=None, metavar='NAME|FILE',
+                        help='gain set (paper, tuned) or a gain file (eha tune); --set wins')
+
+
+def profile_sections(profile, seed):
+    from eha_bringup import system
+    if not 0 <= seed <= 2 ** 31 - 1:
+        raise UsageError(f'--seed must be in 0..2^31-1, got {seed}')
+    return system.profile_sections(profile, seed)
+
+
+def load_gains(gains_file, controller, pairs=()):
+    """ControllerGains of a controller: a gain file (or the defaults), then --set."""
+    from eha_bringup import gainsets
+    try:
+        return gainsets.load(gains_file, controller).with_overrides(pairs)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _duration(text):
@@ -50,8 +81,12 @@ def _gains(pairs):
 def _run_one(job):
     from eha_bringup.engine import run_in_process
     from eha_bringup.scenarios import get_scenario
-    controller, trajectory, case, gains, duration = job
-    result = run_in_process(controller, get_scenario(trajectory, case), gains, duration)
+    controller, trajectory, case, gains, duration, *rest = job
+    sections = (rest[0],) if rest and rest[0] else ()
+    if callable(gains):
+        gains = gains(controller)
+    result = run_in_process(controller, get_scenario(trajectory, case), gains, duration,
+                            sections=sections)
     return job[:3], result.metrics()
 
 
@@ -77,8 +112,18 @@ def format_tables(results, window='full'):
     return '\n'.join(lines)
 
 
-def run_table(gains, duration, workers=2):
-    jobs = [(c, t, k, gains, duration) for k in registry.CASE_NAMES
+class GainsOf:
+    """Picklable controller -> ControllerGains (a gain file plus --set)."""
+
+    def __init__(self, gains_file, pairs=()):
+        self.gains_file, self.pairs = gains_file, tuple(pairs)
+
+    def __call__(self, controller):
+        return load_gains(self.gains_file, controller, self.pairs)
+
+
+def run_table(gains, duration, workers=2, sections=None):
+    jobs = [(c, t, k, gains, duration, sections) for k in registry.CASE_NAMES
             for t in registry.TRAJECTORIES for c in registry.controller_names()]
     if workers > 1:
         with Pool(workers) as pool:
@@ -90,17 +135,24 @@ def run_table(gains, duration, workers=2):
 
 def run(args):
     duration = _duration(args.duration)
-    gains = _gains(args.set)
+    if args.gains is None:
+        gains = _gains(args.set)
+    else:
+        gains = GainsOf(args.gains, args.set)
+        for c in registry.controller_names():
+            gains(c)            # refuse a bad file before running anything
+    sections = profile_sections(args.profile, args.seed)
     if args.workers < 1:
         raise UsageError('--workers must be >= 1')
     if args.table:
-        results = run_table(gains, duration, args.workers)
+        results = run_table(gains, duration, args.workers, sections)
         if args.json:
             print(json.dumps({'|'.join(k): v for k, v in results.items()}, indent=1))
         else:
             print(format_tables(results))
         return 0
-    _, metrics = _run_one((args.controller, args.trajectory, args.case, gains, duration))
+    _, metrics = _run_one((args.controller, args.trajectory, args.case, gains, duration,
+                           sections))
     if args.json:
         print(json.dumps({'controller': args.controller, 'trajectory': args.trajectory,
                           'case': args.case, 'metrics': metrics}, indent=1))

@@ -1,0 +1,32 @@
+"""The realistic profile through the real nodes: a 2 s lockstep run equals the in-process
+engine sample by sample (sensor noise, quantisation, servo valve and mismatched nominal
+models are applied identically: one seeded generator in the plant, the same sections)."""
+
+import numpy as np
+from eha_analysis.bag import load_bag
+from eha_bringup.engine import run_in_process
+from eha_bringup.scenarios import get_scenario
+from system_runs import run_system
+
+from eha_bringup import system
+from eha_common import topics as node_io
+
+DURATION = 2.0
+SEED = 11
+
+
+def test_realistic_lockstep_equals_the_engine(tmp_path):
+    sections = system.profile_sections('realistic', SEED)
+    sysm, codes = run_system('proposed', 'vfs', 'case1', layout='composed', duration=DURATION,
+                             bag_path=tmp_path / 'bag', log_dir=tmp_path / 'logs',
+                             overrides=sections)
+    assert all(c == 0 for c in codes.values()), codes
+    data = load_bag(sysm.bag_path)
+    ref = run_in_process('proposed', get_scenario('vfs', 'case1'), duration=DURATION,
+                         sections=(sections,))
+    # the profile acted: measured z on the 1 um grid and not the true one
+    assert not np.array_equal(ref.z, ref.z_true)
+    for topic in node_io.SAMPLED_TOPICS:
+        for name in node_io.FIELDS[topic]:
+            got = np.asarray(data.series[topic][name])
+            assert np.array_equal(got, ref.data[name], equal_nan=True), (topic, name)
