@@ -12,6 +12,9 @@ COMMANDS = {
                 'run every controller x trajectory x case through the nodes and report'),
     'score': ('eha_bringup.commands.score', 'score recorded bags like the paper\'s Tables 2-3'),
     'replay': ('eha_bringup.commands.replay', 'republish a recorded bag with its timing'),
+    'tune': ('eha_bringup.commands.tune', 'tune a controller\'s gains, write a gain file'),
+    'sweep': ('eha_bringup.commands.sweep',
+              'many seeded realistic runs per controller: median / p95 / worst'),
 }
 
 

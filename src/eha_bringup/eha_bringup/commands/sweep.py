@@ -1,0 +1,164 @@
+"""Many seeded runs per controller: random model mismatch and noise (a profile's random draw).
+
+eha sweep [--controllers C ...] [--profile realistic] [--runs N] [--seed S]
+          [--trajectories T ...] [--cases K ...] [--duration D] [--gains NAME|FILE]
+          [--workers W] [--out DIR]
+
+Run i (0 <= i < N) uses ``run_seed(S, i)`` for the profile's mismatch draw and its noise, the
+same for every controller, trajectory and case (paired comparison). Prints, per controller,
+trajectory and case, the median / p95 / worst eRMS, ea and emax (mm, true position, 0 to the
+end); with ``--out`` writes ``sweep.md``, ``sweep_runs.csv``, ``sweep_stats.csv``,
+``sweep.json`` and a box plot ``sweep_erms.png``.
+"""
+
+import csv
+import json
+import math
+from multiprocessing import Pool
+from pathlib import Path
+
+import numpy as np
+
+from eha_bringup.commands import UsageError
+from eha_common import registry
+
+METRICS = ('erms', 'ea', 'emax')
+
+
+def run_seed(seed, i):
+    return int((int(seed) * 100003 + int(i)) % (2 ** 31 - 1))
+
+
+def add_arguments(p):
+    from eha_bringup.system import PROFILES
+    p.add_argument('--controllers', nargs='+', default=list(registry.controller_names()),
+                   choices=registry.controller_names())
+    p.add_argument('--profile', default='realistic', choices=PROFILES)
+    p.add_argument('--runs', type=int, default=10)
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--trajectories', nargs='+', default=list(registry.TRAJECTORIES),
+                   choices=registry.TRAJECTORIES)
+    p.add_argument('--cases', nargs='+', default=['case1', 'case2'],
+                   choices=registry.CASE_NAMES)
+    p.add_argument('--duration', type=float, default=None, help='seconds (default 30)')
+    p.add_argument('--gains', default=None, metavar='NAME|FILE')
+    p.add_argument('--workers', type=int, default=2)
+    p.add_argument('--out', default=None, metavar='DIR')
+
+
+def _one(job):
+    controller, traj, case, i, seed, profile, duration, gains_file = job
+    from eha_bringup import gainsets, system
+    from eha_bringup.engine import run_in_process
+    from eha_bringup.scenarios import get_scenario
+    s = run_seed(seed, i)
+    sections = (system.profile_sections(profile, s, random_mismatch=True),)
+    gains = gainsets.load(gains_file, controller)
+    try:
+        with np.errstate(all='ignore'):
+            m = run_in_process(controller, get_scenario(traj, case), gains, duration,
+                               sections=sections).metrics()['full']
+    except (ValueError, FloatingPointError):
+        m = {k: math.inf for k in METRICS}
+    return (controller, traj, case, i), {'seed': s, **{k: float(m[k]) for k in METRICS}}
+
+
+def sweep(controllers, trajectories, cases, runs, seed, profile='realistic', duration=None,
+          gains_file=None, workers=2):
+    """{(controller, trajectory, case, i): {seed, erms, ea, emax}}."""
+    jobs = [(c, t, k, i, seed, profile, duration, gains_file) for c in controllers
+            for t in trajectories for k in cases for i in range(runs)]
+    if workers > 1:
+        with Pool(workers) as pool:
+            out = pool.map(_one, jobs, chunksize=1)
+    else:
+        out = [_one(j) for j in jobs]
+    return dict(out)
+
+
+def statistics(results):
+    """{(controller, trajectory, case): {metric: {median, p95, worst}}}."""
+    groups = {}
+    for (c, t, k, _i), m in results.items():
+        groups.setdefault((c, t, k), []).append(m)
+    stats = {}
+    for key, ms in groups.items():
+        stats[key] = {}
+        for metric in METRICS:
+            x = np.array([m[metric] for m in ms])
+            stats[key][metric] = {'median': float(np.median(x)),
+                                  'p95': float(np.percentile(x, 95)),
+                                  'worst': float(np.max(x))}
+    return stats
+
+
+def markdown(stats, runs, seed, profile):
+    lines = [f'### eha sweep: {runs} runs, seed {seed}, profile {profile} (mm, full window)', '',
+             '| Controller | Trajectory | Case | eRMS median | eRMS p95 | eRMS worst | '
+             'ea median | ea p95 | ea worst | emax median | emax p95 | emax worst |',
+             '|---|---|---|' + '---|' * 9]
+    for (c, t, k), s in stats.items():
+        cells = [f'{s[m][q]:.4f}' for m in METRICS for q in ('median', 'p95', 'worst')]
+        lines.append(f'| {registry.label(c)} | {t} | {k} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def boxplot(results, path):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    groups = {}
+    for (c, t, k, _i), m in results.items():
+        groups.setdefault((c, t, k), []).append(m['erms'])
+    labels = [f'{registry.label(c)}\n{t} {k}' for c, t, k in groups]
+    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(groups)), 4))
+    ax.boxplot([np.clip(v, 1e-6, 1e6) for v in groups.values()], whis=(5, 95))
+    ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
+    ax.set_yscale('log')
+    ax.set_ylabel('eRMS [mm]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write(out, results, stats, runs, seed, profile):
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'sweep.md').write_text(markdown(stats, runs, seed, profile))
+    with open(out / 'sweep_runs.csv', 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['controller', 'trajectory', 'case', 'run', 'seed', *METRICS])
+        for (c, t, k, i), m in sorted(results.items()):
+            w.writerow([c, t, k, i, m['seed'], *(m[x] for x in METRICS)])
+    with open(out / 'sweep_stats.csv', 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['controller', 'trajectory', 'case', 'metric', 'median', 'p95', 'worst'])
+        for (c, t, k), s in stats.items():
+            for m in METRICS:
+                w.writerow([c, t, k, m, s[m]['median'], s[m]['p95'], s[m]['worst']])
+    (out / 'sweep.json').write_text(json.dumps(
+        {'runs': runs, 'seed': seed, 'profile': profile,
+         'stats': {'|'.join(k): v for k, v in stats.items()},
+         'results': {'|'.join(map(str, k)): v for k, v in results.items()}}, indent=1))
+    boxplot(results, out / 'sweep_erms.png')
+
+
+def run(args):
+    if args.runs < 1 or args.workers < 1:
+        raise UsageError('--runs and --workers must be >= 1')
+    if args.duration is not None:
+        from eha_bringup.commands.run import check_duration
+        check_duration(args.duration)
+    if args.gains is not None:
+        from eha_bringup.commands.sim import load_gains
+        for c in args.controllers:
+            load_gains(args.gains, c)
+    results = sweep(args.controllers, args.trajectories, args.cases, args.runs, args.seed,
+                    args.profile, args.duration, args.gains, args.workers)
+    stats = statistics(results)
+    print(markdown(stats, args.runs, args.seed, args.profile))
+    if args.out:
+        write(args.out, results, stats, args.runs, args.seed, args.profile)
+        print(f'wrote {args.out}/sweep.md, sweep_runs.csv, sweep_stats.csv, sweep.json, '
+              'sweep_erms.png')
+    return 0
