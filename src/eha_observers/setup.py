@@ -24,6 +24,7 @@ setup(
         'console_scripts': [
             'mismatched_observer_node = eha_observers.mismatched_observer_node:main',
             'matched_observer_node = eha_observers.matched_observer_node:main',
+            'fault_monitor_node = eha_observers.fault_monitor_node:main',
         ],
     },
 )

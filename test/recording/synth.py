@@ -20,6 +20,10 @@ TIMING = {'mode': 'lockstep', 'steps': 3000, 'speed_factor': 2.5,
           'period_jitter_p50_us': 12.0, 'latency_p99_us': 480.5, 'late_commands': 0}
 
 
+#: the truth fields of the staged fault types (eha_common.registry; none acts here)
+TRUTH_PAD = [0.0] * (len(node_io.LAYOUTS[node_io.TRUTH]) - 9)
+
+
 def known_error(t):
     """1 mm for t < 1 s, 2 mm for 1 <= t < 2 s, -3 mm from 2 s (the fault onset)."""
     return np.where(t < 1.0 - 1e-9, 1e-3, np.where(t < 2.0 - 1e-9, 2e-3, -3e-3))
@@ -55,12 +59,13 @@ def make_bag(path, *, n=3000, controller='proposed', trajectory='vfs', case='cas
             node_io.REFERENCE: qos.vector_msg(node_io.REFERENCE, tk, [z_d[k], 0, 0, 0]),
             node_io.TRUTH: qos.vector_msg(node_io.TRUTH, tk,
                                               [sigma1[k], sigma2[k], 0.0, 0.0, fault[k],
-                                               z[k], 0.0, 0.0]),
+                                               z[k], 0.0, 0.0, fault[k]] + TRUTH_PAD),
             node_io.SIGMA1: qos.vector_msg(node_io.SIGMA1, tk, [sigma1[k] + 0.5]),
             node_io.SIGMA2: qos.vector_msg(node_io.SIGMA2, tk, [sigma2[k] - 2.0]),
             node_io.DESIRED_FORCE: qos.vector_msg(node_io.DESIRED_FORCE, tk,
                                                       [0.0, 0.0, 0.0, e[k]]),
             node_io.COMMAND: qos.vector_msg(node_io.COMMAND, tk, [u[k], 0.0, wa[k], wc[k]]),
+            node_io.ALARM: qos.vector_msg(node_io.ALARM, tk, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]),
         }
         if clock and node_io.CLOCK in conn:
             c = Clock()

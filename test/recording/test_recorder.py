@@ -11,7 +11,8 @@ from conftest import HERE
 from eha_analysis import bag as bagmod
 
 SEVEN = ['/eha/state', '/eha/reference', '/eha/plant/truth', '/eha/observer/sigma1',
-         '/eha/observer/sigma2', '/eha/position_loop/desired_force', '/eha/force_loop/command']
+         '/eha/observer/sigma2', '/eha/position_loop/desired_force', '/eha/force_loop/command',
+         '/eha/monitor/alarm']   # (eight since the fault monitor, docs/faults.md)
 
 
 def start_recorder(procs, path, *extra):
@@ -57,7 +58,7 @@ def test_records_every_message_then_sigint_finalizes(tmp_path, procs):
     rec = start_recorder(procs, path)
     pub = start_publisher(procs, n, SEVEN)
     wait_line(pub, 'done', 90)
-    wait_for(lambda: sum(meta_counts(path).values()) >= 7 * n, 30, 'all messages on disk')
+    wait_for(lambda: sum(meta_counts(path).values()) >= len(SEVEN) * n, 30, 'all messages on disk')
     rec.send_signal(signal.SIGINT)
     out, err = rec.communicate(timeout=30)
     assert rec.returncode == 0, err
@@ -82,7 +83,7 @@ def test_records_every_message_then_sigint_finalizes(tmp_path, procs):
         summary = make_reader(f).get_summary()
     assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
     assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
-    assert summary.statistics.message_count == 7 * n
+    assert summary.statistics.message_count == len(SEVEN) * n
 
 
 def test_refuses_to_overwrite(tmp_path, procs):

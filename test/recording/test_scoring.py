@@ -136,7 +136,7 @@ def test_bad_bags_exit_2_naming_the_file(tmp_path, known):
     make_bag(alien, n=50, skip_topics=('/eha/state', '/eha/reference', '/eha/plant/truth',
                                        '/eha/observer/sigma1', '/eha/observer/sigma2',
                                        '/eha/position_loop/desired_force',
-                                       '/eha/force_loop/command'))
+                                       '/eha/force_loop/command', '/eha/monitor/alarm'))
     assert 'foreign' in _one_line_error(eha('score', alien), alien)
 
 

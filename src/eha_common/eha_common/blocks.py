@@ -83,6 +83,13 @@ BLOCKS = (
                   Input('sigma2', topics.SIGMA2)),
           outputs=(topics.COMMAND,),
           params='eha_controller.blocks:FORCE_LOOP_PARAMS', priority=60),
+    # reads only (docs/faults.md): no other block reads its output
+    Block('fault_monitor', 'eha_observers', 'fault_monitor_node',
+          'eha_observers.monitor:FaultMonitorCore',
+          inputs=(STATE_INPUT, Input('sigma1', topics.SIGMA1), Input('sigma2', topics.SIGMA2),
+                  Input('command', topics.COMMAND)),
+          outputs=(topics.ALARM,),
+          params='eha_observers.monitor:MONITOR_PARAMS', priority=40),
 )
 BY_NAME = {b.name: b for b in BLOCKS}
 PLANT = BY_NAME['plant']

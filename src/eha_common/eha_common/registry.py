@@ -117,10 +117,27 @@ TRAJECTORY_LABELS = {'vfs': 'variable-frequency sine', 'ramp': 'smoothed ramp'}
 DEFAULT_TRAJECTORY = 'vfs'
 
 
+#: the time profile every fault type shares (eha_plant.fault.FaultProfile): name ->
+#: (default, unit, min, max). Level p(t) = 0 before t0, 1 - exp(-alpha (t - t0)) after
+#: (eq. 6; alpha = 0: a step), 0 again from t_clear on (t_clear > t0; negative: never).
+PROFILE_PARAMETERS = {
+    't0': (-1.0, 's', -1.0, 1e6),
+    'alpha': (0.0, '1/s', 0.0, 1e6),
+    't_clear': (-1.0, 's', -1.0, 1e6),
+}
+
+
 @dataclass(frozen=True)
 class FaultType:
-    """One fault type: where it acts, its parameters (name -> (default, unit, min, max)) and
-    the core class ('module:Class') that gives its time profile."""
+    """One fault type (docs/faults.md).
+
+    ``parameters``: name -> (default, unit, min, max) (a str default: a choice among
+    ``choices[name]``), declared on the plant as ``<prefix>.<name>``; ``stage``: 'flow'
+    (inside the integrator), 'actuator' (u -> u) or 'sensor' ((z, v, F) -> measured);
+    ``profile``: the class ('module:Class') of its plant stage or profile; ``service``: the
+    std_srvs/SetBool service that starts (true) or clears (false) it while running;
+    ``truth``: the fields it adds to /eha/plant/truth; ``code``: its bit in the
+    ``fault_code`` of the truth and the ``alarm_code`` of the monitor."""
 
     name: str
     label: str
@@ -128,15 +145,78 @@ class FaultType:
     profile: str
     parameters: dict
     service: str
+    stage: str = 'flow'
+    prefix: str = ''
+    truth: tuple = ()
+    code: int = 0
+    choices: tuple = ()
+
+    @property
+    def param_prefix(self):
+        return self.prefix or f'faults.{self.name}'
+
+    def param(self, name):
+        return f'{self.param_prefix}.{name}'
+
+    def choice(self, name):
+        return dict(self.choices).get(name, ())
+
+
+def _with_profile(params, alpha=0.0):
+    return {**params, **PROFILE_PARAMETERS, 'alpha': (alpha, '1/s', 0.0, 1e6)}
 
 
 FAULT_TYPES = {
+    # unchanged from before the registry: rows fault.cf0, fault.alpha, fault.t0
     'leakage': FaultType(
         'leakage', 'internal leakage (eq. 5-6)', 'flow: Q_L += Cf(t) sqrt(|P_L|) sign(P_L)',
         'eha_plant.fault:LeakageFault',
-        {'cf0': (3.5e-11, 'm^3/(s Pa^0.5)', 0.0, 1e-5), 'alpha': (10.0, '1/s', 1e-6, 1e6)},
-        '/eha/plant/inject_fault'),
+        {'cf0': (3.5e-11, 'm^3/(s Pa^0.5)', 0.0, 1e-5), 'alpha': (10.0, '1/s', 1e-6, 1e6),
+         't0': (-1.0, 's', -1.0, 1e6)},
+        '/eha/plant/inject_fault', stage='flow', prefix='fault', truth=('cf',), code=1),
+    'valve_loe': FaultType(
+        'valve_loe', 'valve loss of effectiveness', 'actuator: u -> rho(t) u (ks -> rho ks, '
+        'eq. 2 is linear in u)', 'eha_plant.faults:ValveLOE',
+        _with_profile({'rho': (0.5, '1', 1e-6, 1.0)}),
+        '/eha/plant/faults/valve_loe', stage='actuator', truth=('loe_rho',), code=2),
+    'valve_bias': FaultType(
+        'valve_bias', 'valve bias', 'actuator: u -> u + b(t)', 'eha_plant.faults:ValveBias',
+        _with_profile({'bias': (2e-3, 'V', -10.0, 10.0)}),
+        '/eha/plant/faults/valve_bias', stage='actuator', truth=('valve_bias',), code=4),
+    'position_sensor': FaultType(
+        'position_sensor', 'position sensor fault', 'sensor: z_meas = z + b(t) (bias), '
+        'z + d (t - t0) (drift) or z(t0) (stuck)', 'eha_plant.faults:PositionSensorFault',
+        _with_profile({'mode': ('bias', '', None, None), 'bias': (1e-3, 'm', -1.0, 1.0),
+                       'drift': (1e-3, 'm/s', -1.0, 1.0)}),
+        '/eha/plant/faults/position_sensor', stage='sensor', truth=('z_meas_err',), code=8,
+        choices=(('mode', ('bias', 'drift', 'stuck')),)),
+    'pressure_sensor': FaultType(
+        'pressure_sensor', 'load-pressure sensor fault', 'sensor: F_meas = A (g(t) P_L + '
+        'b(t)) (bias b or gain g)', 'eha_plant.faults:PressureSensorFault',
+        _with_profile({'mode': ('bias', '', None, None), 'bias': (1e5, 'Pa', -1e8, 1e8),
+                       'gain': (0.8, '1', 0.0, 10.0)}),
+        '/eha/plant/faults/pressure_sensor', stage='sensor', truth=('F_meas_err',), code=16,
+        choices=(('mode', ('bias', 'gain')),)),
 }
+FAULT_NAMES = tuple(FAULT_TYPES)
+
+
+def fault_type(name):
+    """The FaultType of ``name``; ValueError naming the choices otherwise."""
+    if name not in FAULT_TYPES:
+        raise ValueError(f'unknown fault type {name!r} (choose from {", ".join(FAULT_TYPES)})')
+    return FAULT_TYPES[name]
+
+
+def staged_truth_fields():
+    """The /eha/plant/truth fields of the staged fault types (after fault_code)."""
+    return tuple(n for f in FAULT_TYPES.values() if f.stage != 'flow' for n in f.truth)
+
+
+def fault_names(code):
+    """The fault types whose bits are set in ``code`` (truth fault_code, monitor alarm_code)."""
+    code = int(round(code))
+    return tuple(f.name for f in FAULT_TYPES.values() if code & f.code)
 
 
 @dataclass(frozen=True)

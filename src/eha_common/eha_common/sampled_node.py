@@ -201,7 +201,14 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                  'rejected_stamps': st.rejected_stamps, 'foreign_samples': self.foreign_samples}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in pairs.items()]
         guard = self.guard_status()
-        arr = DiagnosticArray(status=[status] + ([guard] if guard is not None else []))
+        extra = []
+        if hasattr(self.core, 'diagnostics'):  # a core's own status (the fault monitor)
+            level, message, values = self.core.diagnostics()
+            extra.append(DiagnosticStatus(
+                level=bytes([level]), name=f'{self.get_name()}: status', message=message,
+                hardware_id='eha', values=[KeyValue(key=k, value=str(v))
+                                           for k, v in values.items()]))
+        arr = DiagnosticArray(status=[status] + extra + ([guard] if guard is not None else []))
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
 

@@ -12,7 +12,7 @@ import hashlib
 import hmac
 import math
 
-from eha_common import cdr
+from eha_common import cdr, registry
 
 # Topic names (absolute, so a namespace on the command line does not split the graph).
 STATE = '/eha/state'
@@ -24,6 +24,7 @@ DESIRED_FORCE = '/eha/position_loop/desired_force'
 COMMAND = '/eha/force_loop/command'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
+ALARM = '/eha/monitor/alarm'
 INJECT_FAULT = '/eha/plant/inject_fault'
 
 JOINT = 'piston'
@@ -31,15 +32,20 @@ JOINT = 'piston'
 # Named-vector layouts: topic -> quantity names (units in the README's topic table).
 LAYOUTS = {
     REFERENCE: ('z_d', 'z_d_dot', 'z_d_ddot', 'z_d_dddot'),
-    TRUTH: ('sigma1', 'sigma2', 'cf', 'p_l', 'fault_active', 'z_true', 'v_true', 'F_true'),
+    # then fault_code (the bits of the fault types acting, eha_common.registry.FAULT_TYPES)
+    # and the truth fields of every staged fault type (docs/faults.md)
+    TRUTH: ('sigma1', 'sigma2', 'cf', 'p_l', 'fault_active', 'z_true', 'v_true', 'F_true',
+            'fault_code', *registry.staged_truth_fields()),
     SIGMA1: ('sigma1_hat',),
     SIGMA2: ('sigma2_hat',),
     DESIRED_FORCE: ('alpha2', 'alpha2_dot', 's', 'e1'),
     COMMAND: ('u', 'e3', 'wa_norm', 'wc_norm'),
+    # the fault monitor (docs/faults.md): latched alarm, bits of the detected types, estimates
+    ALARM: ('alarm', 'alarm_code', 'cf_hat', 'rho_hat', 'bias_hat', 'kin_residual'),
 }
 
 # The sampled topics: one message per control step each (plus /clock in lockstep).
-SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAND)
+SAMPLED_TOPICS = (STATE, REFERENCE, TRUTH, SIGMA1, SIGMA2, DESIRED_FORCE, COMMAND, ALARM)
 
 #: lockstep: the recorder acknowledges the last step it holds on every sampled topic
 #: (stamped t_k; the plant never runs more than qos.RECORDER_WINDOW steps ahead of it)

@@ -11,6 +11,7 @@ through the actuator stages (eha_plant.stages).
 import math
 
 import numpy as np
+from eha_common.registry import FAULT_TYPES
 
 from eha_common import topics as T
 from eha_plant.disturbance import LumpedDisturbance
@@ -50,6 +51,16 @@ class PlantCore:
         # the one generator of every random stage (seeded: the engine and the nodes agree)
         self.rng = np.random.default_rng(values['seed'])
         self.actuator, self.sensor = build_stages(values, self.ts, self.rng)
+        # the staged fault types (eha_plant.faults), by name, in registry order
+        staged = {s.TYPE: s for s in (*self.actuator.stages, *self.sensor.stages)
+                  if getattr(s, 'TYPE', '')}
+        self.fault_stages = {n: staged[n] for n in FAULT_TYPES if n in staged}
+
+    def fault_profile(self, name):
+        """The object with start(t) / clear() / active / t0 of fault type ``name``."""
+        if name == 'leakage':
+            return self.fault
+        return self.fault_stages[name].profile
 
     def warm_up(self):
         """Compile / load the jitted RK4 kernel now, not in the first (timed) period."""
@@ -62,22 +73,39 @@ class PlantCore:
         self.fault.alpha = values['fault.alpha']
         if values['fault.t0'] >= 0:
             self.fault.start(values['fault.t0'])
+        for stage in self.fault_stages.values():
+            stage.apply(values)
         self.u_max = values['valve.u_max']
         self.plant = EHAPlant(plant_parameters(values), disturbance_from(values), self.fault,
                               x0=self.plant.state, t0=self.plant.t,
                               substeps=self.plant.substeps)
 
-    def fault_active(self, t):
-        return self.fault.active and t >= self.fault.t0
+    def fault_active(self, t, name=None):
+        """Whether fault ``name`` (None: any) acts at t."""
+        if name is None:
+            return self.fault_code(t) != 0
+        if name == 'leakage':
+            return self.fault.active and t >= self.fault.t0
+        return self.fault_stages[name].profile.on(t)
+
+    def fault_code(self, t):
+        """The bits (FaultType.code) of the fault types acting at t."""
+        code = FAULT_TYPES['leakage'].code if self.fault_active(t, 'leakage') else 0
+        for name, stage in self.fault_stages.items():
+            if stage.profile.on(t):
+                code |= FAULT_TYPES[name].code
+        return code
 
     def sample(self, k, t):
         """{topic: values} at t_k: /eha/state (z, v, F) and /eha/plant/truth."""
         tr = self.plant.truth()
         x = self.plant.state
         measured = self.sensor(t, x) if self.sensor else x
+        code = self.fault_code(t)
+        staged = [v for s in self.fault_stages.values() for v in s.truth(t)]
         return {T.STATE: measured,
                 T.TRUTH: (tr.sigma1, tr.sigma2, tr.cf, tr.p_l,
-                          1.0 if self.fault_active(t) else 0.0, *x)}
+                          1.0 if code else 0.0, *x, float(code), *staged)}
 
     def advance(self, u):
         """Integrate [t_k, t_k+1] with u held (clamped to +-u_max); returns the u applied.

@@ -52,3 +52,76 @@ class LeakageFault:
 
     def __repr__(self):
         return f'LeakageFault(cf0={self.cf0!r}, alpha={self.alpha!r}, t0={self._t0!r})'
+
+
+class FaultProfile:
+    """The time profile of every other fault type (eha_common.registry.PROFILE_PARAMETERS):
+    level p(t) in [0, 1]: 0 before the onset t0, 1 - exp(-alpha (t - t0)) after it (eq. 6;
+    alpha = 0: a step to 1), 0 again from t_clear on (when t_clear > t0)."""
+
+    def __init__(self, alpha=0.0, t0=None, t_clear=None):
+        self.alpha = 0.0
+        self.set_alpha(alpha)
+        self._t0 = None
+        self.t_clear = None
+        if t0 is not None:
+            self.start(t0)
+        if t_clear is not None:
+            self.set_clear(t_clear)
+
+    @classmethod
+    def from_values(cls, values, prefix):
+        """From the rows ``<prefix>.alpha``, ``.t0``, ``.t_clear`` (negative: none)."""
+        t0 = values[f'{prefix}.t0']
+        tc = values[f'{prefix}.t_clear']
+        return cls(values[f'{prefix}.alpha'], t0 if t0 >= 0 else None, tc if tc >= 0 else None)
+
+    def set_alpha(self, alpha):
+        alpha = float(alpha)
+        if not math.isfinite(alpha) or alpha < 0.0:
+            raise ValueError(f'fault alpha must be finite and >= 0, got {alpha!r}')
+        self.alpha = alpha
+
+    def set_clear(self, t):
+        t = float(t)
+        if not math.isfinite(t) or t < 0.0:
+            raise ValueError(f'fault clearing time must be finite and >= 0, got {t!r}')
+        self.t_clear = t
+
+    @property
+    def t0(self):
+        return self._t0
+
+    @property
+    def active(self):
+        """True once an onset is set (it may lie in the future), until cleared."""
+        return self._t0 is not None
+
+    def on(self, t):
+        """True while the fault acts at t (onset reached, not cleared)."""
+        return (self._t0 is not None and t >= self._t0
+                and not (self.t_clear is not None and self.t_clear > self._t0
+                         and t >= self.t_clear))
+
+    def start(self, t):
+        t = float(t)
+        if not math.isfinite(t) or t < 0.0:
+            raise ValueError(f'fault start time must be finite and >= 0, got {t!r}')
+        self._t0 = t
+        if self.t_clear is not None and self.t_clear <= t:
+            self.t_clear = None
+
+    def clear(self):
+        self._t0 = None
+        self.t_clear = None
+
+    def level(self, t):
+        """p(t) in [0, 1]."""
+        if not self.on(t):
+            return 0.0
+        if self.alpha == 0.0:
+            return 1.0
+        return 1.0 - math.exp(-self.alpha * (t - self._t0))
+
+    def __repr__(self):
+        return f'FaultProfile(alpha={self.alpha!r}, t0={self._t0!r}, t_clear={self.t_clear!r})'

@@ -1,11 +1,175 @@
-"""Actuator and sensor faults as plant stages (eha_plant.stages); the registry of fault types
-is ``eha_common.registry.FAULT_TYPES``. The internal-leakage fault (eq. 5-6) acts inside the
-integrator (``eha_plant.fault.LeakageFault``) and has no stage."""
+"""Actuator and sensor faults as plant stages (eha_plant.stages), one class per entry of
+``eha_common.registry.FAULT_TYPES`` (docs/faults.md). The internal-leakage fault (eq. 5-6)
+acts inside the integrator (``eha_plant.fault.LeakageFault``) and has no stage.
+
+Every stage is built from the plant's values (rows ``faults.<type>.<param>``, see
+:func:`param_rows`), has the shared time profile (``eha_plant.fault.FaultProfile``), and
+provides ``__call__(t, x)``, ``truth(t) -> values of its truth fields``, ``apply(values)`` (a
+live parameter change) and ``profile`` (``start(t)``, ``clear()``, ``on(t)``).
+"""
+
+from eha_common.params import ParamSpec
+from eha_common.registry import FAULT_TYPES, load
+
+from eha_plant.fault import FaultProfile
+
+
+class _Stage:
+    TYPE = ''
+
+    def __init__(self, values, ts):
+        self.ftype = FAULT_TYPES[self.TYPE]
+        self.profile = FaultProfile.from_values(values, self.ftype.param_prefix)
+        self.apply(values)
+
+    def p(self, name, values):
+        return values[self.ftype.param(name)]
+
+    def apply(self, values):
+        """A live change of the magnitude, rate or clearing time (the onset is the
+        service's or the scheduled t0's)."""
+        self.values = {n: self.p(n, values) for n in self.ftype.parameters}
+        self.profile.set_alpha(self.values['alpha'])
+        t0, tc = self.values['t0'], self.values['t_clear']
+        if t0 >= 0 and self.profile.t0 != t0:
+            self.profile.start(t0)
+        self.profile.t_clear = tc if tc >= 0 and (self.profile.t0 is None
+                                                  or tc > self.profile.t0) else None
+
+
+class ValveLOE(_Stage):
+    """u -> rho(t) u, rho(t) = 1 - (1 - rho) p(t): ks -> rho ks (eq. 2 is linear in u)."""
+
+    TYPE = 'valve_loe'
+
+    def rho(self, t):
+        return 1.0 - (1.0 - self.values['rho']) * self.profile.level(t)
+
+    def __call__(self, t, u):
+        return self.rho(t) * u
+
+    def truth(self, t):
+        return (self.rho(t),)
+
+
+class ValveBias(_Stage):
+    """u -> u + b p(t) [V]."""
+
+    TYPE = 'valve_bias'
+
+    def bias(self, t):
+        return self.values['bias'] * self.profile.level(t)
+
+    def __call__(self, t, u):
+        return u + self.bias(t)
+
+    def truth(self, t):
+        return (self.bias(t),)
+
+
+class PositionSensorFault(_Stage):
+    """Measured z: z + b p(t) (bias), z + d (t - t0) while on (drift), or the last
+    measured value before the onset (stuck)."""
+
+    TYPE = 'position_sensor'
+
+    def __init__(self, values, ts):
+        self.last = None          # last published measured position
+        self.held = None          # stuck: the value held
+        self.err = 0.0
+        super().__init__(values, ts)
+
+    def __call__(self, t, x):
+        z, v, f = x
+        zm = z
+        if self.profile.on(t):
+            mode = self.values['mode']
+            if mode == 'bias':
+                zm = z + self.values['bias'] * self.profile.level(t)
+            elif mode == 'drift':
+                zm = z + self.values['drift'] * (t - self.profile.t0)
+            else:
+                if self.held is None:
+                    self.held = self.last if self.last is not None else z
+                zm = self.held
+        else:
+            self.held = None
+        self.last = zm
+        self.err = zm - z
+        return (zm, v, f)
+
+    def truth(self, t):
+        return (self.err,)
+
+
+class PressureSensorFault(_Stage):
+    """Measured F = A P_L: F + A b p(t) (bias b [Pa]) or (1 + (g - 1) p(t)) F (gain g)."""
+
+    TYPE = 'pressure_sensor'
+
+    def __init__(self, values, ts):
+        self.A = values['plant.A']
+        self.err = 0.0
+        super().__init__(values, ts)
+
+    def apply(self, values):
+        super().apply(values)
+        self.A = values['plant.A']
+
+    def __call__(self, t, x):
+        z, v, f = x
+        lev = self.profile.level(t)
+        if self.values['mode'] == 'bias':
+            fm = f + self.A * self.values['bias'] * lev
+        else:
+            fm = (1.0 + (self.values['gain'] - 1.0) * lev) * f
+        self.err = fm - f
+        return (z, v, fm)
+
+    def truth(self, t):
+        return (self.err,)
+
+
+def stage_types(stage):
+    """The FaultTypes acting as ``stage`` ('actuator' or 'sensor'), in registry order."""
+    return [f for f in FAULT_TYPES.values() if f.stage == stage]
+
+
+def _build(values, ts, stage):
+    return [load(f.profile)(values, ts) for f in stage_types(stage)]
 
 
 def actuator_stages(values, ts):
-    return []
+    return _build(values, ts, 'actuator')
 
 
 def sensor_stages(values, ts):
-    return []
+    return _build(values, ts, 'sensor')
+
+
+def truth_fields():
+    """The truth fields of every fault type (eha_common.topics.LAYOUTS[TRUTH])."""
+    return tuple(name for f in FAULT_TYPES.values() for name in f.truth)
+
+
+def param_rows():
+    """The plant's parameter rows of every staged fault type (``faults.<type>.<param>``;
+    the leakage rows ``fault.*`` are in eha_plant.model_params)."""
+    rows = []
+    for f in FAULT_TYPES.values():
+        if f.stage == 'flow':
+            continue
+        for name, (default, unit, lo, hi) in f.parameters.items():
+            desc = f'{f.label}: {name}' + (f' [{unit}]' if unit else '')
+            if name == 't0':
+                desc += ('; scheduled onset of sim time, negative: none (or the service '
+                         f'{f.service})')
+            elif name == 'alpha':
+                desc += '; evolution rate of eq. 6, 0: a step'
+            elif name == 't_clear':
+                desc += '; the fault clears at this sim time (> t0), negative: never'
+            if isinstance(default, str):
+                rows.append(ParamSpec(f.param(name), default, desc, choices=f.choice(name)))
+            else:
+                rows.append(ParamSpec(f.param(name), default, desc, min=lo, max=hi))
+    return tuple(rows)

@@ -7,6 +7,7 @@ as their nominal model.
 from eha_common.params import COMMON_PARAMS, ParamSpec
 
 from eha_plant.disturbance import LumpedDisturbance
+from eha_plant.faults import param_rows as fault_rows
 from eha_plant.parameters import PlantParameters
 
 _T1 = PlantParameters()
@@ -63,6 +64,7 @@ PLANT_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + (
               min=1e-6, max=1e6),
     ParamSpec('fault.t0', -1.0, 'Scheduled fault onset T0 [s] of sim time; negative: none '
               '(use the inject_fault service instead).', min=-1.0, max=1e6),
+    *fault_rows(),
     ParamSpec('seed', 0, 'Seed of the one random generator of every random plant stage '
               '(sensor noise and the like; the canonical ideal scenarios draw nothing).',
               min=0, max=2 ** 31 - 1, read_only=True),

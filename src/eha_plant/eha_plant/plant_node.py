@@ -3,7 +3,9 @@
 
 Publishes the measured state, the scoring truth and (lockstep) ``/clock`` for every sample
 t_k = k * Ts, receives the valve command u_k, and serves ``/eha/plant/inject_fault``
-(std_srvs/SetBool) to start or clear the internal-leakage fault (eq. 5-6) while running.
+(std_srvs/SetBool) to start or clear the internal-leakage fault (eq. 5-6) while running, and
+``/eha/plant/faults/<type>`` for every other fault type of eha_common.registry.FAULT_TYPES
+(docs/faults.md).
 
 Timing modes (parameter ``mode``):
 
@@ -28,6 +30,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eha_common.guard import ChainGuard
+from eha_common.registry import FAULT_TYPES
 from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.sampled_node import run
 from eha_common.timing_stats import TimingStats
@@ -83,6 +86,9 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self._ts_ns = int(round(self.ts * 1e9))
         self.next_tick = None
         self.create_service(SetBool, T.INJECT_FAULT, self._on_inject_fault)
+        for name, ftype in FAULT_TYPES.items():
+            if ftype.service != T.INJECT_FAULT:
+                self.create_service(SetBool, ftype.service, self._fault_service(name))
 
         self.started = False
         self._t_wait = time.monotonic()
@@ -299,29 +305,41 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
     def finish(self):
         time.sleep(0.2)  # let the last messages (final diagnostics) leave
 
-    # -- fault service -------------------------------------------------------------------
-    def _on_inject_fault(self, request, response):
+    # -- fault services (one per registry.FAULT_TYPES entry; docs/faults.md) ----------
+    def _fault_service(self, name):
+        return lambda request, response: self._on_fault(name, request, response)
+
+    def _on_fault(self, name, request, response):
+        """SetBool on a fault type's service: true starts it now, false clears it; a fault
+        already acting (true) or none to clear (false) is refused with nothing changed."""
         t = self.k * self.ts
-        fault = self.core.fault
+        profile = self.core.fault_profile(name)
+        ftype = FAULT_TYPES[name]
         if request.data:
-            if self.core.fault_active(t):
+            if self.core.fault_active(t, name):
                 response.success = False
-                response.message = (f'leakage fault already active since t = '
-                                    f'{fault.t0:.3f} s; unchanged')
+                response.message = (f'{name} fault already active since t = '
+                                    f'{profile.t0:.3f} s; unchanged')
             else:
-                fault.start(t)
+                profile.start(t)
+                shown = ', '.join(f'{p} = {self.params[ftype.param(p)]:g}'
+                                  if not isinstance(self.params[ftype.param(p)], str)
+                                  else f'{p} = {self.params[ftype.param(p)]}'
+                                  for p in ftype.parameters if p not in ('t0', 't_clear'))
                 response.success = True
-                response.message = (f'leakage fault started at t = {t:.3f} s '
-                                    f'(cf0 = {fault.cf0:g}, alpha = {fault.alpha:g})')
-        elif fault.active:
-            fault.clear()
+                response.message = f'{name} fault started at t = {t:.3f} s ({shown})'
+        elif profile.active:
+            profile.clear()
             response.success = True
-            response.message = f'leakage fault cleared at t = {t:.3f} s'
+            response.message = f'{name} fault cleared at t = {t:.3f} s'
         else:
             response.success = False
-            response.message = 'no leakage fault active; unchanged'
+            response.message = f'no {name} fault active; unchanged'
         self.get_logger().info(response.message)
         return response
+
+    def _on_inject_fault(self, request, response):
+        return self._on_fault('leakage', request, response)
 
     # -- end of run, diagnostics ---------------------------------------------------------
     def _counters(self):
