@@ -119,8 +119,34 @@ def score_data(data):
         out['wa_norm_final'] = float(cmd['wa_norm'][-1])
         out['wc_norm_final'] = float(cmd['wc_norm'][-1])
     out['timing'] = plant_timing(data.diagnostics)
+    out['faults'] = _fault_scores(series, truth, ref)
     out['warnings'] = notes
     return out
+
+
+def _fault_scores(series, truth, ref):
+    """eha_analysis.faults scores on the truth's samples (None without a truth, or when the
+    run has neither a fault nor a monitor)."""
+    from eha_analysis.faults import fault_scores
+    alarm_series = series.get(node_io.ALARM)
+    if truth is None or (alarm_series is None and not (truth['fault_active'] >= 0.5).any()):
+        return None
+    t = truth['t']
+    alarm = None
+    if alarm_series is not None:
+        ia, values = join(truth, alarm_series, 'alarm', 'alarm_code', 'cf_hat')
+        t = t[ia]
+        alarm = dict(zip(('alarm', 'alarm_code', 'cf_hat'), values, strict=True))
+    else:
+        ia = np.arange(t.size)
+    tr = {k: truth[k][ia] for k in ('fault_active', 'fault_code', 'cf') if k in truth}
+    e = None
+    if ref is not None and 'z_true' in truth:
+        ib, (z_d,) = join({'t': t}, ref, 'z_d')
+        t, e = t[ib], truth['z_true'][ia][ib] - z_d
+        tr = {k: v[ib] for k, v in tr.items()}
+        alarm = {k: v[ib] for k, v in alarm.items()} if alarm is not None else None
+    return fault_scores(t, tr, alarm, e)
 
 
 def score_bag(path, reader='rosbags'):
@@ -208,6 +234,9 @@ def detail_rows(s):
         rows += [('RMS(u) [V]', s['u_rms']), ('norm(wa) final', s['wa_norm_final']),
                  ('norm(wc) final', s['wc_norm_final'])]
     rows.append(('fault onset [s]', s['t_fault']))
+    if s.get('faults'):
+        from eha_analysis.faults import rows as fault_rows
+        rows += [(f'fault: {q}', v) for q, v in fault_rows(s['faults'])]
     for key, value in s['timing'].items():
         rows.append((f'timing: {key}', value))
     return rows

@@ -17,7 +17,8 @@ Step k reads the state y_k and, of step k-1, sigma1_hat, sigma2_hat and u. Three
   (a biased pressure sensor shifts F = A P_L, which the DO absorbs into sigma1_hat).
 
 Alarm: a residual beyond its threshold for ``monitor.persist`` consecutive steps (the
-kinematic one: one step, a bias step shows in one sample only), after
+kinematic one: ``monitor.kin_persist`` steps, or one step beyond ``monitor.kin_spike``: a
+bias step shows in one sample only), after
 ``monitor.t_start``; latched until the monitor's ``monitor.reset`` parameter is toggled. The
 isolated type is the first residual to trip (its bit in ``alarm_code``; every tripped bit is
 kept). Thresholds: docs/faults.md (set from disturbance-only case1 runs).
@@ -40,7 +41,7 @@ MONITOR_ROWS = (
     ParamSpec('monitor.t_start', 1.0, 'No alarm before this sim time [s] (start transient).',
               min=0.0, max=1e6),
     ParamSpec('monitor.persist', 50, 'Steps a flow or force residual must stay beyond its '
-              'threshold (the kinematic one trips at once: a bias step is one sample).',
+              'threshold.',
               min=1, max=100000),
     ParamSpec('monitor.cf_threshold', 1.5e-10, 'Leakage alarm: cf_hat above this '
               '[m^3/(s Pa^0.5)].', min=0.0, max=1.0),
@@ -50,6 +51,12 @@ MONITOR_ROWS = (
               min=0.0, max=100.0),
     ParamSpec('monitor.kin_threshold', 5e-4, 'Position sensor alarm: |dz/dt - v| above this '
               '[m/s].', min=0.0, max=100.0),
+    ParamSpec('monitor.kin_spike', 1e-2, 'Position sensor alarm at once: |dz/dt - v| above '
+              'this in one step [m/s] (a bias step shows in one sample only).',
+              min=0.0, max=1e3),
+    ParamSpec('monitor.kin_persist', 10, 'Steps |dz/dt - v| must stay above '
+              'monitor.kin_threshold (an abrupt valve fault gives two steps above it).',
+              min=1, max=100000),
     ParamSpec('monitor.sigma1_threshold', 30.0, 'Pressure sensor alarm: |sigma1_hat| above '
               'this [N].', min=0.0, max=1e9),
     ParamSpec('monitor.reset', False, 'Toggle to clear a latched alarm.'),
@@ -126,7 +133,10 @@ class FaultMonitorCore:
                       'pressure_sensor': abs(sigma1_hat) > v['monitor.sigma1_threshold']}
             for name in CHECKS:
                 self.counts[name] = self.counts[name] + 1 if beyond[name] else 0
-                need = 1 if name == 'position_sensor' else v['monitor.persist']
+                need = v['monitor.kin_persist' if name == 'position_sensor'
+                         else 'monitor.persist']
+                if name == 'position_sensor' and abs(self.kin) > v['monitor.kin_spike']:
+                    need = 1
                 if self.counts[name] >= need and \
                         not self.code & FAULT_TYPES[name].code:
                     self.code |= FAULT_TYPES[name].code

@@ -1,0 +1,243 @@
+"""Fault scoring (docs/faults.md): detection, estimation and recovery of one run with a fault.
+
+Pure numpy (no ROS). Inputs are per-sample arrays on the plant's stamps t_k: the truth's
+``fault_active`` / ``fault_code`` / ``cf``, the monitor's ``alarm`` / ``alarm_code`` /
+``cf_hat`` (eha_common.topics.LAYOUTS) and the tracking error e of the true position.
+
+Definitions (t_f: first sample with fault_active = 1; t_a: first sample with alarm = 1):
+
+- ``detection_delay`` = t_a - t_f when t_a >= t_f (None: not detected);
+- ``false_alarm``: an alarm before t_f (or at all in a run without a fault);
+  ``false_alarm_time``: the first such t_a;
+- ``isolated``: the type the monitor names first (the lowest bit of alarm_code at t_a) and
+  ``isolated_correctly``: it is one of the types acting at t_a;
+- ``cf_hat_error``: RMS(cf_hat - cf) over t >= t_f + ``SETTLE`` (leakage runs), with
+  ``cf_hat_final`` / ``cf_final`` at the end;
+- tracking before and after the fault: eRMS, ea, emax [mm] over [1 s, t_f) and [t_f, end];
+- ``recovery_time``: with the pre-fault level L = RMS(e) over [max(1, t_f - 2 s), t_f) and
+  the band B = max(RECOVERY_FACTOR * L, RECOVERY_FLOOR), the time from t_f until the
+  moving RMS of e (window ``RECOVERY_WINDOW``) is last outside B: 0 if it never leaves the
+  band, None (not recovered) if it is outside at the end.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from eha_analysis.metrics import tracking_metrics
+from eha_common import registry
+
+SETTLE = 1.0             # s after the onset before cf_hat is scored
+RECOVERY_FACTOR = 2.0    # band = this x the pre-fault RMS error ...
+RECOVERY_FLOOR = 1e-6    # ... and at least 1 um
+RECOVERY_WINDOW = 0.1    # s: moving RMS of e for the recovery time
+
+
+def _first(mask):
+    idx = np.nonzero(mask)[0]
+    return int(idx[0]) if idx.size else None
+
+
+def _moving_rms(t, e, window):
+    if t.size < 2:
+        return np.abs(e)
+    n = max(1, int(round(window / float(np.median(np.diff(t))))))
+    c = np.concatenate(([0.0], np.cumsum(e * e)))
+    out = np.empty_like(e)
+    idx = np.arange(e.size)
+    lo = np.maximum(0, idx - n + 1)
+    out[:] = np.sqrt((c[idx + 1] - c[lo]) / (idx + 1 - lo))
+    return out
+
+
+def _lowest(code):
+    names = registry.fault_names(code)
+    return names[0] if names else None
+
+
+def recovery_time(t, e, t_fault):
+    """(time [s] or None, pre-fault level [m], band [m]) as defined in the module docstring."""
+    t = np.asarray(t, float)
+    e = np.asarray(e, float)
+    pre = (t >= max(1.0, t_fault - 2.0)) & (t < t_fault - 1e-9)
+    if not pre.any():
+        pre = t < t_fault - 1e-9
+    level = float(np.sqrt(np.mean(e[pre] ** 2))) if pre.any() else 0.0
+    band = max(RECOVERY_FACTOR * level, RECOVERY_FLOOR)
+    post = t >= t_fault - 1e-9
+    if not post.any():
+        return None, level, band
+    m = _moving_rms(t, e, RECOVERY_WINDOW)
+    outside = post & (m > band)
+    if not outside.any():
+        return 0.0, level, band
+    last = int(np.nonzero(outside)[0][-1])
+    if last == t.size - 1:
+        return None, level, band
+    return float(t[last + 1] - t_fault), level, band
+
+
+def fault_scores(t, truth, alarm=None, e=None):
+    """Scores of one run -> JSON-able dict. ``truth``: {'fault_active', 'fault_code', 'cf'}
+    arrays on ``t``; ``alarm``: {'alarm', 'alarm_code', 'cf_hat'} arrays on ``t`` (None: no
+    monitor recorded); ``e``: tracking error [m] on ``t`` (None: no tracking scores)."""
+    t = np.asarray(t, float)
+    active = np.asarray(truth['fault_active'], float) >= 0.5
+    i_f = _first(active)
+    t_f = float(t[i_f]) if i_f is not None else None
+    codes = np.asarray(truth.get('fault_code', active.astype(float)), float)
+    union = 0
+    for c in np.unique(np.round(codes[active])).astype(int) if active.any() else ():
+        union |= int(c)
+    out = {'t_fault': t_f, 'fault_types': list(registry.fault_names(union)),
+           't_alarm': None, 'detection_delay': None, 'false_alarm': False,
+           'false_alarm_time': None, 'detected': [], 'isolated': None,
+           'isolated_correctly': None, 'cf_hat_error': None, 'cf_hat_final': None,
+           'cf_final': None, 'pre_fault': None, 'post_fault': None, 'recovery_time': None,
+           'recovery_band': None, 'monitor': alarm is not None}
+    if alarm is not None:
+        on = np.asarray(alarm['alarm'], float) >= 0.5
+        i_a = _first(on)
+        if i_a is not None:
+            out['t_alarm'] = float(t[i_a])
+            acode = np.asarray(alarm['alarm_code'], float)
+            out['detected'] = list(registry.fault_names(acode[-1]))
+            out['isolated'] = _lowest(acode[i_a])
+            if t_f is None or t[i_a] < t_f - 1e-9:
+                out['false_alarm'] = True
+                out['false_alarm_time'] = float(t[i_a])
+                # a latched false alarm hides the detection: the delay is not defined
+            else:
+                out['detection_delay'] = float(t[i_a]) - t_f
+                acting = registry.fault_names(codes[i_a])
+                out['isolated_correctly'] = out['isolated'] in acting
+        if t_f is not None and 'leakage' in out['fault_types'] and 'cf_hat' in alarm:
+            m = t >= t_f + SETTLE
+            if m.any():
+                cf = np.asarray(truth['cf'], float)
+                cfh = np.asarray(alarm['cf_hat'], float)
+                out['cf_hat_error'] = float(np.sqrt(np.mean((cfh[m] - cf[m]) ** 2)))
+                out['cf_hat_final'] = float(cfh[-1])
+                out['cf_final'] = float(cf[-1])
+    if e is not None and t_f is not None:
+        e = np.asarray(e, float)
+        tm = tracking_metrics(t, e, t_f)
+        pre = (t >= 1.0) & (t < t_f - 1e-9)
+        out['pre_fault'] = (tracking_metrics(t[pre], e[pre])['full'] if pre.any()
+                            else tm['pre_fault'])
+        out['post_fault'] = tm['post_fault']
+        rt, _level, band = recovery_time(t, e, t_f)
+        out['recovery_time'] = rt
+        out['recovery_band'] = band * 1e3
+    return out
+
+
+def rows(fs):
+    """(quantity, value) pairs for the per-run tables (eha_analysis.scoring.detail_rows)."""
+    if not fs:
+        return []
+    out = [('fault types', ','.join(fs['fault_types']) or 'none'),
+           ('alarm [s]', fs['t_alarm']), ('detection delay [s]', fs['detection_delay']),
+           ('false alarm', fs['false_alarm']), ('isolated as', fs['isolated'] or '-'),
+           ('isolated correctly', fs['isolated_correctly'])]
+    if fs['cf_hat_error'] is not None:
+        out += [('RMS(cf_hat - cf) [m^3/(s Pa^0.5)]', fs['cf_hat_error']),
+                ('cf_hat final', fs['cf_hat_final']), ('cf final', fs['cf_final'])]
+    for window in ('pre_fault', 'post_fault'):
+        if fs[window]:
+            for key, name in (('erms', 'eRMS'), ('emax', 'emax')):
+                out.append((f'{name} {window} (from 1 s) [mm]' if window == 'pre_fault'
+                            else f'{name} {window} [mm]', fs[window][key]))
+    if fs['t_fault'] is not None and fs['pre_fault']:
+        out += [('recovery band [mm]', fs['recovery_band']),
+                ('recovery time [s]', fs['recovery_time'] if fs['recovery_time'] is not None
+                 else 'not recovered')]
+    return out
+
+
+def _fmt(x):
+    if x is None:
+        return '-'
+    if isinstance(x, bool):
+        return 'yes' if x else 'no'
+    if isinstance(x, float):
+        return 'n/a' if math.isnan(x) else f'{x:.4g}'
+    return str(x)
+
+
+def markdown(scores):
+    """One table: a row per run with a fault or a monitor (label, controller, fault types,
+    onset, alarm, delay, false alarm, isolation, cf_hat error, eRMS pre/post, recovery)."""
+    head = ('run', 'controller', 'fault', 'onset [s]', 'alarm [s]', 'delay [s]',
+            'false alarm', 'isolated as', 'RMS cf_hat err', 'eRMS pre [mm]',
+            'eRMS post [mm]', 'recovery [s]')
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for s in scores:
+        fs = s.get('faults')
+        if not fs:
+            continue
+        rec = fs['recovery_time'] if fs['recovery_time'] is not None else (
+            'not recovered' if fs['t_fault'] is not None and fs['pre_fault'] else None)
+        vals = (s['label'], s['controller'], ','.join(fs['fault_types']) or 'none',
+                fs['t_fault'], fs['t_alarm'], fs['detection_delay'], fs['false_alarm'],
+                fs['isolated'], fs['cf_hat_error'],
+                fs['pre_fault']['erms'] if fs['pre_fault'] else None,
+                fs['post_fault']['erms'] if fs['post_fault'] else None, rec)
+        lines.append('| ' + ' | '.join(_fmt(v) for v in vals) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def write_fault_report(runs, out_dir):
+    """faults.md, faults.csv and figures/faults_<label>.png (error with the onset and the
+    alarm marked) for [(score, BagData)]; returns the paths written."""
+    import csv
+    import io
+    from pathlib import Path
+
+    out = Path(out_dir)
+    (out / 'figures').mkdir(parents=True, exist_ok=True)
+    scores = [s for s, _ in runs]
+    paths = [out / 'faults.md']
+    (out / 'faults.md').write_text('# Faults: detection, estimation, recovery\n\n'
+                                   'Definitions: docs/faults.md.\n\n' + markdown(scores))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator='\n')
+    w.writerow(['bag', 'controller', 'trajectory', 'quantity', 'value'])
+    for s in scores:
+        for q, v in rows(s.get('faults')):
+            w.writerow([s['label'], s['controller'], s['trajectory'], q,
+                        '' if v is None else v])
+    (out / 'faults.csv').write_text(buf.getvalue())
+    paths.append(out / 'faults.csv')
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from eha_analysis.scoring import join
+    from eha_common import topics as T
+    for s, data in runs:
+        truth, ref = data.series.get(T.TRUTH), data.series.get(T.REFERENCE)
+        if truth is None or ref is None:
+            continue
+        ia, (z_d,) = join(truth, ref, 'z_d')
+        t = truth['t'][ia]
+        fig, ax = plt.subplots(figsize=(8, 3.2))
+        ax.plot(t, (truth['z_true'][ia] - z_d) * 1e3, lw=0.8, label='e (true position)')
+        fs = s.get('faults') or {}
+        if fs.get('t_fault') is not None:
+            ax.axvline(fs['t_fault'], color='k', ls='--', lw=0.9, label='fault onset')
+        if fs.get('t_alarm') is not None:
+            ax.axvline(fs['t_alarm'], color='tab:red', ls=':', lw=1.2,
+                       label=f'alarm ({fs.get("isolated") or "?"})')
+        ax.set_xlabel('t [s]')
+        ax.set_ylabel('e [mm]')
+        ax.set_title(f'{s["label"]}: {",".join(fs.get("fault_types") or []) or "no fault"}')
+        ax.legend(loc='upper right', fontsize=8)
+        fig.tight_layout()
+        p = out / 'figures' / f'faults_{s["label"]}.png'
+        fig.savefig(p, dpi=100)
+        plt.close(fig)
+        paths.append(p)
+    return paths
