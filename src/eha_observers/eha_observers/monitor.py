@@ -20,8 +20,9 @@ Alarm: a residual beyond its threshold for ``monitor.persist`` consecutive steps
 kinematic one: ``monitor.kin_persist`` steps, or one step beyond ``monitor.kin_spike``: a
 bias step shows in one sample only), after
 ``monitor.t_start``; latched until the monitor's ``monitor.reset`` parameter is toggled. The
-isolated type is the first residual to trip (its bit in ``alarm_code``; every tripped bit is
-kept). Thresholds: docs/faults.md (set from disturbance-only case1 runs).
+isolated type is the first check to trip (in CHECKS order within a step); ``alarm_code``
+keeps the bit of every check that tripped.
+Thresholds: docs/faults.md (set from disturbance-only case1 runs).
 """
 
 import math

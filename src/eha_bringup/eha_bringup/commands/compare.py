@@ -3,6 +3,13 @@
 Each run goes through the real nodes in lockstep (bringup.run_scenario), recorded to a bag
 under OUT/bags; then every bag is scored and OUT gets report.md (summary, tables, figures),
 table.csv, scores.csv/json and figures/. --bags builds the report from existing bags instead.
+
+--faults TYPE... runs controllers x trajectories x fault types instead of the cases: each run
+is case1 (disturbances) with the fault scheduled at --fault-t0 (the plant row
+``faults.<type>.t0``, ``fault.t0`` for leakage; --set changes its parameters), and OUT also
+gets faults.md / faults.csv (detection delay, false alarms, cf_hat error, tracking before
+and after, recovery time: eha_analysis.faults) and figures/faults_*.png (onset and alarm
+marked).
 """
 
 import sys
@@ -28,6 +35,15 @@ def add_arguments(parser):
     parser.add_argument('--cases', nargs='+', default=list(registry.CASE_NAMES),
                         choices=registry.CASE_NAMES, metavar='CASE',
                         help=f'default: {" ".join(registry.CASE_NAMES)}')
+    parser.add_argument('--faults', nargs='+', choices=registry.FAULT_NAMES, metavar='TYPE',
+                        help='run case1 with each fault type instead of the cases '
+                             f'({", ".join(registry.FAULT_NAMES)}; docs/faults.md)')
+    parser.add_argument('--fault-t0', type=float, metavar='S',
+                        help='fault onset [s] with --faults (default: 10 s, or half the '
+                             '--duration when that is shorter than 20 s)')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='override a node parameter for every run, e.g. '
+                             'faults.valve_bias.bias=0.005 (repeatable)')
     add_system_arguments(parser)
     parser.add_argument('--bags', nargs='+', metavar='BAG',
                         help='do not run: build the report from these recorded bags')
@@ -53,10 +69,36 @@ def fault_after_end(cases, duration):
     return notes
 
 
+def fault_onset(t0, duration):
+    """The onset of --faults runs: --fault-t0, else 10 s, or half a run shorter than 20 s."""
+    if t0 is not None:
+        if not (t0 >= 0.0 and t0 < 1e6):
+            raise UsageError(f'--fault-t0 must be >= 0, got {t0}')
+        if duration is not None and t0 >= duration:
+            raise UsageError(f'--fault-t0 {t0:g} is at or after the end of the '
+                             f'{duration:g} s runs')
+        return float(t0)
+    if duration is not None and duration < 20.0:
+        return duration / 2.0
+    return 10.0
+
+
+def fault_runs(args):
+    """[(name, case, overrides)] of the runs: the cases, or case1 x each --faults type."""
+    from eha_bringup.commands.run import parse_overrides
+    base = parse_overrides(args.set)
+    if not args.faults:
+        return [(c, c, dict(base)) for c in args.cases]
+    t0 = fault_onset(args.fault_t0, args.duration)
+    return [(name, 'case1', {**base, registry.FAULT_TYPES[name].param('t0'): t0})
+            for name in args.faults]
+
+
 def run(args):
     def warn(text):
         print(f'eha compare: warning: {text}', file=sys.stderr)
     check_duration(args.duration)
+    runs_of = fault_runs(args) if not args.bags else []
     out = Path(args.out or f'reports/compare_{time.strftime("%Y%m%d-%H%M%S")}')
     if args.bags:
         runs = _score_all(args.bags, warn)
@@ -71,7 +113,7 @@ def run(args):
         problem = bags_dir_problem(out / 'bags')
         if problem:
             raise UsageError(f'--out {problem}')
-        fault_notes = fault_after_end(args.cases, args.duration)
+        fault_notes = [] if args.faults else fault_after_end(args.cases, args.duration)
         for text in fault_notes:
             warn(text)
         from eha_analysis.bag import BagError
@@ -79,18 +121,18 @@ def run(args):
 
         from eha_bringup.bringup import run_scenario
         bags_dir = out / 'bags'
-        combos = [(c, t, k) for k in args.cases for t in args.trajectories
+        combos = [(c, t, k) for k in runs_of for t in args.trajectories
                   for c in args.controllers]
         runs, failures = [], []
         t0 = time.monotonic()
-        for i, (ctl, traj, case) in enumerate(combos, 1):
-            name = f'{ctl}_{traj}_{case}'
+        for i, (ctl, traj, (label, case, overrides)) in enumerate(combos, 1):
+            name = f'{ctl}_{traj}_{label}'
             print(f'eha compare: [{i}/{len(combos)}] {name}', file=sys.stderr)
             try:
                 outcome = run_scenario(ctl, traj, case, mode=args.mode, layout=args.layout,
                                        duration=args.duration,
                                        record=True, bag_name=name, bags_dir=str(bags_dir),
-                                       progress=True)
+                                       progress=True, overrides=overrides or None)
             except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
                 failures.append((name, str(exc)))
                 continue
@@ -118,9 +160,17 @@ def run(args):
                  f'{args.duration if args.duration else "scenario default"} s), '
                  f'{time.monotonic() - t0:.0f} s wall time; bags in `bags/`.']
         notes += [f'Note: {text}' for text in fault_notes]
+    if args.faults:
+        notes.append(f'Fault runs: case1 with {", ".join(args.faults)} from t = '
+                     f'{fault_onset(args.fault_t0, args.duration):g} s; detection and '
+                     f'recovery in faults.md (definitions: docs/faults.md).')
     from eha_analysis.report import write_report
     path = write_report(runs, out, failures=failures, notes=notes)
     print(f'eha compare: report written to {path}', file=sys.stderr)
+    if args.faults or any(s.get('faults') for s, _ in runs):
+        from eha_analysis.faults import write_fault_report
+        written = write_fault_report(runs, out)
+        print(f'eha compare: fault report written to {written[0]}', file=sys.stderr)
     for name, message in failures:
         print(f'eha compare: failed: {name}: {message.splitlines()[0] if message else ""}',
               file=sys.stderr)
