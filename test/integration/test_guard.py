@@ -3,6 +3,7 @@ and reported, and a lockstep run it touched does not end with exit 0; in real ti
 input makes the force loop command its safe output (valve 0) within two periods."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -75,15 +76,23 @@ def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp
     assert 'k' in killed
     force_log = (Path(sysm.log_dir) / 'force_loop.log').read_text()
     assert 'is stale' in force_log and 'safe output' in force_log, force_log[-2000:]
+    # the kill's warning: the input was found stale when it was at most 2 periods old (3 on
+    # a loaded machine, where the real-time force loop may skip a state), and from that
+    # step on every command the force loop sent is the safe one
+    # (the last warning: a real-time block may also see its inputs stale for a few periods
+    # at the start, before the other blocks' first outputs arrive, and says so)
+    found = re.findall(r'input desired \S+ is stale: (\d+) periods old at step (\d+)',
+                       force_log)
+    assert found, force_log[-2000:]
+    age, k_stale = (int(x) for x in found[-1])
+    assert k_stale > 500 and 2 <= age <= 3, found
     from eha_analysis import bag as bagmod
     from eha_common import topics as T
-    desired_steps, commands = [], []
-    for topic, _type, _t, raw in bagmod.iter_raw(bagmod.open_bag(tmp_path / 'bag'),
-                                                 topics=[T.DESIRED_FORCE, T.COMMAND]):
-        ns, values = T.decode_vector(topic, raw)
-        k = round(ns / 1e6)
-        (desired_steps if topic == T.DESIRED_FORCE else commands).append((k, values))
-    k_last = max(k for k, _ in desired_steps)
-    after = [(k, v[0]) for k, v in commands if k >= k_last + 3]
+    commands = []
+    for _topic, _type, _t, raw in bagmod.iter_raw(bagmod.open_bag(tmp_path / 'bag'),
+                                                  topics=[T.COMMAND]):
+        ns, values = T.decode_vector(T.COMMAND, raw)
+        commands.append((round(ns / 1e6), values[0]))
+    after = [(k, u) for k, u in commands if k >= k_stale]
     assert after, 'no command recorded after the position loop died'
     assert all(u == 0.0 for _, u in after), after[:10]

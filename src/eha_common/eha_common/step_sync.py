@@ -11,8 +11,10 @@ that are complete.
   (zeros before the first), and how stale each input was is counted (``ages``).
 
 Stamps outside a window around the current step are refused and counted, in both modes, so
-no single message can freeze or steer the chain: lockstep accepts states for steps
-``next_step .. next_step + window`` and inputs for ``next_step - 1 .. next_step + window``;
+no single message can freeze or steer the chain: lockstep accepts states and inputs at most
+``window`` steps ahead of the newest state accepted so far (the plant's samples come in
+order, one step at a time; a block off the critical path, such as the fault monitor, may lag
+the plant by hundreds of steps, so the window does not follow the block's own step);
 realtime accepts a state newer than the last one released and at most ``window`` steps
 ahead of where the wall clock says the plant can be (it cannot outrun real time), and
 inputs at most ``window`` steps ahead of the newest state.
@@ -62,7 +64,7 @@ class StepSync:
 
     def _state_in_window(self, k, now):
         if self.lockstep:
-            return k <= self.next_step + self.window
+            return k <= max(self._newest, self.next_step - 1) + 1 + self.window
         if self._anchor is None:
             return k >= 0
         k0, t0 = self._anchor
@@ -87,7 +89,7 @@ class StepSync:
         """Buffer input ``name`` of step k; False if it was refused."""
         if name not in self._inputs:
             raise KeyError(f'unknown input {name!r}')
-        ahead = self.next_step if self.lockstep else max(self._newest, self.next_step - 1)
+        ahead = max(self._newest, self.next_step - 1) + (1 if self.lockstep else 0)
         if k > ahead + self.window:
             self.stats.rejected_stamps += 1
             return False
