@@ -103,3 +103,26 @@ def test_lockstep_equals_the_engine_with_faults(tmp_path):
         for name in T.FIELDS[topic]:
             got = np.asarray(data.series[topic][name])
             assert np.array_equal(got, ref.data[name]), (topic, name)
+
+
+def test_compare_faults_writes_the_fault_report(tmp_path):
+    """eha compare --faults: one controller x one fault type through the nodes; the fault
+    table, figure and scores name the onset, the alarm and the delay."""
+    import json
+    import subprocess
+    import sys
+    out = tmp_path / 'report'
+    r = subprocess.run([sys.executable, '-m', 'eha_bringup.cli', 'compare', '--faults',
+                        'position_sensor', '--controllers', 'proposed', '--trajectories',
+                        'vfs', '--duration', '2', '--fault-t0', '1.2', '--out', str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    md = (out / 'faults.md').read_text()
+    assert '| proposed_vfs_position_sensor | proposed | position_sensor | 1.2 | 1.2 | 0 |' \
+        in md, md
+    assert (out / 'figures' / 'faults' / 'proposed_vfs_position_sensor.png').stat().st_size > 0
+    (score,) = json.loads((out / 'scores.json').read_text())
+    fs = score['faults']
+    assert fs['fault_types'] == ['position_sensor'] and not fs['false_alarm']
+    assert fs['detection_delay'] == 0.0 and fs['isolated_correctly'] is True
+    assert 'fault: detection delay [s]' in (out / 'scores.csv').read_text()

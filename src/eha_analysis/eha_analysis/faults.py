@@ -190,14 +190,14 @@ def markdown(scores):
 
 
 def write_fault_report(runs, out_dir):
-    """faults.md, faults.csv and figures/faults_<label>.png (error with the onset and the
+    """faults.md, faults.csv and figures/faults/<label>.png (error with the onset and the
     alarm marked) for [(score, BagData)]; returns the paths written."""
     import csv
     import io
     from pathlib import Path
 
     out = Path(out_dir)
-    (out / 'figures').mkdir(parents=True, exist_ok=True)
+    (out / 'figures' / 'faults').mkdir(parents=True, exist_ok=True)
     scores = [s for s, _ in runs]
     paths = [out / 'faults.md']
     (out / 'faults.md').write_text('# Faults: detection, estimation, recovery\n\n'
@@ -236,8 +236,13 @@ def write_fault_report(runs, out_dir):
         ax.set_title(f'{s["label"]}: {",".join(fs.get("fault_types") or []) or "no fault"}')
         ax.legend(loc='upper right', fontsize=8)
         fig.tight_layout()
-        p = out / 'figures' / f'faults_{s["label"]}.png'
+        p = out / 'figures' / 'faults' / f'{s["label"]}.png'
         fig.savefig(p, dpi=100)
         plt.close(fig)
         paths.append(p)
+    figs = [p for p in paths if p.suffix == '.png']
+    if figs:
+        with open(out / 'faults.md', 'a') as f:
+            f.write('\n## Figures\n\n' + ''.join(
+                f'![{p.stem}](figures/faults/{p.name})\n' for p in figs))
     return paths

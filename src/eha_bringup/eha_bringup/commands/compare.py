@@ -8,7 +8,7 @@ table.csv, scores.csv/json and figures/. --bags builds the report from existing 
 is case1 (disturbances) with the fault scheduled at --fault-t0 (the plant row
 ``faults.<type>.t0``, ``fault.t0`` for leakage; --set changes its parameters), and OUT also
 gets faults.md / faults.csv (detection delay, false alarms, cf_hat error, tracking before
-and after, recovery time: eha_analysis.faults) and figures/faults_*.png (onset and alarm
+and after, recovery time: eha_analysis.faults) and figures/faults/*.png (onset and alarm
 marked).
 """
 
