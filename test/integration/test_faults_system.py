@@ -59,9 +59,13 @@ def test_fault_services_refusals_and_live_parameters(make_system, probe, tmp_pat
     assert 'bias = 0.003' in res.message
     res = call(node, bias, SetBool.Request(data=True))
     assert not res.success and 'already active' in res.message
-    pressure = node.create_client(SetBool, registry.FAULT_TYPES['pressure_sensor'].service)
-    res = call(node, pressure, SetBool.Request(data=False))
-    assert not res.success and 'no pressure_sensor fault active' in res.message
+    # every type has its service; clearing one that does not act is refused
+    for name, ftype in registry.FAULT_TYPES.items():
+        if name == 'valve_bias':
+            continue
+        client = node.create_client(SetBool, ftype.service)
+        res = call(node, client, SetBool.Request(data=False))
+        assert not res.success and f'no {name} fault active' in res.message, res.message
     unknown = node.create_client(SetBool, '/eha/plant/faults/nope')
     assert not unknown.wait_for_service(timeout_sec=1.0), 'no service for an unknown type'
 
