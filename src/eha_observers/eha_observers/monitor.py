@@ -27,7 +27,6 @@ Thresholds: docs/faults.md (set from disturbance-only case1 runs).
 
 import math
 
-import numpy as np
 from eha_common.params import COMMON_PARAMS, ParamSpec
 from eha_common.registry import FAULT_TYPES
 from eha_plant.dynamics import sign
@@ -75,8 +74,8 @@ class FaultMonitorCore:
     def __init__(self, values, ts):
         self.ts = float(ts)
         self.apply(values)
-        self.R = np.zeros((3, 3))
-        self.r = np.zeros(3)
+        self.R = [[0.0] * 3 for _ in range(3)]   # upper triangle used
+        self.r = [0.0] * 3
         self.prev_state = None
         self.prev_u = 0.0           # u_k-2: the input behind sigma2_hat_k-1
         self.code = 0
@@ -98,21 +97,34 @@ class FaultMonitorCore:
         self._reset = values['monitor.reset']
 
     def _fit(self, state_prev, u_prev, sigma2_hat):
+        """One step of the weighted least squares (plain floats: a 3 x 3 at 1 kHz)."""
         p = self.params
         p_l = state_prev[2] / p.A
         root = math.sqrt(max(p.Ps - sign(u_prev) * p_l, 0.0))
-        phi = np.array((-math.sqrt(abs(p_l)) * sign(p_l), p.ks * u_prev * root, p.ks * root))
+        f = (-math.sqrt(abs(p_l)) * sign(p_l), p.ks * u_prev * root, p.ks * root)
         q = sigma2_hat / self.K
-        self.R *= self.lam
-        self.r *= self.lam
-        self.R += np.outer(phi, phi)
-        self.r += q * phi
-        # scaled, lightly regularised solve (the regressors differ by orders of magnitude)
-        d = np.sqrt(np.diag(self.R))
-        d[d <= 0.0] = 1.0
-        A = self.R / np.outer(d, d) + 1e-6 * np.eye(3)
-        theta = np.linalg.solve(A, self.r / d) / d
-        return float(theta[0]), 1.0 + float(theta[1]), float(theta[2])
+        lam = self.lam
+        R, r = self.R, self.r
+        for i in range(3):
+            r[i] = lam * r[i] + q * f[i]
+            for j in range(i, 3):
+                R[i][j] = lam * R[i][j] + f[i] * f[j]
+        # scaled (the regressors differ by orders of magnitude), lightly regularised solve
+        d = [math.sqrt(R[i][i]) or 1.0 for i in range(3)]
+        a = [[R[min(i, j)][max(i, j)] / (d[i] * d[j]) + (1e-6 if i == j else 0.0)
+              for j in range(3)] for i in range(3)]
+        b = [r[i] / d[i] for i in range(3)]
+        det = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+               - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+               + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
+        theta = []
+        for c in range(3):   # Cramer's rule
+            m = [[b[i] if j == c else a[i][j] for j in range(3)] for i in range(3)]
+            dc = (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                  - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                  + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+            theta.append(dc / det / d[c])
+        return theta[0], 1.0 + theta[1], theta[2]
 
     def compute(self, k, t, state, prev):
         v = self.v
