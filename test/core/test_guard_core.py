@@ -92,3 +92,30 @@ def test_realtime_ages_of_inputs():
     sync.add_state(5, (0.0,) * 3, now=0.004)
     sync.pop_ready()
     assert sync.ages == {'u': 4}            # u of step 0 used at step 5: 4 periods old
+
+
+def test_the_valve_clamps_a_huge_command_and_counts_it():
+    from eha_bringup.engine import block_values
+    from eha_bringup.scenarios import get_scenario
+
+    from eha_common import blocks
+    values = block_values('proposed', get_scenario('vfs', 'case1'))['plant']
+    a, b = (blocks.PLANT.make_core(values, 1e-3) for _ in range(2))
+    assert a.advance(1e300) == 10.0 and a.clamped == 1
+    assert b.advance(10.0) == 10.0 and b.clamped == 0
+    assert a.plant.state == b.plant.state               # exactly the saturated valve
+    assert a.advance(-1e300) == -10.0 and a.clamped == 2
+    with pytest.raises(ValueError, match='finite'):
+        a.advance(float('nan'))
+
+
+def test_duplicate_commands_count_once():
+    from eha_common.timing_stats import TimingStats
+    ts = TimingStats(1e-3)
+    ts.start(0.0)
+    for k in range(4):
+        ts.published(k, k * 1e-3)
+        for _ in range(3):                              # every command arrives three times
+            ts.command(k, k, k * 1e-3 + 2e-4)
+    s = ts.summary(0.004)
+    assert s['steps'] == 4 and s['late_commands'] == 0

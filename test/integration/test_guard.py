@@ -96,3 +96,34 @@ def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp
     after = [(k, u) for k, u in commands if k >= k_stale]
     assert after, 'no command recorded after the position loop died'
     assert all(u == 0.0 for _, u in after), after[:10]
+
+
+def test_realtime_far_future_stamps_are_refused_and_the_chain_goes_on(make_system, probe,
+                                                                      spin_until):
+    """One command stamped t = 100000 s with u = 10 V and one state stamped t = 100000 s,
+    both signed with the run key (a writer that holds it): neither is used."""
+    from sensor_msgs.msg import JointState
+
+    from eha_common import qos
+    from eha_common import topics as T
+    sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=8.0,
+                       layout='processes')
+    plant = sysm.procs['plant']
+    end = time.monotonic() + 60
+    while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
+        time.sleep(0.1)
+    key = T.run_key(sysm.run_key)
+    node = probe(sysm.domain_id)
+    cmd = node.create_publisher(JointState, T.COMMAND, qos.REALTIME_CONTROL_QOS)
+    state = node.create_publisher(JointState, T.STATE, qos.REALTIME_CONTROL_QOS)
+    assert spin_until(node, lambda: cmd.get_subscription_count() >= 2 and
+                      state.get_subscription_count() >= 4, 5)
+    cmd.publish(T.encode_vector(T.COMMAND, 100000.0, (10.0, 0.0, 0.0, 0.0), key))
+    state.publish(T.encode_state(100000.0, 1e300, 0.0, 0.0, key=key))
+    assert plant.wait(60) in (0, 3)       # 3: the probe is a foreign writer (reported)
+    log = Path(plant.log_path).read_text()
+    assert 'command stamped for step 100000000' in log and 'refused' in log, log[-2000:]
+    assert 'steps=8000' in log, log[-1500:]            # the chain went on to the end
+    force_log = (Path(sysm.log_dir) / 'force_loop.log').read_text()
+    assert 'stamped for step 100000000 refused' in force_log, force_log[-1500:]
+    sysm.stop(plant.wait(1))
