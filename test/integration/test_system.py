@@ -269,8 +269,10 @@ def test_killed_controller_stops_the_lockstep_plant_with_an_error(make_system):
     log = Path(plant.log_path).read_text()
     assert code == 1, log
     assert 'no command for step' in log and node_io.COMMAND in log
-    # the graph says which writer is gone: the message names the node
-    assert 'gone from the graph: force_loop (writer of /eha/force_loop/command)' in log, log
+    # the message names the node that should have sent it (the block table's writer); the
+    # graph lists it as gone once DDS notices (a SIGKILLed participant lingers until its
+    # lease expires), and the bringup names the dead process at once (test_bringup_safety)
+    assert 'from force_loop on /eha/force_loop/command' in log, log
     sysm.stop(code)
     assert not _stale_new_shm(shm_before), 'the killed node\'s shared-memory files remain'
 
