@@ -432,7 +432,7 @@ class System:
         if layout not in ('composed', 'processes'):
             raise ValueError(f'unknown layout {layout!r} (composed or processes)')
         if priorities is None:
-            priorities = ({b.name: b.priority for b in (*blocks.BLOCKS, SYSTEM)}
+            priorities = ({b.name: b.priority for b in (*blocks.BLOCKS, blocks.RECORDER, SYSTEM)}
                           if mode == 'realtime' else {})
         self.priorities = dict(priorities)
         self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode

@@ -96,12 +96,15 @@ PLANT = BY_NAME['plant']
 #: the blocks downstream of the plant (the sample-driven nodes), in table order
 DOWNSTREAM = tuple(b for b in BLOCKS if b is not PLANT)
 
-#: the recorder: not a block of the control chain, but part of the system
+#: the recorder: not a block of the control chain, but part of the system. In real time it
+#: runs at SCHED_FIFO 45 where permitted: below the chain (50-60), but never starved by
+#: normal load, which would leave the chain's writers retransmitting to it (measured: a
+#: starved recorder made the plant's DDS thread spin at FIFO 60 and stall the run)
 RECORDER = Block('recorder', 'eha_bringup', 'recorder_node', 'eha_bringup.recorder_node:Recorder',
                  inputs=tuple(Input(t.strip('/').replace('/', '_'), t) for t in
                               topics.SAMPLED_TOPICS),
                  outputs=(topics.RECORDER_PROGRESS,), params='eha_bringup.recorder_node:PARAMS',
-                 priority=0)
+                 priority=45)
 
 
 def block(name):

@@ -152,8 +152,9 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                 for t, n in self._expected.items() if self._pubs[t].get_subscription_count() < n]
 
     def _barrier(self):
-        """Wait (once) until every publisher has matched its expected readers."""
-        end = time.monotonic() + self.params['startup.timeout']
+        """Wait (once) until every publisher has matched its expected readers (lockstep; in
+        real time the chain never waits: it says who is missing and goes on)."""
+        end = time.monotonic() + (self.params['startup.timeout'] if self.lockstep else 0.0)
         while True:
             missing = self.unmatched()
             if not missing:

@@ -17,7 +17,8 @@ import time
 from pathlib import Path
 
 from eha_bringup.commands import UsageError
-from eha_bringup.commands.run import add_system_arguments, check_duration
+from eha_bringup.commands.run import add_system_arguments
+from eha_bringup.commands.sim import add_profile_arguments, check_duration
 from eha_common import registry
 
 
@@ -45,6 +46,7 @@ def add_arguments(parser):
                         help='override a node parameter for every run, e.g. '
                              'faults.valve_bias.bias=0.005 (repeatable)')
     add_system_arguments(parser)
+    add_profile_arguments(parser)
     parser.add_argument('--bags', nargs='+', metavar='BAG',
                         help='do not run: build the report from these recorded bags')
 
@@ -120,6 +122,7 @@ def run(args):
         from eha_analysis.scoring import score_bag
 
         from eha_bringup.bringup import run_scenario
+        from eha_bringup.commands.run import with_profile
         bags_dir = out / 'bags'
         combos = [(c, t, k) for k in runs_of for t in args.trajectories
                   for c in args.controllers]
@@ -132,7 +135,8 @@ def run(args):
                 outcome = run_scenario(ctl, traj, case, mode=args.mode, layout=args.layout,
                                        duration=args.duration,
                                        record=True, bag_name=name, bags_dir=str(bags_dir),
-                                       progress=True, overrides=overrides or None)
+                                       progress=True,
+                                       overrides=with_profile(overrides, args, ctl) or None)
             except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
                 failures.append((name, str(exc)))
                 continue
@@ -156,7 +160,8 @@ def run(args):
             runs.append((score, data))
             print(f'eha compare: {name}: {outcome.wall_time:.1f} s wall for '
                   f'{outcome.sim_time:.2f} s simulated', file=sys.stderr)
-        notes = [f'{len(combos)} runs ({args.mode}, {args.layout} layout, duration '
+        notes = [f'{len(combos)} runs ({args.mode}, {args.layout} layout, profile '
+                 f'{args.profile}, gains {args.gains or "Section 4.1"}, duration '
                  f'{args.duration if args.duration else "scenario default"} s), '
                  f'{time.monotonic() - t0:.0f} s wall time; bags in `bags/`.']
         notes += [f'Note: {text}' for text in fault_notes]

@@ -63,6 +63,19 @@ def profile_overrides(profile, seed, gains_file, controller):
     return out
 
 
+def with_profile(overrides, args, controller):
+    """A run's overrides: ``--set`` values plus the sections of ``--profile``/``--seed``/
+    ``--gains`` (eha run, eha compare). ``--set`` wins over the gain file: flat ``/**``
+    entries are overridden by a node's own section, so a ``--set`` gain is also written into
+    its owner's section."""
+    nested = profile_overrides(args.profile, args.seed, args.gains, controller)
+    for name, value in overrides.items():
+        for section in nested.values():
+            if name in section:
+                section[name] = value
+    return {**overrides, **nested}
+
+
 def known_parameters():
     """{name: ParamSpec} of every block's parameter (for checking --set before starting)."""
     from eha_common import blocks
@@ -150,15 +163,7 @@ def run(args):
     check_duration(args.duration)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f'--domain-id must be in 0..232, got {args.domain_id}')
-    overrides = parse_overrides(args.set)
-    # --set wins over the gain file: flat /** entries are overridden by a node's own section,
-    # so a --set gain is also written into its owner's section
-    nested = profile_overrides(args.profile, args.seed, args.gains, args.controller)
-    for name, value in overrides.items():
-        for section in nested.values():
-            if name in section:
-                section[name] = value
-    overrides = {**overrides, **nested}
+    overrides = with_profile(parse_overrides(args.set), args, args.controller)
     if not args.no_record:
         check_bag_location(args.bag, args.bags_dir)
     from eha_bringup.bringup import run_scenario
