@@ -27,10 +27,12 @@ Thresholds: docs/faults.md (set from disturbance-only case1 runs).
 
 import math
 
+import numpy as np
 from eha_common.params import COMMON_PARAMS, ParamSpec
 from eha_common.registry import FAULT_TYPES
 from eha_plant.dynamics import sign
 from eha_plant.model_params import PLANT_MODEL_PARAMS, plant_parameters
+from eha_plant.plant import njit
 
 from eha_common import topics as T
 
@@ -70,12 +72,47 @@ _U = T.LAYOUTS[T.COMMAND].index('u')
 CHECKS = ('leakage', 'valve_loe', 'valve_bias', 'position_sensor', 'pressure_sensor')
 
 
+def _det3(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    return (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
+            + a02 * (a10 * a21 - a11 * a20))
+
+
+def _wls_step(R, r, f0, f1, f2, q, lam):
+    """Exponentially weighted least squares of q = theta . f, one sample: updates R (upper
+    triangle) and r in place, returns (cf_hat, rho_hat, bias_hat). Scaled (the regressors
+    differ by orders of magnitude), lightly regularised, solved by Cramer's rule."""
+    f = (f0, f1, f2)
+    for i in range(3):
+        r[i] = lam * r[i] + q * f[i]
+        for j in range(i, 3):
+            R[i, j] = lam * R[i, j] + f[i] * f[j]
+    d0 = math.sqrt(R[0, 0]) or 1.0
+    d1 = math.sqrt(R[1, 1]) or 1.0
+    d2 = math.sqrt(R[2, 2]) or 1.0
+    a00 = R[0, 0] / (d0 * d0) + 1e-6
+    a01 = R[0, 1] / (d0 * d1)
+    a02 = R[0, 2] / (d0 * d2)
+    a11 = R[1, 1] / (d1 * d1) + 1e-6
+    a12 = R[1, 2] / (d1 * d2)
+    a22 = R[2, 2] / (d2 * d2) + 1e-6
+    b0, b1, b2 = r[0] / d0, r[1] / d1, r[2] / d2
+    det = _det3(a00, a01, a02, a01, a11, a12, a02, a12, a22)
+    t0 = _det3(b0, a01, a02, b1, a11, a12, b2, a12, a22) / det / d0
+    t1 = _det3(a00, b0, a02, a01, b1, a12, a02, b2, a22) / det / d1
+    t2 = _det3(a00, a01, b0, a01, a11, b1, a02, a12, b2) / det / d2
+    return t0, 1.0 + t1, t2
+
+
+_det3 = njit(cache=True)(_det3)
+_wls_step = njit(cache=True)(_wls_step)
+
+
 class FaultMonitorCore:
     def __init__(self, values, ts):
         self.ts = float(ts)
         self.apply(values)
-        self.R = [[0.0] * 3 for _ in range(3)]   # upper triangle used
-        self.r = [0.0] * 3
+        self.R = np.zeros((3, 3))                # upper triangle used
+        self.r = np.zeros(3)
         self.prev_state = None
         self.prev_u = 0.0           # u_k-2: the input behind sigma2_hat_k-1
         self.code = 0
@@ -97,34 +134,12 @@ class FaultMonitorCore:
         self._reset = values['monitor.reset']
 
     def _fit(self, state_prev, u_prev, sigma2_hat):
-        """One step of the weighted least squares (plain floats: a 3 x 3 at 1 kHz)."""
+        """One step of the weighted least squares (a 3 x 3 at 1 kHz: the jitted kernel)."""
         p = self.params
         p_l = state_prev[2] / p.A
         root = math.sqrt(max(p.Ps - sign(u_prev) * p_l, 0.0))
-        f = (-math.sqrt(abs(p_l)) * sign(p_l), p.ks * u_prev * root, p.ks * root)
-        q = sigma2_hat / self.K
-        lam = self.lam
-        R, r = self.R, self.r
-        for i in range(3):
-            r[i] = lam * r[i] + q * f[i]
-            for j in range(i, 3):
-                R[i][j] = lam * R[i][j] + f[i] * f[j]
-        # scaled (the regressors differ by orders of magnitude), lightly regularised solve
-        d = [math.sqrt(R[i][i]) or 1.0 for i in range(3)]
-        a = [[R[min(i, j)][max(i, j)] / (d[i] * d[j]) + (1e-6 if i == j else 0.0)
-              for j in range(3)] for i in range(3)]
-        b = [r[i] / d[i] for i in range(3)]
-        det = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-               - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-               + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
-        theta = []
-        for c in range(3):   # Cramer's rule
-            m = [[b[i] if j == c else a[i][j] for j in range(3)] for i in range(3)]
-            dc = (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-                  - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-                  + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
-            theta.append(dc / det / d[c])
-        return theta[0], 1.0 + theta[1], theta[2]
+        return _wls_step(self.R, self.r, -math.sqrt(abs(p_l)) * sign(p_l),
+                         p.ks * u_prev * root, p.ks * root, sigma2_hat / self.K, self.lam)
 
     def compute(self, k, t, state, prev):
         v = self.v

@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 from eha_bringup.commands import UsageError
-from eha_bringup.commands.run import add_system_arguments
-from eha_bringup.commands.sim import add_profile_arguments, check_duration
+from eha_bringup.commands.run import add_system_arguments, check_duration
+from eha_bringup.commands.sim import add_profile_arguments
 from eha_common import registry
 
 
