@@ -62,30 +62,32 @@ def test_foreign_writer_is_refused_reported_and_fails_the_run(tmp_path, layout, 
     assert np.max(np.abs(np.asarray(z) - ref.z)) <= 1e-9
 
 
-def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp_path):
-    killed = {}
-
-    def during(sysm, state):
-        if 'k' not in killed and state['t'] >= 1.0:
-            proc = sysm.procs['position_loop']
-            os.kill(proc.popen.pid, signal.SIGKILL)
-            killed['k'] = time.monotonic()
-    sysm, codes = run_system('proposed', 'vfs', 'case1', bag_path=tmp_path / 'bag',
-                             duration=4.0, layout='processes', mode='realtime', during=during,
-                             log_dir=tmp_path / 'logs')
-    assert 'k' in killed
+def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp_path,
+                                                                            make_system):
+    sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=30.0,
+                       layout='processes', bag_path=tmp_path / 'bag')
+    plant = sysm.procs['plant']
+    end = time.monotonic() + 60
+    while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
+        time.sleep(0.05)
+    os.kill(sysm.procs['position_loop'].popen.pid, signal.SIGKILL)
+    time.sleep(1.5)                      # the real-time plant and force loop go on
+    assert plant.alive()
+    sysm.stop()
     force_log = (Path(sysm.log_dir) / 'force_loop.log').read_text()
     assert 'is stale' in force_log and 'safe output' in force_log, force_log[-2000:]
-    # the kill's warning: the input was found stale when it was at most 2 periods old (3 on
-    # a loaded machine, where the real-time force loop may skip a state), and from that
-    # step on every command the force loop sent is the safe one
+    # the kill's warning: the input was found stale when it was realtime.stale_periods old
+    # (one more on a loaded machine, where the real-time force loop may skip a state), and
+    # from that step on every command the force loop sent is the safe one
     # (the last warning: a real-time block may also see its inputs stale for a few periods
     # at the start, before the other blocks' first outputs arrive, and says so)
     found = re.findall(r'input desired \S+ is stale: (\d+) periods old at step (\d+)',
                        force_log)
     assert found, force_log[-2000:]
     age, k_stale = (int(x) for x in found[-1])
-    assert k_stale > 500 and 2 <= age <= 3, found
+    from eha_common.params import COMMON_PARAMS
+    limit = next(p.default for p in COMMON_PARAMS if p.name == 'realtime.stale_periods')
+    assert k_stale > 500 and limit <= age <= limit + 1, found
     from eha_analysis import bag as bagmod
     from eha_common import topics as T
     commands = []

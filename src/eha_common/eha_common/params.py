@@ -51,9 +51,10 @@ COMMON_PARAMS = (
     ParamSpec('startup.extra_subscribers', 0, 'Readers besides the control chain expected on '
               'every sampled topic before the first step (1 when a recorder runs): the start '
               'barrier.', min=0, max=100, read_only=True),
-    ParamSpec('realtime.stale_periods', 2, 'Realtime: an input older than this many periods '
-              'is stale: warned at once; the force loop then commands its safe output (valve '
-              '0).', min=1, max=100000, read_only=True),
+    ParamSpec('realtime.stale_periods', 5, 'Realtime: an input this many periods old is '
+              'stale: warned at once, and the force loop commands its safe output (valve 0) '
+              'from that step on (5: on two cores the processes layout delivers some inputs '
+              '2-3 periods late in normal operation).', min=1, max=100000, read_only=True),
     ParamSpec('startup.timeout', 30.0, 'Wall-clock seconds to wait for the start barrier '
               '(every expected reader matched) before giving up with an error naming what is '
               'missing.', min=0.0, max=3600.0, read_only=True),

@@ -70,8 +70,10 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         # raw: the nodes decode and encode the CDR themselves (eha_common.cdr), several
         # times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
-        self.hot_subscriptions = [self.create_subscription(
-            JointState, T.STATE, self._on_state, profile, raw=True)]
+        state_sub = self.create_subscription(JointState, T.STATE, self._on_state, profile,
+                                             raw=True)
+        state_sub.wants_info = True     # the hot loop passes the publication time too
+        self.hot_subscriptions = [state_sub]
         for i in lagged:
             self.hot_subscriptions.append(self.create_subscription(
                 JointState, i.topic,
@@ -90,7 +92,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.get_logger().warn(f'dropped message on {topic}: {reason} ({self.dropped} so far)',
                                throttle_duration_sec=1.0)
 
-    def _on_state(self, data):
+    def _on_state(self, data, info=None):
         try:
             ns, state = T.decode_state(data, self.key)
         except T.ForeignSample as exc:
@@ -100,7 +102,10 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
             self._drop(T.STATE, exc)
             return
         k = round(ns / self._ts_ns)
-        if not self.sync.add_state(k, state, time.monotonic()):
+        # real time: the window follows the sample's publication time (a state taken late
+        # from a backlog is not far ahead of the wall clock; a forged stamp is)
+        sent = info['source_timestamp'] * 1e-9 if info else time.monotonic()
+        if not self.sync.add_state(k, state, sent):
             self._refused_stamp(T.STATE, k)
             return
         self._release()

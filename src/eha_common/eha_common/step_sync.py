@@ -12,9 +12,10 @@ that are complete.
 
 Stamps outside a window around the current step are refused and counted, in both modes, so
 no single message can freeze or steer the chain: lockstep accepts states and inputs at most
-``window`` steps ahead of the newest state accepted so far (the plant's samples come in
-order, one step at a time; a block off the critical path, such as the fault monitor, may lag
-the plant by hundreds of steps, so the window does not follow the block's own step);
+``window`` steps ahead of the newest stamp accepted so far on any of the node's topics (each
+legitimate stream advances one step at a time, but the streams drain at different rates and a
+block off the critical path, such as the fault monitor, may lag the plant by hundreds of
+steps: the window follows the streams, not the block's own step);
 realtime accepts a state newer than the last one released and at most ``window`` steps
 ahead of where the wall clock says the plant can be (it cannot outrun real time), and
 inputs at most ``window`` steps ahead of the newest state.
@@ -54,6 +55,7 @@ class StepSync:
         self.ts = float(ts)
         self._anchor = None             # realtime: (k, wall time) of the last state released
         self._newest = -1
+        self._newest_any = -1           # newest stamp accepted on any topic
         self.ages = {name: 0 for name in inputs}
         self._zeros = {name: (0.0,) * int(n) for name, n in inputs.items()}
         self._states = {}
@@ -64,7 +66,7 @@ class StepSync:
 
     def _state_in_window(self, k, now):
         if self.lockstep:
-            return k <= max(self._newest, self.next_step - 1) + 1 + self.window
+            return k <= max(self._newest_any, self.next_step - 1) + 1 + self.window
         if self._anchor is None:
             return k >= 0
         k0, t0 = self._anchor
@@ -81,6 +83,7 @@ class StepSync:
             return False
         self._states[k] = state
         self._newest = max(self._newest, k)
+        self._newest_any = max(self._newest_any, k)
         if not self.lockstep:
             self._now = now
         return True
@@ -89,10 +92,11 @@ class StepSync:
         """Buffer input ``name`` of step k; False if it was refused."""
         if name not in self._inputs:
             raise KeyError(f'unknown input {name!r}')
-        ahead = max(self._newest, self.next_step - 1) + (1 if self.lockstep else 0)
+        ahead = max(self._newest_any, self.next_step - 1) + 1
         if k > ahead + self.window:
             self.stats.rejected_stamps += 1
             return False
+        self._newest_any = max(self._newest_any, k)
         if k >= self._latest[name][0]:
             self._latest[name] = (k, tuple(values))
         if self.lockstep:
