@@ -6,7 +6,29 @@ upsilon = Cf(t) sqrt(|P_L|) sign(P_L);  Cf(t) = 0 for t < T0, (1 - exp(-alpha (t
 import math
 
 
-class LeakageFault:
+def _time(t, what):
+    t = float(t)
+    if not math.isfinite(t) or t < 0.0:
+        raise ValueError(f'fault {what} time must be finite and >= 0, got {t!r}')
+    return t
+
+
+class _Onset:
+    """An onset time t0 (None: not started) shared by every fault's time profile."""
+
+    _t0 = None
+
+    @property
+    def t0(self):
+        return self._t0
+
+    @property
+    def active(self):
+        """True once an onset is set (it may lie in the future), until cleared."""
+        return self._t0 is not None
+
+
+class LeakageFault(_Onset):
     def __init__(self, cf0, alpha, t0=None):
         cf0 = float(cf0)
         alpha = float(alpha)
@@ -20,20 +42,8 @@ class LeakageFault:
         if t0 is not None:
             self.start(t0)
 
-    @property
-    def t0(self):
-        return self._t0
-
-    @property
-    def active(self):
-        """True once a start time is set (the fault may still lie in the future)."""
-        return self._t0 is not None
-
     def start(self, t):
-        t = float(t)
-        if not math.isfinite(t) or t < 0.0:
-            raise ValueError(f'fault start time must be finite and >= 0, got {t!r}')
-        self._t0 = t
+        self._t0 = _time(t, 'start')
 
     def clear(self):
         self._t0 = None
@@ -54,7 +64,7 @@ class LeakageFault:
         return f'LeakageFault(cf0={self.cf0!r}, alpha={self.alpha!r}, t0={self._t0!r})'
 
 
-class FaultProfile:
+class FaultProfile(_Onset):
     """The time profile of every other fault type (eha_common.registry.PROFILE_PARAMETERS):
     level p(t) in [0, 1]: 0 before the onset t0, 1 - exp(-alpha (t - t0)) after it (eq. 6;
     alpha = 0: a step to 1), 0 again from t_clear on (when t_clear > t0)."""
@@ -83,19 +93,7 @@ class FaultProfile:
         self.alpha = alpha
 
     def set_clear(self, t):
-        t = float(t)
-        if not math.isfinite(t) or t < 0.0:
-            raise ValueError(f'fault clearing time must be finite and >= 0, got {t!r}')
-        self.t_clear = t
-
-    @property
-    def t0(self):
-        return self._t0
-
-    @property
-    def active(self):
-        """True once an onset is set (it may lie in the future), until cleared."""
-        return self._t0 is not None
+        self.t_clear = _time(t, 'clearing')
 
     def on(self, t):
         """True while the fault acts at t (onset reached, not cleared)."""
@@ -104,10 +102,7 @@ class FaultProfile:
                          and t >= self.t_clear))
 
     def start(self, t):
-        t = float(t)
-        if not math.isfinite(t) or t < 0.0:
-            raise ValueError(f'fault start time must be finite and >= 0, got {t!r}')
-        self._t0 = t
+        t = self._t0 = _time(t, 'start')
         if self.t_clear is not None and self.t_clear <= t:
             self.t_clear = None
 
