@@ -118,8 +118,10 @@ def test_realtime_far_future_stamps_are_refused_and_the_chain_goes_on(make_syste
     node = probe(sysm.domain_id)
     cmd = node.create_publisher(JointState, T.COMMAND, qos.REALTIME_CONTROL_QOS)
     state = node.create_publisher(JointState, T.STATE, qos.REALTIME_CONTROL_QOS)
-    assert spin_until(node, lambda: cmd.get_subscription_count() >= 2 and
-                      state.get_subscription_count() >= 4, 5)
+    from eha_common import blocks
+    assert spin_until(node, lambda: cmd.get_subscription_count() >= len(
+        blocks.readers_of(T.COMMAND)) and state.get_subscription_count() >= len(
+        blocks.readers_of(T.STATE)), 20)
     cmd.publish(T.encode_vector(T.COMMAND, 100000.0, (10.0, 0.0, 0.0, 0.0), key))
     state.publish(T.encode_state(100000.0, 1e300, 0.0, 0.0, key=key))
     assert plant.wait(60) in (0, 3)       # 3: the probe is a foreign writer (reported)

@@ -294,7 +294,8 @@ def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system
     bad = node_io.encode_vector(node_io.COMMAND, 0.0, (math.nan, 0.0, 0.0, 0.0), key)
     short = qos.vector_msg(node_io.COMMAND, 0.0, (0.0, 0.0, 0.0, 0.0))
     short.position = [1.0]
-    spin_until(node, lambda: pub.get_subscription_count() >= 2, 10)
+    readers = len(blocks.readers_of(node_io.COMMAND))      # the plant among them
+    assert spin_until(node, lambda: pub.get_subscription_count() >= readers, 20)
     for msg in (bad, short):
         pub.publish(msg)
     time.sleep(1.0)

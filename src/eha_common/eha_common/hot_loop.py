@@ -87,10 +87,7 @@ class HotLoop:
                 with sub.handle:
                     taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is not None:
-                    if getattr(sub, 'wants_info', False):   # (message, message info)
-                        sub.callback(taken[0], taken[1])
-                    else:
-                        sub.callback(taken[0])
+                    sub.callback(taken[0])
         now = time.monotonic()
         for due, fire in self.timers:
             d = due()

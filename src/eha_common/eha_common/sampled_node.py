@@ -54,8 +54,12 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.lockstep = p['mode'] == 'lockstep'
         self.core = b.make_core(p, self.ts)
         lagged = [i for i in b.inputs if i.lag == 1]
+        # real time: a state taken from a backlog may be up to the reader's depth ahead of
+        # where the wall clock since the last one says: the window covers twice that
         self.sync = StepSync({i.name: len(T.FIELDS[i.topic]) for i in lagged},
-                             lockstep=self.lockstep, ts=self.ts)
+                             lockstep=self.lockstep, ts=self.ts,
+                             window=50 if self.lockstep else
+                             2 * qos.control_qos(p["mode"]).depth)
         self.guard_init([i.topic for i in b.inputs])
         self._stale = {}                # input name -> age when first reported stale
         self.dropped = 0
@@ -70,10 +74,8 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         # raw: the nodes decode and encode the CDR themselves (eha_common.cdr), several
         # times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
-        state_sub = self.create_subscription(JointState, T.STATE, self._on_state, profile,
-                                             raw=True)
-        state_sub.wants_info = True     # the hot loop passes the publication time too
-        self.hot_subscriptions = [state_sub]
+        self.hot_subscriptions = [self.create_subscription(
+            JointState, T.STATE, self._on_state, profile, raw=True)]
         for i in lagged:
             self.hot_subscriptions.append(self.create_subscription(
                 JointState, i.topic,
@@ -92,7 +94,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.get_logger().warn(f'dropped message on {topic}: {reason} ({self.dropped} so far)',
                                throttle_duration_sec=1.0)
 
-    def _on_state(self, data, info=None):
+    def _on_state(self, data):
         try:
             ns, state = T.decode_state(data, self.key)
         except T.ForeignSample as exc:
@@ -102,10 +104,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
             self._drop(T.STATE, exc)
             return
         k = round(ns / self._ts_ns)
-        # real time: the window follows the sample's publication time (a state taken late
-        # from a backlog is not far ahead of the wall clock; a forged stamp is)
-        sent = info['source_timestamp'] * 1e-9 if info else time.monotonic()
-        if not self.sync.add_state(k, state, sent):
+        if not self.sync.add_state(k, state, time.monotonic()):
             self._refused_stamp(T.STATE, k)
             return
         self._release()

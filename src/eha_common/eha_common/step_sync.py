@@ -17,8 +17,9 @@ legitimate stream advances one step at a time, but the streams drain at differen
 block off the critical path, such as the fault monitor, may lag the plant by hundreds of
 steps: the window follows the streams, not the block's own step);
 realtime accepts a state newer than the last one released and at most ``window`` steps
-ahead of where the wall clock says the plant can be (it cannot outrun real time), and
-inputs at most ``window`` steps ahead of the newest state.
+ahead of where the wall clock says the plant can be (it cannot outrun real time; the node
+gives a window of twice its reader's depth, what a backlog can skip), and inputs at most
+``window`` steps ahead of the newest stamp.
 
 Pure Python, no ROS: the node shells feed it and publish what it releases.
 """
