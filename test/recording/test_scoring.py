@@ -176,8 +176,11 @@ def test_unfinalized_bag_reads_to_last_chunk(tmp_path, known):
         if op == 0x02:
             break
         pos += 9 + length
-    last_start, last_end = chunk_starts[-1]
-    f.write_bytes(data[: last_start + (last_end - last_start) // 2])
+    # cut inside a chunk before the last one: the chunk writer flushes on wall time, so the
+    # last chunk may hold only the closing diagnostics; every earlier chunk holds samples
+    cut_start, cut_end = chunk_starts[len(chunk_starts) // 2]
+    assert cut_end < chunk_starts[-1][1]
+    f.write_bytes(data[: cut_start + (cut_end - cut_start) // 2])
     meta = yaml.safe_load((cut / 'metadata.yaml').read_text())
     for t in meta['rosbag2_bagfile_information']['topics_with_message_count']:
         t['message_count'] = 0  # metadata.yaml as refreshed before the first flush
