@@ -1,6 +1,8 @@
-"""Wall time of the numerical core: one plant step, one 30 s scenario, the full table.
+"""Wall time of the numerical core: one plant step, one 30 s scenario on the Python engine
+(every topic recorded: the reference of the ROS system) and on the jitted closed loop (the
+metrics path of eha sim / sweep / tune), the full table, and a sweep batch.
 
-    source tools/env.sh && python bench/bench_core.py [--no-table] [--repeat N]
+    source tools/env.sh && python bench/bench_core.py [--no-table] [--repeat N] [--sweep N]
 
 The numba kernels (plant RK4, actor-critic network) are loaded from numba's on-disk cache
 (compiled once per source change); their first calls in a process are timed separately, so
@@ -13,6 +15,8 @@ import time
 
 import numpy as np
 from eha_bringup.commands.sim import format_tables, run_table
+from eha_bringup import jit_engine, system
+from eha_bringup.commands import sweep
 from eha_bringup.engine import run_in_process
 from eha_bringup.scenarios import get_scenario
 from eha_controller.actor_critic import _network
@@ -25,6 +29,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--no-table', action='store_true')
     ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--sweep', type=int, default=100,
+                    help='runs per controller of the sweep batch (0: skip)')
     args = ap.parse_args()
     plant = EHAPlant(disturbance=LumpedDisturbance())
     t0 = time.perf_counter()
@@ -40,14 +46,32 @@ def main():
     for _ in range(n):
         plant.step(0.01, 1e-3)
     print(f'plant step (50 RK4 substeps, jit={JIT}): {(time.perf_counter() - t0) / n * 1e6:.1f} us')
+    t0 = time.perf_counter()
+    jit_engine.run('proposed', get_scenario('vfs', 'case2'), duration=0.01)
+    jit_engine.run('proposed', get_scenario('vfs', 'case2'), duration=0.01,
+                   sections=(system.profile_sections('realistic', 0),))
+    print(f'first calls of the jitted closed loop (cache load or compile): '
+          f'{time.perf_counter() - t0:.2f} s')
     for controller in ('proposed', 'bsmcdo', 'dbc'):
-        times = []
-        for _ in range(max(1, args.repeat)):
+        for name, run in (('Python engine', run_in_process), ('jitted loop', jit_engine.run)):
+            for profile in ('ideal', 'realistic'):
+                sections = (system.profile_sections(profile, 0),)
+                times = []
+                for _ in range(max(1, args.repeat)):
+                    t0 = time.perf_counter()
+                    run(controller, get_scenario('vfs', 'case2'), sections=sections)
+                    times.append(time.perf_counter() - t0)
+                print(f'one 30 s scenario ({controller}, vfs, case2, {profile}, {name}): '
+                      f'{min(times):.2f} s = {30.0 / min(times):.0f}x real time '
+                      f'(fastest of {len(times)})')
+    if args.sweep:
+        runs = max(1, args.sweep // 4)
+        for controller in ('proposed', 'bsmcdo', 'dbc'):
             t0 = time.perf_counter()
-            run_in_process(controller, get_scenario('vfs', 'case2'))
-            times.append(time.perf_counter() - t0)
-        print(f'one 30 s scenario ({controller}, vfs, case2): {min(times):.2f} s '
-              f'(fastest of {len(times)})')
+            sweep.sweep([controller], ['vfs', 'ramp'], ['case1', 'case2'], runs, 0,
+                        gains_file='tuned', workers=2)
+            print(f'eha sweep batch, {controller}: {4 * runs} runs x 30 s (realistic, random '
+                  f'draws, Pool of 2): {time.perf_counter() - t0:.1f} s')
     if not args.no_table:
         t0 = time.perf_counter()
         results = run_table(ControllerGains(), None, workers=2)

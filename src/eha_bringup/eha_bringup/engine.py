@@ -60,8 +60,8 @@ def block_values(controller, scenario, gains=None, params=None, duration=None, s
     return values
 
 
-def run_in_process(controller, scenario, gains=None, duration=None, params=None,
-                   sections=()):
+def prepare(controller, scenario, gains=None, duration=None, params=None, sections=()):
+    """(n samples, Ts, {block: values}) of one run, validated (ValueError otherwise)."""
     scenario.validate()
     controller_entry(controller)
     gains = (gains or ControllerGains()).validate()
@@ -74,7 +74,14 @@ def run_in_process(controller, scenario, gains=None, duration=None, params=None,
         duration = scenario.duration
     Ts = scenario.Ts
     n = int(round(duration / Ts))
-    values = block_values(controller, scenario, gains, params, duration, sections)
+    return n, Ts, block_values(controller, scenario, gains, params, duration, sections)
+
+
+def run_in_process(controller, scenario, gains=None, duration=None, params=None,
+                   sections=()):
+    """Every value of every sampled topic of one run (the reference the ROS system is tested
+    against; eha_bringup.jit_engine is the fast path for metrics)."""
+    n, Ts, values = prepare(controller, scenario, gains, duration, params, sections)
     plant = blocks.PLANT.make_core(values['plant'], Ts)
     down = [(b, b.make_core(values[b.name], Ts), tuple(i for i in b.inputs if i.lag == 1))
             for b in blocks.DOWNSTREAM]

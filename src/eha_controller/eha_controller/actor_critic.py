@@ -21,7 +21,7 @@ from collections import namedtuple
 
 import numpy as np
 from eha_plant.dynamics import f3, g3
-from eha_plant.plant import njit
+from eha_plant.jit import jitable, njit
 
 from eha_controller.ntsmc import check_finite
 
@@ -55,10 +55,12 @@ def _network(wa, wc, centres, x0, x1, x2, bb, Ts, beta_a, beta_c):
 _network = njit(cache=True)(_network)
 
 
+@jitable
 def saturate(u, u_max):
     return max(-u_max, min(u_max, u))
 
 
+@jitable
 def input_gain(F, w, p):
     """g3 for a virtual input w = g3 u (sign(u) = sign(w)), floored at 1e-3 g3(0)."""
     return max(g3(F, w, p), 1e-3 * g3(0.0, 0.0, p))
@@ -84,24 +86,31 @@ class ActorCriticInner:
         alpha2, alpha2_dot = float(outer_prev[0]), float(outer_prev[1])
         z, v, F, d = float(z), float(v), float(F), float(sigma2_hat_prev)
         check_finite('force loop', t, z, v, F, d, alpha2, alpha2_dot)
-        g, p = self.gains, self.params
-        e3 = F - alpha2
-        w = -g.k3 * e3 - f3(v, F, p) - d
-        if g.alpha2_feedforward:
-            w += alpha2_dot
+        g = self.gains
         wa = np.ascontiguousarray(self.wa, dtype=float)
         wc = np.ascontiguousarray(self.wc, dtype=float)
         # |w| as np.linalg.norm computes it (BLAS dot, then sqrt)
         wa_norm = math.sqrt(wa.dot(wa))
         wc_norm = math.sqrt(wc.dot(wc))
-        if g.use_actor_critic:
-            centres = self.centres
-            if wa.shape != centres.shape or wc.shape != centres.shape:
-                raise ValueError(f'force loop: {wa.size} actor and {wc.size} critic weights '
-                                 f'for {centres.size} RBF nodes')
-            nn, self.wa, self.wc = _network(
-                wa, wc, centres, z / g.z_scale, v / g.v_scale, e3 / g.e3_scale,
-                g.width * g.width, self.Ts, g.beta_a, g.beta_c)
-            w -= nn
-        u = saturate(w / input_gain(F, w, p), g.u_max)
+        if g.use_actor_critic and (wa.shape != self.centres.shape
+                                   or wc.shape != self.centres.shape):
+            raise ValueError(f'force loop: {wa.size} actor and {wc.size} critic weights '
+                             f'for {self.centres.size} RBF nodes')
+        u, e3, self.wa, self.wc = actor_critic_law(g, self.params, self.Ts, z, v, F, d,
+                                                   alpha2, alpha2_dot, wa, wc, self.centres)
         return InnerOutput(u, e3, wa_norm, wc_norm)
+
+
+@jitable
+def actor_critic_law(g, p, Ts, z, v, F, d, alpha2, alpha2_dot, wa, wc, centres):
+    """(u [V], e3 [N], wa_next, wc_next): eq. (33) with the weights w_k and one Euler step
+    of eq. (32), (34); d = sigma2_hat_{k-1} [N/s]."""
+    e3 = F - alpha2
+    w = -g.k3 * e3 - f3(v, F, p) - d
+    if g.alpha2_feedforward:
+        w += alpha2_dot
+    if g.use_actor_critic:
+        nn, wa, wc = _network(wa, wc, centres, z / g.z_scale, v / g.v_scale, e3 / g.e3_scale,
+                              g.width * g.width, Ts, g.beta_a, g.beta_c)
+        w -= nn
+    return saturate(w / input_gain(F, w, p), g.u_max), e3, wa, wc

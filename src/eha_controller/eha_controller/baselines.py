@@ -17,9 +17,59 @@ BSMCDO, held constant).
 """
 
 from eha_plant.dynamics import f3
+from eha_plant.jit import jitable
 
 from eha_controller.actor_critic import InnerOutput, input_gain, saturate
 from eha_controller.ntsmc import OuterOutput, check_finite, ref_values
+
+
+@jitable
+def dbc_outer(g, p, z, v, F, zd, zd1, zd2, zd3):
+    """DBC position loop: (alpha2 [N], alpha2_dot [N/s], e2 [m/s], e1 [m])."""
+    m, kb, k1, k2 = p.m, p.kb, g.k1, g.gamma1          # k2 = gamma1 (Section 4.1)
+    e1 = z - zd
+    e1d = v - zd1
+    x2d = zd1 - k1 * e1
+    x2d_dot = zd2 - k1 * e1d
+    e2 = v - x2d
+    alpha2 = m * x2d_dot + kb * v - e1 - k2 * e2
+    vdot = (-kb * v + F) / m  # no observer: the model only
+    e1dd = vdot - zd2
+    x2d_ddot = zd3 - k1 * e1dd
+    e2d = vdot - x2d_dot
+    alpha2_dot = m * x2d_ddot + kb * vdot - e1d - k2 * e2d
+    return alpha2, alpha2_dot, e2, e1
+
+
+@jitable
+def dbc_inner(g, p, v, F, alpha2, alpha2_dot, e2):
+    """DBC force loop: (u [V], e3 [N])."""
+    e3 = F - alpha2
+    w = alpha2_dot - f3(v, F, p) - g.k3 * e3 - e2
+    return saturate(w / input_gain(F, w, p), g.u_max), e3
+
+
+@jitable
+def bsmcdo_outer(g, p, z, v, F, d, zd, zd1, zd2, zd3):
+    """BSMCDO position loop with sigma1_hat = d [N]: (alpha2, alpha2_dot, s, e1)."""
+    m, kb, k1, k2, eta = p.m, p.kb, g.k1, g.gamma1, g.eta
+    e1 = z - zd
+    e1d = v - zd1
+    s = m * e1d + eta * e1
+    alpha2 = -k1 * e1d + m * zd2 + kb * v - k2 * s - d
+    vdot = (-kb * v + F + d) / m
+    e1dd = vdot - zd2
+    sdot = m * e1dd + eta * e1d
+    alpha2_dot = -k1 * e1dd + m * zd3 + kb * vdot - k2 * sdot
+    return alpha2, alpha2_dot, s, e1
+
+
+@jitable
+def bsmcdo_inner(g, p, v, F, d, alpha2, alpha2_dot, s):
+    """BSMCDO force loop with sigma2_hat = d [N/s]: (u [V], e3 [N])."""
+    e3 = F - alpha2
+    w = -f3(v, F, p) + alpha2_dot - d - g.k3 * e3 - s
+    return saturate(w / input_gain(F, w, p), g.u_max), e3
 
 
 class _Base:
@@ -37,20 +87,7 @@ class DBCOuter(_Base):
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F = float(z), float(v), float(F)
         check_finite('DBC position loop', t, z, v, F, float(sigma1_hat_prev), zd, zd1, zd2, zd3)
-        g, p = self.gains, self.params
-        m, kb, k1, k2 = p.m, p.kb, g.k1, g.k2
-        e1 = z - zd
-        e1d = v - zd1
-        x2d = zd1 - k1 * e1
-        x2d_dot = zd2 - k1 * e1d
-        e2 = v - x2d
-        alpha2 = m * x2d_dot + kb * v - e1 - k2 * e2
-        vdot = (-kb * v + F) / m  # no observer: the model only
-        e1dd = vdot - zd2
-        x2d_ddot = zd3 - k1 * e1dd
-        e2d = vdot - x2d_dot
-        alpha2_dot = m * x2d_ddot + kb * vdot - e1d - k2 * e2d
-        return OuterOutput(alpha2, alpha2_dot, e2, e1)
+        return OuterOutput(*dbc_outer(self.gains, self.params, z, v, F, zd, zd1, zd2, zd3))
 
 
 class DBCInner(_Base):
@@ -58,10 +95,8 @@ class DBCInner(_Base):
         alpha2, alpha2_dot, e2 = (float(x) for x in outer_prev[:3])
         z, v, F = float(z), float(v), float(F)
         check_finite('DBC force loop', t, z, v, F, float(sigma2_hat_prev), alpha2, alpha2_dot, e2)
-        g, p = self.gains, self.params
-        e3 = F - alpha2
-        w = alpha2_dot - f3(v, F, p) - g.k3 * e3 - e2
-        return InnerOutput(saturate(w / input_gain(F, w, p), g.u_max), e3, 0.0, 0.0)
+        u, e3 = dbc_inner(self.gains, self.params, v, F, alpha2, alpha2_dot, e2)
+        return InnerOutput(u, e3, 0.0, 0.0)
 
 
 class BSMCDOOuter(_Base):
@@ -69,17 +104,8 @@ class BSMCDOOuter(_Base):
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
         check_finite('BSMCDO position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
-        g, p = self.gains, self.params
-        m, kb, k1, k2, eta = p.m, p.kb, g.k1, g.k2, g.eta
-        e1 = z - zd
-        e1d = v - zd1
-        s = m * e1d + eta * e1
-        alpha2 = -k1 * e1d + m * zd2 + kb * v - k2 * s - d
-        vdot = (-kb * v + F + d) / m
-        e1dd = vdot - zd2
-        sdot = m * e1dd + eta * e1d
-        alpha2_dot = -k1 * e1dd + m * zd3 + kb * vdot - k2 * sdot
-        return OuterOutput(alpha2, alpha2_dot, s, e1)
+        return OuterOutput(*bsmcdo_outer(self.gains, self.params, z, v, F, d,
+                                         zd, zd1, zd2, zd3))
 
 
 class BSMCDOInner(_Base):
@@ -87,7 +113,5 @@ class BSMCDOInner(_Base):
         alpha2, alpha2_dot, s = (float(x) for x in outer_prev[:3])
         z, v, F, d = float(z), float(v), float(F), float(sigma2_hat_prev)
         check_finite('BSMCDO force loop', t, z, v, F, d, alpha2, alpha2_dot, s)
-        g, p = self.gains, self.params
-        e3 = F - alpha2
-        w = -f3(v, F, p) + alpha2_dot - d - g.k3 * e3 - s
-        return InnerOutput(saturate(w / input_gain(F, w, p), g.u_max), e3, 0.0, 0.0)
+        u, e3 = bsmcdo_inner(self.gains, self.params, v, F, d, alpha2, alpha2_dot, s)
+        return InnerOutput(u, e3, 0.0, 0.0)

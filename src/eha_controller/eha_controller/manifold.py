@@ -11,6 +11,29 @@ in phi' at e1 = 0, so the switch here depends on |e1| only (documented in paper-
 """
 
 from eha_plant.dynamics import sign
+from eha_plant.jit import jitable
+
+
+@jitable
+def remark3_coefficients(eta_s, nu):
+    """(k1s, k2s) of Remark 3."""
+    return (2.0 - nu) * eta_s ** (nu - 1.0), (nu - 1.0) * eta_s ** (nu - 2.0)
+
+
+@jitable
+def manifold_phi(e1, eta, lam, eta_s, k1s, k2s):
+    """(phi, phi', phi'') of eq. (11) / Remark 3 at e1 [m]."""
+    a = abs(e1)
+    sg = sign(e1)
+    if a > eta_s:
+        p = eta * a ** lam * sg
+        dp = eta * lam * a ** (lam - 1.0)
+        ddp = eta * lam * (lam - 1.0) * a ** (lam - 2.0) * sg
+    else:
+        p = eta * (k1s * e1 + k2s * e1 * a)
+        dp = eta * (k1s + 2.0 * k2s * a)
+        ddp = eta * 2.0 * k2s * sg
+    return p, dp, ddp
 
 
 class SlidingManifold:
@@ -22,20 +45,8 @@ class SlidingManifold:
         self.lam = float(lam)
         self.eta_s = float(eta_s)
         self.nu = float(nu)
-        self.k1s = (2.0 - self.nu) * self.eta_s ** (self.nu - 1.0)
-        self.k2s = (self.nu - 1.0) * self.eta_s ** (self.nu - 2.0)
+        self.k1s, self.k2s = remark3_coefficients(self.eta_s, self.nu)
 
     def phi(self, e1):
         """(phi, phi', phi'') at e1."""
-        a = abs(e1)
-        sg = sign(e1)
-        eta, lam = self.eta, self.lam
-        if a > self.eta_s:
-            p = eta * a ** lam * sg
-            dp = eta * lam * a ** (lam - 1.0)
-            ddp = eta * lam * (lam - 1.0) * a ** (lam - 2.0) * sg
-        else:
-            p = eta * (self.k1s * e1 + self.k2s * e1 * a)
-            dp = eta * (self.k1s + 2.0 * self.k2s * a)
-            ddp = eta * 2.0 * self.k2s * sg
-        return p, dp, ddp
+        return manifold_phi(e1, self.eta, self.lam, self.eta_s, self.k1s, self.k2s)

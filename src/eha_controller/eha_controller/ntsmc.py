@@ -13,13 +13,15 @@ import math
 from collections import namedtuple
 
 from eha_plant.dynamics import sign
+from eha_plant.jit import jitable
 
-from eha_controller.manifold import SlidingManifold
+from eha_controller.manifold import SlidingManifold, manifold_phi
 
 OuterOutput = namedtuple('OuterOutput', 'alpha2 alpha2_dot s e1')
 ZERO_OUTER = OuterOutput(0.0, 0.0, 0.0, 0.0)
 
 
+@jitable
 def sig(x, a):
     """sig(x)^a = |x|^a sign(x)."""
     return abs(x) ** a * sign(x)
@@ -65,18 +67,26 @@ class NTSMCOuter:
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
         check_finite('position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
-        g, p = self.gains, self.params
-        m, kb = p.m, p.kb
-        e1 = z - zd
-        e1d = v - zd1
-        phi, dphi, ddphi = self.manifold.phi(e1)
-        s = m * e1d + phi
-        alpha2 = (kb * v - d + m * zd2 - dphi * e1d - g.gamma1 * s
-                  - g.gamma2 * sig(s, g.theta) - g.k1 * sign(s))
-        vdot = (-kb * v + F + d) / m
-        e1dd = vdot - zd2
-        sdot = m * e1dd + dphi * e1d
-        pw = g.theta * max(abs(s), g.s_floor) ** (g.theta - 1.0)
-        alpha2_dot = (kb * vdot + m * zd3 - ddphi * e1d * e1d - dphi * e1dd
-                      - g.gamma1 * sdot - g.gamma2 * pw * sdot)
-        return OuterOutput(alpha2, alpha2_dot, s, e1)
+        mf = self.manifold
+        return OuterOutput(*ntsmc_law(self.gains, self.params, mf.k1s, mf.k2s,
+                                      z, v, F, d, zd, zd1, zd2, zd3))
+
+
+@jitable
+def ntsmc_law(g, p, k1s, k2s, z, v, F, d, zd, zd1, zd2, zd3):
+    """(alpha2 [N], alpha2_dot [N/s], s [N], e1 [m]) of eq. (15) from the measured state, the
+    reference and sigma1_hat_{k-1} = d [N]; k1s, k2s of Remark 3 (manifold.py)."""
+    m, kb = p.m, p.kb
+    e1 = z - zd
+    e1d = v - zd1
+    phi, dphi, ddphi = manifold_phi(e1, g.eta, g.lam, g.eta_s, k1s, k2s)
+    s = m * e1d + phi
+    alpha2 = (kb * v - d + m * zd2 - dphi * e1d - g.gamma1 * s
+              - g.gamma2 * sig(s, g.theta) - g.k1 * sign(s))
+    vdot = (-kb * v + F + d) / m
+    e1dd = vdot - zd2
+    sdot = m * e1dd + dphi * e1d
+    pw = g.theta * max(abs(s), g.s_floor) ** (g.theta - 1.0)
+    alpha2_dot = (kb * vdot + m * zd3 - ddphi * e1d * e1d - dphi * e1dd
+                  - g.gamma1 * sdot - g.gamma2 * pw * sdot)
+    return alpha2, alpha2_dot, s, e1

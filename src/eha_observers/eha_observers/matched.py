@@ -15,6 +15,7 @@ state-dependent term back through the control: with it BSMCDO diverges (paper-ma
 """
 
 from eha_plant.dynamics import f3, g3
+from eha_plant.jit import jitable
 
 from eha_observers.zoh_observer import ZOHObserver
 
@@ -30,6 +31,11 @@ class MatchedObserver(ZOHObserver):
 
     def drive(self, prev, now, u_prev):
         (vp, Fp), (v, F) = prev, now
-        k, p = self.kappa, self.params
-        return -k * (f3(0.5 * (vp + v), 0.5 * (Fp + F), p) + g3(Fp, u_prev, p) * u_prev
-                     + k * Fp)
+        return matched_drive(self.kappa, self.params, vp, Fp, v, F, u_prev)
+
+
+@jitable
+def matched_drive(k, p, vp, Fp, v, F, u_prev):
+    """w_{k-1} of eq. (20) [N/s^2] (kappa2 = k; f3 at the trapezoid average)."""
+    return -k * (f3(0.5 * (vp + v), 0.5 * (Fp + F), p) + g3(Fp, u_prev, p) * u_prev
+                 + k * Fp)

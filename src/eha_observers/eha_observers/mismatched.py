@@ -8,6 +8,7 @@ measurements (v, F) and the position loop's s_{k-1}.
 """
 
 from eha_plant.dynamics import f2
+from eha_plant.jit import jitable
 
 from eha_observers.zoh_observer import ZOHObserver
 
@@ -22,5 +23,10 @@ class MismatchedObserver(ZOHObserver):
 
     def drive(self, prev, now, s_prev):
         vp, Fp = prev
-        k = self.kappa
-        return -k * (f2(vp, self.params) + Fp + k * self.params.m * vp) + s_prev
+        return mismatched_drive(self.kappa, self.params, vp, Fp, s_prev)
+
+
+@jitable
+def mismatched_drive(k, p, vp, Fp, s_prev):
+    """w_{k-1} of eq. (13) [N/s] (kappa1 = k, s_prev = s_{k-1} [N])."""
+    return -k * (f2(vp, p) + Fp + k * p.m * vp) + s_prev

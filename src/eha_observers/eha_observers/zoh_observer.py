@@ -16,6 +16,8 @@ estimate is the disturbance seen through a low-pass at kappa [1/s].
 
 import math
 
+from eha_plant.jit import jitable
+
 
 class ZOHObserver:
     """Subclasses define ``measured(v, F)`` (x) and ``drive(prev, now, u_prev)`` (w)."""
@@ -57,10 +59,11 @@ class ZOHObserver:
         if self.chi is None:
             chi = -self.kappa * x
         else:
-            chi = self._a * self.chi + self._b * self.drive(self._prev, (v, F), input_prev)
+            chi = zoh_chi(self._a, self._b, self.chi,
+                          self.drive(self._prev, (v, F), input_prev))
         self.chi = chi
         self._prev = (v, F)
-        self.estimate = chi + self.kappa * x
+        self.estimate = zoh_estimate(chi, self.kappa, x)
         return self.estimate
 
     def measured(self, v, F):
@@ -68,3 +71,15 @@ class ZOHObserver:
 
     def drive(self, prev, now, input_prev):
         raise NotImplementedError
+
+
+@jitable
+def zoh_chi(a, b, chi, w):
+    """chi_k = a chi_{k-1} + b w_{k-1} (a = exp(-kappa Ts), b = (1 - a) / kappa)."""
+    return a * chi + b * w
+
+
+@jitable
+def zoh_estimate(chi, kappa, x):
+    """sigma_hat_k = chi_k + kappa x_k."""
+    return chi + kappa * x

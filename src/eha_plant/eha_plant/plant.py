@@ -6,31 +6,12 @@ arithmetic either way (up to the compiler's floating-point contraction).
 """
 
 import math
-import os
 from collections import namedtuple
 
 from eha_plant import dynamics
 from eha_plant.disturbance import NO_DISTURBANCE, LumpedDisturbance
+from eha_plant.jit import JIT, njit  # noqa: F401 - JIT, njit: re-exported
 from eha_plant.parameters import PlantParameters
-
-
-def _identity(*args, **kwargs):
-    if args and callable(args[0]) and len(args) == 1 and not kwargs:
-        return args[0]
-    return lambda f: f
-
-
-if os.environ.get('EHA_NO_JIT') == '1':
-    njit = _identity
-    JIT = False
-else:
-    try:
-        from numba import njit
-        JIT = True
-    except ImportError:  # pragma: no cover - numba is pinned in requirements.lock
-        njit = _identity
-        JIT = False
-
 
 Truth = namedtuple('Truth', 'sigma1 sigma2 cf p_l')
 

@@ -29,6 +29,8 @@ import math
 
 import numpy as np
 
+from eha_plant.jit import jitable
+
 
 def expm(a):
     """Matrix exponential (scaling and squaring of a Taylor series: small matrices only)."""
@@ -73,6 +75,20 @@ def valve_matrices(order, bandwidth, damping, ts):
     return ad, bd, cm, dm
 
 
+@jitable
+def measured_force(f, A, Ps, p_sensors, pn, pq, n1, n2):
+    """F = A P_L from the pressure sensors (``p_sensors`` 2: chambers P1 = (Ps + P_L)/2 with
+    noise n1 and P2 = (Ps - P_L)/2 with n2; 1: one P_L sensor with n1; 0: the true F)."""
+    if p_sensors == 2:
+        p_l = f / A
+        p1 = pressure_sample(0.5 * (Ps + p_l), pn, n1, pq)
+        p2 = pressure_sample(0.5 * (Ps - p_l), pn, n2, pq)
+        return A * (p1 - p2)
+    if p_sensors == 1:
+        return A * pressure_sample(f / A, pn, n1, pq)
+    return f
+
+
 class ValveGain:
     def __init__(self, gain):
         self.gain = float(gain)
@@ -89,16 +105,58 @@ class ServoValve:
         self.x = np.zeros(len(self.ad))
 
     def __call__(self, t, u):
-        mean = float(self.cm @ self.x + self.dm * u)
-        self.x = self.ad @ self.x + self.bd * u
+        mean, self.x = valve_step(self.ad, self.bd, self.cm, self.dm, self.x, u)
         return mean
 
     def state(self):
         return float(self.x[0])
 
 
-def _quantise(x, q):
+@jitable
+def valve_step(ad, bd, cm, dm, x, u):
+    """(mean spool position over the step, spool state at t_k+1) with u held:
+    mean = Cm x + Dm u, x_k+1 = Ad x + Bd u, the products summed in index order (the Python
+    stage and the jitted loop agree bit for bit)."""
+    n = x.shape[0]
+    acc = 0.0
+    for i in range(n):
+        acc += cm[i] * x[i]
+    mean = acc + dm * u
+    x_next = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += ad[i, j] * x[j]
+        x_next[i] = acc + bd[i] * u
+    return mean, x_next
+
+
+@jitable
+def quantise(x, q):
+    """x rounded to the nearest multiple of q (q = 0: unchanged)."""
     return q * math.floor(x / q + 0.5) if q > 0.0 else x
+
+
+@jitable
+def encoder(z, zn, noise, zq):
+    """Measured position: z plus zn * noise (a standard normal drawn only when zn > 0),
+    quantised to zq."""
+    return quantise(z + zn * noise if zn > 0.0 else z, zq)
+
+
+@jitable
+def velocity_from_position(zm, z_prev, has_prev, v_f, va, ts):
+    """Low-passed (pole va) backward difference of the measured position: the new v_f."""
+    raw = (zm - z_prev) / ts if has_prev else 0.0
+    return va * v_f + (1.0 - va) * raw
+
+
+@jitable
+def pressure_sample(p, pn, noise, pq):
+    """One pressure reading: p plus pn * noise (drawn only when pn > 0), quantised to pq."""
+    if pn > 0.0:
+        p = p + pn * noise
+    return quantise(p, pq)
 
 
 class Sensors:
@@ -120,27 +178,25 @@ class Sensors:
         self.z_prev = None
         self.v_f = 0.0
 
-    def _pressure(self, p):
-        if self.pn > 0.0:
-            p = p + self.pn * self.rng.standard_normal()
-        return _quantise(p, self.pq)
+    def draws(self):
+        """Standard normals drawn per sample, in order (z noise, then the pressures)."""
+        return int(self.zn > 0.0) + (self.p_sensors if self.pn > 0.0 else 0)
 
     def __call__(self, t, x):
         z, v, f = x
-        zm = z + self.zn * self.rng.standard_normal() if self.zn > 0.0 else z
-        zm = _quantise(zm, self.zq)
+        zm = encoder(z, self.zn, self.rng.standard_normal() if self.zn > 0.0 else 0.0,
+                     self.zq)
         if self.v_from_z:
-            raw = 0.0 if self.z_prev is None else (zm - self.z_prev) / self.ts
+            self.v_f = velocity_from_position(zm, self.z_prev or 0.0, self.z_prev is not None,
+                                              self.v_f, self.va, self.ts)
             self.z_prev = zm
-            self.v_f = self.va * self.v_f + (1.0 - self.va) * raw
             v = self.v_f
-        if self.p_sensors == 2:
-            p_l = f / self.A
-            p1 = self._pressure(0.5 * (self.Ps + p_l))
-            p2 = self._pressure(0.5 * (self.Ps - p_l))
-            f = self.A * (p1 - p2)
-        elif self.p_sensors == 1:
-            f = self.A * self._pressure(f / self.A)
+        n1 = n2 = 0.0
+        if self.pn > 0.0 and self.p_sensors >= 1:
+            n1 = self.rng.standard_normal()
+            if self.p_sensors == 2:
+                n2 = self.rng.standard_normal()
+        f = measured_force(f, self.A, self.Ps, self.p_sensors, self.pn, self.pq, n1, n2)
         return (zm, v, f)
 
 

@@ -79,14 +79,13 @@ def _gains(pairs):
 
 
 def _run_one(job):
-    from eha_bringup.engine import run_in_process
+    from eha_bringup.jit_engine import run
     from eha_bringup.scenarios import get_scenario
     controller, trajectory, case, gains, duration, *rest = job
     sections = (rest[0],) if rest and rest[0] else ()
     if callable(gains):
         gains = gains(controller)
-    result = run_in_process(controller, get_scenario(trajectory, case), gains, duration,
-                            sections=sections)
+    result = run(controller, get_scenario(trajectory, case), gains, duration, sections=sections)
     return job[:3], result.metrics()
 
 

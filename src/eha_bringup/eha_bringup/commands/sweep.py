@@ -49,15 +49,15 @@ def add_arguments(p):
 def _one(job):
     controller, traj, case, i, seed, profile, duration, gains_file = job
     from eha_bringup import gainsets, system
-    from eha_bringup.engine import run_in_process
+    from eha_bringup.jit_engine import run
     from eha_bringup.scenarios import get_scenario
     s = run_seed(seed, i)
     sections = (system.profile_sections(profile, s, random_mismatch=True),)
     gains = gainsets.load(gains_file, controller)
     try:
         with np.errstate(all='ignore'):
-            m = run_in_process(controller, get_scenario(traj, case), gains, duration,
-                               sections=sections).metrics()['full']
+            m = run(controller, get_scenario(traj, case), gains, duration,
+                    sections=sections).metrics()['full']
     except (ValueError, FloatingPointError):
         m = {k: math.inf for k in METRICS}
     return (controller, traj, case, i), {'seed': s, **{k: float(m[k]) for k in METRICS}}
