@@ -46,6 +46,15 @@ def test_compare_report_from_bags(tmp_path):
     assert len(figs) == 8 and 'ramp_case2_error.png' in figs
     for name in figs:
         assert f'figures/{name}' in md
+    # next to the paper's Table 3: ours from the bags, the improvement computed as the paper's
+    side = md.split("## Next to the paper's Tables 2-3")[1].split('## Per run')[0]
+    assert '| case2 | vfs | paper (as printed) | 0.1595 | 0.0857 | 0.0442 | -72.3 % ' in side
+    ours = {s_['controller']: s_['tracking']['full']['erms'] for s_ in scores
+            if s_['trajectory'] == 'vfs'}
+    imp = 100 * (ours['proposed'] - ours['dbc']) / ours['dbc']
+    assert f'| case2 | vfs | this report | {ours["dbc"]:.4f} | {ours["bsmcdo"]:.4f} | ' \
+        f'{ours["proposed"]:.4f} | {imp:+.1f} % |' in side
+    assert '| case1 | vfs | this report | - | - | - |' in side
 
 
 def test_summary_lines_direct(tmp_path):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from eha_analysis import scoring
+from eha_analysis import paper_tables, scoring
 
 
 def summary_lines(scores, window='from_1s'):
@@ -73,6 +73,12 @@ def write_report(runs, out_dir, *, failures=(), title='EHA controller comparison
         md.append(scoring.markdown(scores, 'full').split('### per run')[0].rstrip())
         md.append('')
         md.append(scoring.markdown(scores, 'from_1s').split('### per run')[0].rstrip())
+        ours = {(sc['controller'], sc['trajectory'], sc['case']): sc['tracking']['full']
+                for sc in scores if sc['tracking'] and 'full' in sc['tracking']}
+        if any((c, t, k) in ours for (k, t) in paper_tables.TABLES
+               for c in paper_tables.CONTROLLERS):
+            md += ['', "## Next to the paper's Tables 2-3 (eRMS, mm, full run)", '',
+                   paper_tables.side_by_side({'this report': ours}, 'erms').rstrip()]
         md += ['', '## Per run', '']
         md.append(scoring.markdown(scores, 'full').split('### per run\n')[1].rstrip())
         md += ['', '## Figures', '']

@@ -5,6 +5,9 @@ eha sim --controller proposed --trajectory vfs --case case1 [--duration S] [--js
 eha sim --table    all controllers x trajectories x cases, markdown like the paper's Tables 2-3
 eha sim ... --profile realistic [--seed S]   sensing, servo valve and model mismatch
 eha sim ... --gains NAME|FILE                a gain set (paper, tuned) or gain file
+eha sim --vs-paper   the paper's Tables 2-3 next to ours for the sets ideal (Section 4.1
+                     gains), paper (if shipped), tuned, and realistic + tuned, with the
+                     relative improvements computed as the paper does (docs/comparison.md)
 """
 
 import json
@@ -25,6 +28,9 @@ def add_arguments(parser):
     parser.add_argument('--table', action='store_true',
                         help='run every controller x trajectory x case and print tables')
     parser.add_argument('--workers', type=int, default=2, help='processes for --table')
+    parser.add_argument('--vs-paper', action='store_true',
+                        help="the paper's Tables 2-3 next to ours for every shipped gain set "
+                             'and profile (case1, case2; eRMS, ea, emax)')
     add_profile_arguments(parser)
 
 
@@ -132,8 +138,50 @@ def run_table(gains, duration, workers=2, sections=None):
     return dict(out)
 
 
+def paper_sets(seed=0):
+    """[(name, gains file or None, profile)] of ``--vs-paper``: the shipped gain sets."""
+    from eha_bringup import gainsets
+    sets = [('ideal, Section 4.1 gains', None, 'ideal')]
+    for name in ('paper', 'tuned'):
+        if gainsets.path_of(name).is_file():
+            sets.append((f'ideal, {name} gains', name, 'ideal'))
+    if gainsets.path_of('tuned').is_file():
+        sets.append(('realistic, tuned gains', 'tuned', 'realistic'))
+    return sets
+
+
+def vs_paper(duration, workers, seed=0):
+    """Markdown of the paper's Tables 2-3 next to ours (eha_analysis.paper_tables)."""
+    from eha_analysis import paper_tables
+    sets = {}
+    for name, gains_file, profile in paper_sets(seed):
+        jobs = [(c, t, k, GainsOf(gains_file), duration, profile_sections(profile, seed))
+                for (k, t) in paper_tables.TABLES for c in paper_tables.CONTROLLERS]
+        if workers > 1:
+            with Pool(workers) as pool:
+                out = pool.map(_run_one, jobs)
+        else:
+            out = [_run_one(j) for j in jobs]
+        sets[name] = {key: m['full'] for key, m in out}
+    text = []
+    for metric, label in (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax')):
+        text += [f'### {label} (mm, 0 to the end; improvements: (proposed - baseline) / '
+                 'baseline)', '', paper_tables.side_by_side(sets, metric)]
+    return '\n'.join(text), sets
+
+
 def run(args):
     duration = _duration(args.duration)
+    if args.workers < 1:
+        raise UsageError('--workers must be >= 1')
+    if args.vs_paper:
+        text, sets = vs_paper(duration, args.workers, args.seed)
+        if args.json:
+            print(json.dumps({name: {'|'.join(k): v for k, v in r.items()}
+                              for name, r in sets.items()}, indent=1))
+        else:
+            print(text)
+        return 0
     if args.gains is None:
         gains = _gains(args.set)
     else:
@@ -141,8 +189,6 @@ def run(args):
         for c in registry.controller_names():
             gains(c)            # refuse a bad file before running anything
     sections = profile_sections(args.profile, args.seed)
-    if args.workers < 1:
-        raise UsageError('--workers must be >= 1')
     if args.table:
         results = run_table(gains, duration, args.workers, sections)
         if args.json:
