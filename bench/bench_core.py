@@ -14,15 +14,16 @@ import argparse
 import time
 
 import numpy as np
-from eha_bringup.commands.sim import format_tables, run_table
-from eha_bringup import jit_engine, system
 from eha_bringup.commands import sweep
+from eha_bringup.commands.sim import format_tables, run_table
 from eha_bringup.engine import run_in_process
 from eha_bringup.scenarios import get_scenario
 from eha_controller.actor_critic import _network
 from eha_controller.gains import ControllerGains
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.plant import JIT, EHAPlant
+
+from eha_bringup import jit_engine, system
 
 
 def main():
