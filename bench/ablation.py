@@ -8,11 +8,19 @@ with/without the actor-critic term, the alpha2 feed-forward, and each disturbanc
 
 ``--profile realistic``: sensing, servo valve and the set model mismatch; ``--mismatch-only``:
 the realistic profile's nominal-model mismatch alone (ideal sensing and valve).
+
+``--ac-laws``: the update laws of the actor-critic instead (docs/paper-mapping.md section 10):
+AC off, ``ac_law`` printed and tracking (each ``--beta-e3``) at each ``--e3-scale``, and the
+reference without model error (printed law, nominal model = plant, valve gain 1), each run
+with every ``--seeds`` noise seed; prints the mean over the seeds and the spread (max - min).
+
+    python bench/ablation.py --ac-laws --profile realistic --gains tuned --seeds 0 1 2
 """
 
 import argparse
 from multiprocessing import Pool
 
+import numpy as np
 from eha_bringup.engine import run_in_process
 from eha_bringup.scenarios import get_scenario
 
@@ -29,11 +37,60 @@ VARIANTS = [
 RUNS = [(t, c) for c in ('case1', 'case2') for t in ('vfs', 'ramp')]
 
 
-def _sections(profile, seed, mismatch_only):
-    s = system.profile_sections(profile, seed)
+#: nominal model = plant: the reference without model error of --ac-laws
+NO_MODEL_ERROR = {name: 1.0 for name in system.MISMATCH}
+
+
+def _sections(profile, seed, mismatch_only, mismatch=None):
+    s = system.profile_sections(profile, seed, mismatch=mismatch)
     if mismatch_only and s:
         s['plant'] = {'seed': seed}
+    elif mismatch is not None and s:
+        s['plant'] = {**s['plant'], 'realism.valve_gain': 1.0}
     return (s,) if s else ()
+
+
+def ac_variants(e3_scales, beta_e3s):
+    """(label, gain changes, mismatch override) of the --ac-laws study."""
+    out = [('AC off', dict(use_actor_critic=False), None),
+           ('no model error, AC printed', {}, NO_MODEL_ERROR)]
+    for sc in e3_scales:
+        out.append((f'AC printed, e3_scale {sc:g}', dict(e3_scale=sc), None))
+        out += [(f'AC tracking beta_e3 {b:g}, e3_scale {sc:g}',
+                 dict(ac_law='tracking', beta_e3=b, e3_scale=sc), None) for b in beta_e3s]
+    return out
+
+
+def _ac_job(args):
+    label, changes, mismatch, traj, case, duration, profile, seed, mismatch_only, gains = args
+    g = gainsets.load(gains, 'proposed').replace(**changes)
+    r = run_in_process('proposed', get_scenario(traj, case), g, duration,
+                       sections=_sections(profile, seed, mismatch_only, mismatch))
+    return (label, traj, case, seed, r.metrics()['full'], float(np.max(r.wa_norm)),
+            float(r.wa_norm[-1]))
+
+
+def ac_study(args):
+    variants = ac_variants(args.e3_scale, args.beta_e3)
+    jobs = [(lab, ch, mm, t, c, args.duration, args.profile, seed, args.mismatch_only,
+             args.gains) for lab, ch, mm in variants for t, c in RUNS for seed in args.seeds]
+    with Pool(args.workers) as pool:
+        out = pool.map(_ac_job, jobs)
+    print(f'profile {args.profile}{" (mismatch only)" if args.mismatch_only else ""}, '
+          f'gains {args.gains or "default"}, seeds {args.seeds}, mm; spread = max - min '
+          'over the seeds')
+    print()
+    print('| variant | run | eRMS | spread | ea | emax | max abs(wa) | final abs(wa) |')
+    print('|---|---|---|---|---|---|---|---|')
+    rows = {}
+    for label, traj, case, _seed, m, wmax, wend in out:
+        rows.setdefault((label, traj, case), []).append((m, wmax, wend))
+    for (label, traj, case), rs in rows.items():
+        erms = [m['erms'] for m, _, _ in rs]
+        print(f'| {label} | {traj} {case} | {np.mean(erms):.5f} | '
+              f'{max(erms) - min(erms):.5f} | {np.mean([m["ea"] for m, _, _ in rs]):.5f} | '
+              f'{np.mean([m["emax"] for m, _, _ in rs]):.5f} | '
+              f'{max(w for _, w, _ in rs):.4g} | {max(w for _, _, w in rs):.4g} |')
 
 
 def _job(args):
@@ -53,7 +110,13 @@ def main():
     ap.add_argument('--mismatch-only', action='store_true')
     ap.add_argument('--gains', default=None)
     ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--ac-laws', action='store_true', help='the actor-critic law study')
+    ap.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2])
+    ap.add_argument('--beta-e3', type=float, nargs='+', default=[1e2, 1e3, 1e4, 1e5])
+    ap.add_argument('--e3-scale', type=float, nargs='+', default=[10.0, 100.0])
     args = ap.parse_args()
+    if args.ac_laws:
+        return ac_study(args)
     jobs = [(lab, ch, t, c, args.duration, args.profile, args.seed, args.mismatch_only,
              args.gains) for lab, ch in VARIANTS for t, c in RUNS]
     with Pool(args.workers) as pool:

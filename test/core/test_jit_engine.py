@@ -68,3 +68,13 @@ def test_divergence_raises_like_the_engine():
         run_in_process('bsmcdo', sc, None, 1.0, sections=sections)
     with pytest.raises(FloatingPointError, match='diverged at step 92 '):
         jit_engine.run('bsmcdo', sc, None, 1.0, sections=sections)
+
+
+def test_the_tracking_actor_law_and_no_actor_critic():
+    sections = (system.profile_sections('realistic', 2),)
+    base = gainsets.load('tuned', 'proposed')
+    for g in (base.replace(ac_law='tracking', beta_e3=1e4, e3_scale=100.0),
+              base.replace(use_actor_critic=False, alpha2_feedforward=True)):
+        a, b = _both('proposed', 'vfs', 'case1', g, 0.5, sections)
+        for name in OUTPUTS:
+            assert np.array_equal(a.data[name], b.data[name]), (g, name)

@@ -35,5 +35,7 @@ force_loop:
       v_scale: 0.05
       e3_scale: 10.0
       use_actor_critic: true
+      ac_law: printed
+      beta_e3: 1.0
       alpha2_feedforward: false
       u_max: 10.0

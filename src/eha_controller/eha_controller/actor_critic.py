@@ -4,8 +4,24 @@ eq. (31)-(34), with the 1/g3 fix of eq. (33) (paper-notes section 3).
     h_i   = exp(-|x_in - mu_i|^2 / b^2),  x_in = [z/z_scale, v/v_scale, e3/e3_scale],
             mu_i = c_i (1, 1, 1), c_i evenly spaced in [centre_min, centre_max]
     wc'   = -beta_c h h^T wc                                  (32)
-    wa'   = -h h^T (beta_a (wa - wc) + beta_c wc)              (34)
+    wa'   = -h h^T (beta_a (wa - wc) + beta_c wc)              (34)          ac_law 'printed'
+    wa'   = -h h^T (beta_a (wa - wc) + beta_c wc) + (beta_e3/2) h e3       ac_law 'tracking'
     u     = (1/g3) (-k3 e3 - f3 - sigma2_hat - 1/2 wa^T h [+ alpha2_dot])   (33, fixed)
+
+ac_law 'tracking' (an option; 'printed' is the default and unchanged). Reason: nothing in
+(32), (34) depends on the tracking error, so the weights only decay along h and the network
+learns nothing (docs/paper-mapping.md section 10). In the proof, V (40) holds
+1/2 e3^2 + 1/2 wa~^T wa~, and e3 e3' carries the cross term -1/2 e3 wa~^T h of the NN term of
+(33) (with the 1/g3 fix); (41)-(42) bound it by Young's inequality. The one added term
++(1/2) h e3 in wa' cancels it exactly instead (beta_e3 = 1; beta_e3 is its learning rate): the
+certainty-equivalence gradient law of adaptive NN control. The printed terms of (34) stay and
+act as a leak along h that keeps the weights bounded. Measured (docs/paper-mapping.md section
+10): it does not reduce the error under model mismatch beyond the noise at any rate tried. The
+e3 term goes into the actor, not the critic: with (32), (34) the actor's rest point along h is
+h^T wa = (1 - beta_c/beta_a) h^T wc (-3.2 h^T wc at the paper's gains), so a critic that
+learned e3 would push the actor the wrong way. The HJB residual of (36) was not used for the
+critic: with the unit weights of the cost (22) in SI units, the optimal virtual-input gain is
+1 1/s (e3' = w: J_e3 = 2 e3), so a critic that fits it would undo k3 = 25 1/s.
 
 Discretisation: the weights are integrated with explicit Euler at Ts. At step k the control
 uses the weights w_k; then w_{k+1} = w_k + Ts * w'(h_k, w_k). wa_norm and wc_norm report the
@@ -27,10 +43,15 @@ from eha_controller.ntsmc import check_finite
 
 InnerOutput = namedtuple('InnerOutput', 'u e3 wa_norm wc_norm')
 
+#: kernel code of each ac_law (gains.AC_LAWS)
+AC_LAW_CODES = {'printed': 0, 'tracking': 1}
 
-def _network(wa, wc, centres, x0, x1, x2, bb, Ts, beta_a, beta_c):
+
+def _network(wa, wc, centres, x0, x1, x2, bb, Ts, beta_a, beta_c, law=0, beta_e3=0.0,
+             e3=0.0):
     """(1/2 wa^T h, wa_next, wc_next): the NN term at x_in = (x0, x1, x2), eq. (29), (33),
-    and one Euler step of eq. (32) and (34)."""
+    and one Euler step of eq. (32) and (34); law 1 (ac_law 'tracking') adds (beta_e3/2) h e3
+    to eq. (34), e3 the force error [N]. law 0 runs the printed laws' arithmetic as before."""
     n = wa.shape[0]
     h = np.empty(n)
     nn = 0.0
@@ -48,7 +69,10 @@ def _network(wa, wc, centres, x0, x1, x2, bb, Ts, beta_a, beta_c):
     wc_next = np.empty(n)
     for i in range(n):
         wc_next[i] = wc[i] + Ts * (-beta_c * h[i] * hwc)                # eq. (32)
-        wa_next[i] = wa[i] + Ts * (-h[i] * mix)                         # eq. (34)
+        if law == 1:
+            wa_next[i] = wa[i] + Ts * (-h[i] * mix + 0.5 * beta_e3 * h[i] * e3)
+        else:
+            wa_next[i] = wa[i] + Ts * (-h[i] * mix)                     # eq. (34)
     return 0.5 * nn, wa_next, wc_next
 
 
@@ -110,7 +134,8 @@ def actor_critic_law(g, p, Ts, z, v, F, d, alpha2, alpha2_dot, wa, wc, centres):
     if g.alpha2_feedforward:
         w += alpha2_dot
     if g.use_actor_critic:
+        law = 1 if g.ac_law == 'tracking' else 0          # AC_LAW_CODES
         nn, wa, wc = _network(wa, wc, centres, z / g.z_scale, v / g.v_scale, e3 / g.e3_scale,
-                              g.width * g.width, Ts, g.beta_a, g.beta_c)
+                              g.width * g.width, Ts, g.beta_a, g.beta_c, law, g.beta_e3, e3)
         w -= nn
     return saturate(w / input_gain(F, w, p), g.u_max), e3, wa, wc

@@ -8,7 +8,7 @@ import dataclasses
 
 from eha_common.params import ParamSpec
 
-from eha_controller.gains import ControllerGains
+from eha_controller.gains import AC_LAWS, ControllerGains
 
 _DESCRIPTIONS = {
     'k1': 'Switching gain k1 [N] of eq. (15); DBC: first backstepping gain [1/s].',
@@ -35,6 +35,10 @@ _DESCRIPTIONS = {
     'v_scale': 'NN input scale for v [m/s].',
     'e3_scale': 'NN input scale for e3 [N].',
     'use_actor_critic': 'Add the actor NN term of eq. (33) (false: ablation without it).',
+    'ac_law': 'Update law of the NN weights: printed = eq. (32), (34) as printed; tracking = '
+              '(34) plus (beta_e3/2) h e3 (cancels the e3 cross term of the Lyapunov function '
+              '(40); see docs/paper-mapping.md section 10).',
+    'beta_e3': 'Learning rate of the e3 term of ac_law tracking (1: the exact cancellation).',
     'alpha2_feedforward': 'Add the alpha2_dot feed-forward to eq. (33).',
     'u_max': 'Valve command saturation [V].',
 }
@@ -49,6 +53,8 @@ _RANGES = {'lam': (1e-6, 1.0 - 1e-6), 'theta': (1e-6, 1.0 - 1e-6), 'nu': (1e-6, 
            'n_nodes': (1, 10000), 'centre_min': (-1e3, 1e3), 'centre_max': (-1e3, 1e3),
            'wc0': (-1e6, 1e6), 'wa0': (-1e6, 1e6), 'kappa1': (1e-6, 1e5), 'kappa2': (1e-6, 1e5)}
 
+_CHOICES = {'ac_law': AC_LAWS}
+
 #: structural settings: fixed for a run (they size the networks)
 _READ_ONLY = {'n_nodes', 'centre_min', 'centre_max'}
 
@@ -62,11 +68,12 @@ def gain_specs(block=None):
             continue
         value = getattr(defaults, f.name)
         lo, hi = _RANGES.get(f.name, (0.0, 1e9))
-        if isinstance(value, bool):
+        if isinstance(value, (bool, str)):
             lo = hi = None
         specs.append(ParamSpec(f'gains.{f.name}', value,
                                _DESCRIPTIONS.get(f.name, f'Controller gain {f.name}.'),
-                               min=lo, max=hi, read_only=f.name in _READ_ONLY))
+                               min=lo, max=hi, choices=_CHOICES.get(f.name),
+                               read_only=f.name in _READ_ONLY))
     return tuple(specs)
 
 

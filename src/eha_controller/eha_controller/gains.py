@@ -6,6 +6,10 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+#: update laws of the force loop's networks (``ac_law``): see
+#: :mod:`eha_controller.actor_critic` for the equations and the reason for ``tracking``
+AC_LAWS = ('printed', 'tracking')
+
 
 def split_assignment(pair):
     """('NAME', 'VALUE') of a 'NAME=VALUE' string (CLI --set); ValueError otherwise."""
@@ -48,6 +52,10 @@ class ControllerGains:
     v_scale: float = 0.05  # [m/s]
     e3_scale: float = 10.0  # [N]
     use_actor_critic: bool = True
+    # 'printed': eq. (32), (34) as printed; 'tracking': (34) + (beta_e3 / 2) h e3, the term
+    # that cancels the e3-weight cross term of the Lyapunov function (40) (actor_critic.py).
+    ac_law: str = 'printed'
+    beta_e3: float = 1.0  # learning rate of the e3 term of ac_law 'tracking' [1/(N s^2)]
     alpha2_feedforward: bool = False  # add alpha2_dot in eq. (33); off: measured (ablation)
     u_max: float = 10.0  # valve input saturation [V]
 
@@ -64,6 +72,8 @@ class ControllerGains:
                 if not isinstance(value, bool):
                     raise ValueError(f'gain {f.name} must be a bool, got {value!r}')
                 continue
+            if f.type in (str, 'str'):
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f'gain {f.name} must be a number, got {value!r}')
             if not math.isfinite(value):
@@ -77,6 +87,11 @@ class ControllerGains:
         for name in ('lam', 'theta', 'nu'):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ValueError(f'gain {name} must lie in (0, 1), got {getattr(self, name)!r}')
+        if self.ac_law not in AC_LAWS:
+            raise ValueError(f'gain ac_law must be one of {list(AC_LAWS)}, '
+                             f'got {self.ac_law!r}')
+        if self.beta_e3 < 0.0:
+            raise ValueError(f'gain beta_e3 must be >= 0, got {self.beta_e3!r}')
         if not isinstance(self.n_nodes, int) or self.n_nodes < 1:
             raise ValueError(f'gain n_nodes must be an integer >= 1, got {self.n_nodes!r}')
         if not self.centre_min <= self.centre_max:
@@ -104,6 +119,8 @@ class ControllerGains:
                     changes[name] = False
                 else:
                     raise ValueError(f'gain {name} expects a boolean, got {text!r}')
+            elif kind in (str, 'str'):
+                changes[name] = text
             elif kind in (int, 'int'):
                 try:
                     changes[name] = int(text)
