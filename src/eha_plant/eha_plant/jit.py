@@ -6,9 +6,50 @@ Python when called from Python (scalar speed, the same arithmetic) and is compil
 jitted closed loop (``eha_bringup.jit_engine``) when a jitted function calls it
 (``numba.extending.register_jitable``). With EHA_NO_JIT=1, or without numba, both are the
 identity: everything runs as Python.
+
+numba's on-disk cache checks only the source file of the compiled function, not the files of
+the functions it calls; the jitted closed loop calls laws from four packages. So the cache
+lives in a directory named by a hash of every numerical-core source file
+(``$XDG_CACHE_HOME/eha/numba/<hash>``, the newest few kept; ``NUMBA_CACHE_DIR`` wins if set):
+changing any law recompiles, never runs stale code.
 """
 
+import hashlib
 import os
+from pathlib import Path
+
+#: the packages whose functions the kernels compile (their sources name the cache)
+CORE_PACKAGES = ('eha_plant', 'eha_controller', 'eha_observers', 'eha_bringup')
+KEEP_CACHES = 4
+
+
+def _source_hash():
+    h = hashlib.blake2b(digest_size=8)
+    here = Path(__file__).resolve().parent.parent
+    for pkg in CORE_PACKAGES:
+        for root in (here / pkg, here.parent / pkg / pkg):     # src layout or installed
+            if root.is_dir():
+                for f in sorted(root.rglob('*.py')):
+                    h.update(f.name.encode())
+                    h.update(f.read_bytes())
+                break
+    return h.hexdigest()
+
+
+def _cache_dir():
+    base = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache') / 'eha' / 'numba'
+    path = base / _source_hash()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        os.utime(path)
+        old = sorted((p for p in base.iterdir() if p.is_dir() and p != path),
+                     key=lambda p: p.stat().st_mtime)
+        for p in old[:max(0, len(old) - (KEEP_CACHES - 1))]:
+            import shutil
+            shutil.rmtree(p, ignore_errors=True)
+    except OSError:
+        return None
+    return str(path)
 
 
 def _identity(*args, **kwargs):
@@ -22,9 +63,14 @@ if os.environ.get('EHA_NO_JIT') == '1':
     JIT = False
 else:
     try:
+        import numba
         from numba import njit
         from numba.extending import register_jitable as jitable
         JIT = True
+        if not os.environ.get('NUMBA_CACHE_DIR'):
+            _dir = _cache_dir()
+            if _dir:
+                numba.config.CACHE_DIR = _dir
     except ImportError:  # pragma: no cover - numba is pinned in requirements.lock
         njit = jitable = _identity
         JIT = False
