@@ -11,7 +11,7 @@ from eha_bringup import gainsets
 def test_cost_refuses_a_bound_violation(monkeypatch):
     monkeypatch.setattr(tune, 'TRAIN_DURATION', 0.3)
     j, why = tune.cost('dbc', ControllerGains(), duration=0.3)
-    assert math.isfinite(j) and why == 'ok'
+    assert math.isfinite(j) and why.startswith('ok')
     monkeypatch.setattr(tune, 'DU_RMS_MAX', 0.0)
     j, why = tune.cost('dbc', ControllerGains(), duration=0.3)
     assert j == math.inf and why.startswith('bound')

@@ -1,25 +1,25 @@
 # Written by `eha tune`; see docs/paper-mapping.md section 9.
 name: tuned
 description: 'eha tune --controller C (docs/paper-mapping.md section 9); proposed:
-  cost 0.005098 mm, 85 evaluations, 84 s; bsmcdo: cost 0.002895 mm, 73 evaluations,
-  108 s; dbc: cost 0.0111 mm, 37 evaluations, 58 s'
+  training cost 0.005538 mm, 73 evaluations, 277 s; bsmcdo: training cost 0.004709
+  mm, 109 evaluations, 553 s; dbc: training cost 0.01352 mm, 37 evaluations, 66 s'
 common: {}
 controllers:
   proposed:
-    k1: 282.8
-    gamma1: 113.1
+    k1: 200.0
+    gamma1: 640.0
     eta: 2.5
     k3: 100.0
-    kappa1: 120.0
+    kappa1: 0.4688
     kappa2: 88.0
   bsmcdo:
-    k1: 3200.0
-    gamma1: 1280.0
-    eta: 640.0
-    k3: 1600.0
-    kappa1: 960.0
-    kappa2: 44.0
-  dbc:
     k1: 6400.0
-    gamma1: 2560.0
-    k3: 400.0
+    gamma1: 320.0
+    eta: 905.1
+    k3: 800.0
+    kappa1: 339.4
+    kappa2: 124.5
+  dbc:
+    k1: 1600.0
+    gamma1: 1280.0
+    k3: 800.0

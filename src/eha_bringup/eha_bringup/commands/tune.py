@@ -3,16 +3,20 @@
 eha tune --controller C [--out FILE] [--workers 2] [--rounds 3]
 
 The one procedure for every controller (docs/paper-mapping.md section 9):
-- training runs (not evaluation runs): the realistic profile with a *random* mismatch draw
-  and noise seed ``TRAIN_SEED`` (the evaluations use the set mismatch and seed 0), case1,
-  both trajectories, the first ``TRAIN_DURATION`` seconds;
-- cost: the mean over the training runs of eRMS (mm, true position), infinite if a run
+- training runs (not evaluation runs): several worlds (``train_worlds``), the ideal profile
+  (no mismatch, no noise) and the realistic profile with *random* mismatch draws and noise
+  seeds ``TRAIN_SEEDS`` (the evaluations use the set mismatch and seed 0; ``eha sweep``
+  uses ``run_seed(S, i)``), case1, both trajectories, the first ``TRAIN_DURATION`` seconds;
+- cost: the mean over the training runs of eRMS (mm, true position), infinite if any run
   diverges or breaks a bound on control effort and noise amplification, the same for every
   controller: RMS(u) <= ``U_RMS_MAX`` V, RMS(u_k - u_k-1) <= ``DU_RMS_MAX`` V, clamped
-  steps <= 1 %;
+  steps <= 1 %; the bounds hold in every world, so a gain set that chatters (saturated
+  bang-bang u) in one world is refused even if another world hides it;
 - search: coordinate descent in log2 of the controller's tunable gains (``TUNABLE``),
   steps of x4, then x2, then x1.41; a step is kept if it lowers the cost; at most
-  ``--rounds`` passes per step size. Starts from the Section 4.1 gains.
+  ``--rounds`` passes per step size. Starts from the Section 4.1 gains, which break a bound
+  in some draws: candidates are ordered by (failing runs, mean eRMS over every run), so the
+  search leaves the infeasible region first.
 """
 
 import math
@@ -24,7 +28,8 @@ import numpy as np
 from eha_bringup.commands import UsageError
 from eha_common import registry
 
-TRAIN_SEED = 1001
+#: realistic random draws (mismatch and noise): not 0 (the evaluations) nor run_seed(0, i)
+TRAIN_SEEDS = (1001, 1002, 1003)
 TRAIN_DURATION = 6.0
 TRAIN_RUNS = (('vfs', 'case1'), ('ramp', 'case1'))
 U_RMS_MAX = 3.0
@@ -45,42 +50,69 @@ def add_arguments(p):
     p.add_argument('--rounds', type=int, default=3, help='passes per step size')
 
 
-def cost(controller, gains, duration=None):
-    """(cost, details) of gains on the training runs."""
-    duration = TRAIN_DURATION if duration is None else duration
+def train_worlds():
+    """[(name, sections)]: the ideal profile and the realistic random draws TRAIN_SEEDS."""
     from eha_bringup import system
+    return [('ideal', ())] + [
+        (f'draw {s}', (system.profile_sections('realistic', s, random_mismatch=True),))
+        for s in TRAIN_SEEDS]
+
+
+def evaluate(controller, gains, duration=None):
+    """[(run, eRMS mm, None or the bound it breaks)] for every world x TRAIN_RUNS."""
+    duration = TRAIN_DURATION if duration is None else duration
     from eha_bringup.engine import run_in_process
     from eha_bringup.scenarios import get_scenario
-    sections = (system.profile_sections('realistic', TRAIN_SEED, random_mismatch=True),)
-    errs = []
-    for traj, case in TRAIN_RUNS:
-        try:
-            with np.errstate(all='ignore'):
-                r = run_in_process(controller, get_scenario(traj, case), gains, duration,
-                                   sections=sections)
-        except (ValueError, FloatingPointError, ZeroDivisionError):
-            return math.inf, 'diverged'
-        u = r.data['u']
-        e = r.metrics()['full']['erms']
-        if not math.isfinite(e):
-            return math.inf, 'diverged'
-        u_rms = float(np.sqrt(np.mean(u ** 2)))
-        du_rms = float(np.sqrt(np.mean(np.diff(u) ** 2)))
-        clamped = float(np.mean(np.abs(u) >= gains.u_max - 1e-12))
-        if u_rms > U_RMS_MAX or du_rms > DU_RMS_MAX or clamped > 0.01:
-            return math.inf, f'bound (u_rms {u_rms:.3g}, du_rms {du_rms:.3g}, clamped {clamped})'
-        errs.append(e)
-    return float(np.mean(errs)), 'ok'
+    rows = []
+    for world, sections in train_worlds():
+        for traj, case in TRAIN_RUNS:
+            where = f'{world} {traj}'
+            try:
+                with np.errstate(all='ignore'):
+                    r = run_in_process(controller, get_scenario(traj, case), gains, duration,
+                                       sections=sections)
+                e = float(r.metrics()['full']['erms'])
+            except (ValueError, FloatingPointError, ZeroDivisionError):
+                e = math.inf
+            if not math.isfinite(e):
+                rows.append((where, math.inf, 'diverged'))
+                continue
+            u = r.data['u']
+            u_rms = float(np.sqrt(np.mean(u ** 2)))
+            du_rms = float(np.sqrt(np.mean(np.diff(u) ** 2)))
+            clamped = float(np.mean(np.abs(u) >= gains.u_max - 1e-12))
+            bad = u_rms > U_RMS_MAX or du_rms > DU_RMS_MAX or clamped > 0.01
+            rows.append((where, e, f'bound (u_rms {u_rms:.3g}, du_rms {du_rms:.3g}, '
+                         f'clamped {clamped:.3g})' if bad else None))
+    return rows
+
+
+def _summary(rows):
+    """(cost, details): the mean eRMS, infinite if any run diverges or breaks a bound."""
+    bad = [f'{why} ({where})' for where, _, why in rows if why]
+    if bad:
+        return math.inf, '; '.join(bad)
+    errs = [e for _, e, _ in rows]
+    return float(np.mean(errs)), f'ok (worst run {max(errs):.4g} mm)'
+
+
+def cost(controller, gains, duration=None):
+    """(cost, details) of gains on the training runs."""
+    return _summary(evaluate(controller, gains, duration))
 
 
 def _eval(job):
+    """The search's key: (runs that diverge or break a bound, mean eRMS over every run), so
+    that from an infeasible start (the Section 4.1 gains saturate in some draws) the search
+    first lowers the number of failing runs; a feasible key is (0, cost)."""
     controller, changes = job
     from eha_controller.gains import ControllerGains
     try:
         g = ControllerGains().replace(**changes)
     except ValueError:
-        return math.inf
-    return cost(controller, g)[0]
+        return (math.inf, math.inf)
+    rows = evaluate(controller, g)
+    return (sum(why is not None for _, _, why in rows), float(np.mean([e for _, e, _ in rows])))
 
 
 def tune(controller, workers=2, rounds=3, log=print):
@@ -95,7 +127,7 @@ def tune(controller, workers=2, rounds=3, log=print):
     t0 = time.monotonic()
     best = _eval((controller, cur))
     evals = 1
-    log(f'start cost {best:.5g} mm {cur}')
+    log(f'start: {best[0]} failing runs, mean eRMS {best[1]:.5g} mm {cur}')
     try:
         for step in STEPS:
             for _ in range(rounds):
@@ -111,7 +143,8 @@ def tune(controller, workers=2, rounds=3, log=print):
                     for c, j in zip(cands, costs, strict=True):
                         if j < best:
                             best, cur, improved = j, c, True
-                    log(f'  step x{2 ** step:.3g} {n}: cost {best:.5g} mm')
+                    log(f'  step x{2 ** step:.3g} {n}: {best[0]} failing runs, '
+                        f'mean eRMS {best[1]:.5g} mm')
                 if not improved:
                     break
     finally:
@@ -119,6 +152,7 @@ def tune(controller, workers=2, rounds=3, log=print):
             pool.close()
             pool.join()
     wall = time.monotonic() - t0
+    best = best[1] if best[0] == 0 else math.inf
     log(f'{controller}: cost {best:.5g} mm after {evals} evaluations in {wall:.0f} s: {cur}')
     return cur, best, evals, wall
 
