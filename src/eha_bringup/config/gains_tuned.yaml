@@ -1,8 +1,8 @@
 # Written by `eha tune`; see docs/paper-mapping.md section 9.
 name: tuned
 description: 'eha tune --controller C (docs/paper-mapping.md section 9); proposed:
-  training cost 0.005538 mm, 73 evaluations, 277 s; bsmcdo: training cost 0.004709
-  mm, 109 evaluations, 553 s; dbc: training cost 0.01352 mm, 37 evaluations, 66 s'
+  training cost 0.005538 mm, 73 evaluations, 21 s; bsmcdo: training cost 0.004709
+  mm, 109 evaluations, 28 s; dbc: training cost 0.01352 mm, 37 evaluations, 10 s'
 common: {}
 controllers:
   proposed:

@@ -61,7 +61,7 @@ def train_worlds():
 def evaluate(controller, gains, duration=None):
     """[(run, eRMS mm, None or the bound it breaks)] for every world x TRAIN_RUNS."""
     duration = TRAIN_DURATION if duration is None else duration
-    from eha_bringup.engine import run_in_process
+    from eha_bringup.jit_engine import run
     from eha_bringup.scenarios import get_scenario
     rows = []
     for world, sections in train_worlds():
@@ -69,8 +69,8 @@ def evaluate(controller, gains, duration=None):
             where = f'{world} {traj}'
             try:
                 with np.errstate(all='ignore'):
-                    r = run_in_process(controller, get_scenario(traj, case), gains, duration,
-                                       sections=sections)
+                    r = run(controller, get_scenario(traj, case), gains, duration,
+                            sections=sections)
                 e = float(r.metrics()['full']['erms'])
             except (ValueError, FloatingPointError, ZeroDivisionError):
                 e = math.inf
