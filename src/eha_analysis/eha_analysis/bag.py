@@ -71,6 +71,8 @@ from eha_common import topics as node_io
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 ROSBAG2_VERSION = 8  # Jazzy's rosbag2 writes and reads version 8
 ROS_DISTRO = 'jazzy'
+#: libyaml's dumper where PyYAML has it (metadata.yaml is rewritten at every flush)
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 _OP_HEADER, _OP_FOOTER, _OP_CHUNK, _OP_DATA_END = 0x01, 0x02, 0x06, 0x0F
 #: the run labels the recorder stores in metadata.yaml custom_data (scoring reads them)
 RUN_KEYS = ('controller', 'trajectory', 'case', 'mode')
@@ -307,8 +309,8 @@ class BagWriter:
                                 self.custom_data)
         tmp = self.metadata_path.with_name('metadata.yaml.tmp')
         try:
-            tmp.write_text(yaml.safe_dump(doc, default_flow_style=False, sort_keys=False),
-                           'utf8')
+            tmp.write_text(yaml.dump(doc, Dumper=_DUMPER, default_flow_style=False,
+                                     sort_keys=False), 'utf8')
             os.replace(tmp, self.metadata_path)
             self._on_disk = snap
         except OSError:
