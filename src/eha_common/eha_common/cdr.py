@@ -10,6 +10,7 @@ padding bytes, which rclpy leaves uninitialised, may differ). Only
 """
 
 import struct
+from operator import itemgetter
 
 _ENCAP = b'\x00\x01\x00\x00'    # CDR_LE, options 0
 _U32 = struct.Struct('<I')
@@ -66,23 +67,20 @@ class Encoder:
             counts.append(i)
             values.extend(range(i + 1, i + 1 + n))
             i += 1 + n
-        self._counts = tuple(counts)
-        self._values = tuple(values)
+        self._counts = itemgetter(*counts)                # -> the three counts
+        self._values = (itemgetter(*values) if len(values) > 1
+                        else (lambda t, i=values[0]: (t[i],)) if values else (lambda t: ()))
         self._blank = b'0' * self.tag_len
 
     def encode(self, sec, nanosec, position=(), velocity=(), effort=(), tag=None):
         n_p, n_v, n_e = self._sizes
         if len(position) != n_p or len(velocity) != n_v or len(effort) != n_e:
             raise ValueError('sizes do not match the encoder')
-        args = []
-        for n, values in zip(self._sizes, (position, velocity, effort), strict=True):
-            args.append(n)
-            args.extend(values)
         tag = self._blank if tag is None else tag
         if len(tag) != self.tag_len:
             raise ValueError(f'tag must be {self.tag_len} bytes')
         return (_ENCAP + _STAMP.pack(sec, nanosec) + self._head + tag + self._rest
-                + self._tail.pack(*args))
+                + self._tail.pack(n_p, *position, n_v, *velocity, n_e, *effort))
 
     def signed_part(self, data):
         """The bytes a tag authenticates: the stamp and the values (not the tag itself)."""
@@ -100,11 +98,10 @@ class Encoder:
                 or data[12:16] != self._head or data[self._rest_at:self._end] != self._rest):
             return None
         tail = self._tail.unpack_from(data, self._end)
-        for i, n in zip(self._counts, self._sizes, strict=True):
-            if tail[i] != n:
-                return None
+        if self._counts(tail) != self._sizes:
+            return None
         sec, nanosec = _STAMP.unpack_from(data, 4)
-        return sec, nanosec, tuple(tail[i] for i in self._values)
+        return sec, nanosec, self._values(tail)
 
 
 def decode(data):

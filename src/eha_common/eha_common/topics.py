@@ -138,11 +138,11 @@ def encode_vector(topic, t, values, key=None):
     if len(values) != len(names):
         raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
     enc = _ENCODERS[topic]
-    return _sign(key, topic, enc, enc.encode(*split_ns(t), tuple(float(x) for x in values)))
+    return _sign(key, topic, enc, enc.encode(*split_ns(t), tuple(map(float, values))))
 
 
 def _finite(ns, values, topic):
-    if not all(math.isfinite(x) for x in values):
+    if not all(map(math.isfinite, values)):
         raise BadMessage(f'non-finite value on {topic}')
     return ns, tuple(values)
 
@@ -200,6 +200,9 @@ def verify(topic, data, key):
     enc = _ENCODERS.get(topic)
     if enc is None:
         return True
-    if enc.decode(data) is None:
+    # the tag covers the stamp and every byte after the names (counts and values); the bytes
+    # between (frame_id length, names) must be ours exactly
+    if (len(data) != enc.size or data[12:16] != enc._head
+            or data[enc._rest_at:enc._end] != enc._rest):
         return False
     return hmac.compare_digest(enc.tag_of(data), _tag(key, topic, enc, data))
