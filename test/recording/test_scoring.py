@@ -208,3 +208,32 @@ def test_plots_are_written(tmp_path, known):
                      'vfs_case2_response.png', 'vfs_case2_weights.png']
     for p in out.glob('*.png'):
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 10_000
+
+
+def test_signed_samples_decode_like_the_readers(tmp_path):
+    """A bag of the nodes' own signed layout takes the direct decoder; its arrays are those
+    the readers' own deserializers give."""
+    import numpy as np
+
+    from eha_common import topics as T
+    path = tmp_path / 'signed'
+    key = bytes(range(32))
+    w = bagmod.BagWriter(path, {tp: T.TOPIC_TYPES[tp] for tp in T.SAMPLED_TOPICS})
+    for i in range(50):
+        t = i * 1e-3
+        w.write(w.connections[T.STATE], i + 1, T.encode_state(t, 0.01 * i, -0.5, 3.25e3, key))
+        for tp in T.SAMPLED_TOPICS[1:]:
+            values = [np.sin(i + j) * 10.0 ** j for j in range(len(T.FIELDS[tp]))]
+            w.write(w.connections[tp], i + 1, T.encode_vector(tp, t, values, key))
+    w.close()
+    for reader in ('rosbags', 'mcap'):
+        rows = {}
+        for topic, _type, _stamp, raw, decode in bagmod._iter_messages(path, reader):
+            assert T.fixed_layout(topic, raw) is not None
+            rows.setdefault(topic, []).append(bagmod._sample_row(topic, decode(raw)))
+        series = bagmod.load_bag(path, reader=reader).series
+        assert series.keys() == rows.keys()
+        for tp, r in rows.items():
+            ref = np.asarray(r)
+            for j, col in enumerate(('t',) + T.FIELDS[tp]):
+                assert np.array_equal(series[tp][col], ref[:, j]), (reader, tp, col)

@@ -684,6 +684,13 @@ def load_bag(path, reader='rosbags', check_counts=True):
         counts[topic] = counts.get(topic, 0) + 1
         if topic not in rows and topic != node_io.DIAGNOSTICS:
             continue
+        if topic in rows:
+            # the nodes' own fixed layout (a signed run): decoded directly, 15x cheaper than
+            # a typestore; any other encoding goes through the reader's deserializer
+            hit = node_io.fixed_layout(topic, raw)
+            if hit is not None:
+                rows[topic].append((hit[0] / 1e9, *hit[1]))
+                continue
         try:
             msg = decode(raw)
             if topic == node_io.DIAGNOSTICS:

@@ -92,6 +92,18 @@ _STATE_ENCODER = _ENCODERS[STATE] = cdr.Encoder([JOINT], 1, 1, 1, tag_len=TAG_LE
 BLANK_TAG = '0' * TAG_LEN
 
 
+def fixed_layout(topic, data):
+    """(stamp [ns], values) of a sample in our exact signed layout (what the nodes publish),
+    or None for any other encoding of the same message (the caller decodes it generically).
+    Checks the layout only, neither the tag nor finiteness (bags: eha_analysis.bag)."""
+    enc = _ENCODERS.get(topic)
+    hit = enc.decode(data) if enc is not None else None
+    if hit is None:
+        return None
+    sec, nsec, values = hit
+    return sec * 1_000_000_000 + nsec, values
+
+
 def run_key(text):
     """The key bytes of an ``EHA_RUN_KEY`` value (hex), or None for '' / None."""
     if not text:
