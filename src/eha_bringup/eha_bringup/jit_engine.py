@@ -1,5 +1,6 @@
 """The in-process closed loop (eha_bringup.engine) compiled into one numba kernel: the fast
-path for metrics (``eha sim``, ``eha sweep``, ``eha tune``), about 20-60 times faster.
+path for metrics (``eha sim``, ``eha sweep``, ``eha tune``), 4-6 times faster than
+the Python loop (a 30 s run in about 0.3 s: python bench/bench_core.py).
 
 The same run, not a second model: the kernel calls the cores' own law functions (each
 ``@jitable``: plain Python in the nodes and the engine, compiled here), the plant's RK4 kernel,
