@@ -1,6 +1,8 @@
 """Helpers of the integration tests (imported by name: pytest puts this directory on
 sys.path)."""
 
+import contextlib
+import subprocess
 import time
 
 
@@ -43,3 +45,28 @@ def run_system(controller, trajectory, case, *, bag_path, duration, layout='comp
         codes = sysm.stop(plant_code)
     sysm.write_params()
     return sysm, codes
+
+
+@contextlib.contextmanager
+def tmpfs(path, options):
+    """A tmpfs mounted on the existing directory ``path`` with mount ``options`` (e.g.
+    'size=300k', 'ro,size=64k'); the test is skipped where mounting is not permitted."""
+    import pytest
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', options, 'tmpfs', str(path)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here ({r.stderr.strip() or r.returncode})')
+    try:
+        yield path
+    finally:
+        subprocess.run(['umount', '-l', str(path)], capture_output=True)
+
+
+def finish_and_load(sysm, bag, timeout=120):
+    """Wait for the plant's end, stop the system in order (every exit code 0), load the bag."""
+    from eha_analysis.bag import load_bag
+    plant = sysm.procs['plant']
+    assert plant.wait(timeout) == 0, plant.tail()
+    codes = sysm.stop(0)
+    assert all(c == 0 for c in codes.values()), codes
+    return load_bag(bag)

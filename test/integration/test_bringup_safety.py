@@ -2,7 +2,6 @@
 that dies during the run (real time: reported at once, the run goes on; lockstep: the run
 stops at once), the nodes' warnings echoed to the console, throttled."""
 
-import contextlib
 import os
 import re
 import signal
@@ -12,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from system_runs import tmpfs
 
 
 def _popen(*args):
@@ -85,22 +85,28 @@ def test_two_runs_with_one_bag_name(tmp_path):
     assert not score['warnings']
 
 
-@contextlib.contextmanager
-def _tmpfs(path, size):
-    path.mkdir()
-    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
-                       capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs here ({r.stderr.strip() or r.returncode})')
-    try:
-        yield path
-    finally:
-        subprocess.run(['umount', '-l', str(path)], capture_output=True)
 
+def _kill_during_run(p, victim_name):
+    """SIGKILL the child ``victim_name`` of the run ``p`` once its plant has started (the
+    barrier takes about 1 s); -> (stdout, stderr, seconds from the kill to the run's end)."""
+    victim = _wait_child(p.pid, victim_name)
+    _wait_child(p.pid, 'plant_node')
+    time.sleep(3.0)
+    os.kill(victim, signal.SIGKILL)
+    t_kill = time.monotonic()
+    out, err = p.communicate(timeout=120)
+    return out, err, time.monotonic() - t_kill
+
+
+def _reap(p):
+    if p.poll() is None:
+        p.kill()
+        p.communicate()
 
 @pytest.mark.parametrize('layout', ['composed', 'processes'])
 def test_disk_full_ends_the_run_with_one_line(tmp_path, layout):
-    with _tmpfs(tmp_path / 'small', '300k') as bags:
+    (tmp_path / 'small').mkdir()
+    with tmpfs(tmp_path / 'small', 'size=300k') as bags:
         t0 = time.monotonic()
         r = eha('run', '--bags-dir', bags, '--bag', 'b', '--duration', '20', '--quiet',
                 '--layout', layout, timeout=120)
@@ -121,15 +127,9 @@ def test_realtime_node_death_is_reported_at_once_and_the_run_goes_on(tmp_path):
     p = _popen('run', '--bags-dir', tmp_path, '--bag', 'rt', '--duration', duration,
                '--mode', 'realtime', '--layout', 'processes', '--quiet', '--controller', 'dbc')
     try:
-        victim = _wait_child(p.pid, 'force_loop_node')
-        _wait_child(p.pid, 'plant_node')
-        time.sleep(3.0)                         # the plant has started (barrier ~1 s)
-        os.kill(victim, signal.SIGKILL)
-        out, err = p.communicate(timeout=120)
+        out, err, _ = _kill_during_run(p, 'force_loop_node')
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.communicate()
+        _reap(p)
     assert p.returncode == 1, err
     assert 'Traceback' not in err
     notice = [ln for ln in err.splitlines() if ln.startswith('eha: force_loop exited with -9')]
@@ -148,17 +148,9 @@ def test_lockstep_node_death_stops_the_run_at_once(tmp_path):
     p = _popen('run', '--bags-dir', tmp_path, '--bag', 'ls', '--duration', '200',
                '--layout', 'processes', '--quiet', '--controller', 'dbc')
     try:
-        victim = _wait_child(p.pid, '/matched_observer_node')
-        _wait_child(p.pid, 'plant_node')
-        time.sleep(3.0)
-        os.kill(victim, signal.SIGKILL)
-        t_kill = time.monotonic()
-        out, err = p.communicate(timeout=120)
-        after = time.monotonic() - t_kill
+        out, err, after = _kill_during_run(p, '/matched_observer_node')
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.communicate()
+        _reap(p)
     assert p.returncode == 1, err
     assert 'Traceback' not in err
     assert any(ln.startswith('eha run: error: matched_observer exited with -9') for ln in

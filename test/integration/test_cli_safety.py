@@ -2,7 +2,6 @@
 nothing left behind (issue #11); --set float literals; compare's note on faults scheduled
 after the end of the runs; a bag that cannot be scored after ``eha run``."""
 
-import contextlib
 import os
 import subprocess
 import sys
@@ -11,6 +10,7 @@ import uuid
 from pathlib import Path
 
 import pytest
+from system_runs import tmpfs
 
 
 def eha(*args, timeout=180, cwd=None):
@@ -38,18 +38,6 @@ def _assert_refused(r, name, *words):
     assert _log_dirs(name) == [], 'a run was started (log directory created)'
 
 
-@contextlib.contextmanager
-def _mounted(path, options):
-    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', options, 'tmpfs', str(path)],
-                       capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs here ({r.stderr.strip() or r.returncode})')
-    try:
-        yield path
-    finally:
-        subprocess.run(['umount', str(path)], capture_output=True)
-
-
 @pytest.mark.parametrize('where, words', [
     ('under_file', ('is a file',)),
     ('is_file', ('not a directory',)),
@@ -68,7 +56,7 @@ def test_bags_dir_that_cannot_be_one(tmp_path, where, words):
 def test_bags_dir_on_a_read_only_file_system(tmp_path):
     ro = tmp_path / 'ro'
     ro.mkdir()
-    with _mounted(ro, 'ro,size=64k'):
+    with tmpfs(ro, 'ro,size=64k'):
         name = f'b{uuid.uuid4().hex[:8]}'
         for bags in (ro, ro / 'sub'):
             r = eha('run', '--bags-dir', bags, '--bag', name, '--duration', '1', '--quiet')

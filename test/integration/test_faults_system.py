@@ -11,7 +11,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool
-from system_runs import run_system
+from system_runs import finish_and_load, run_system
 
 from eha_common import qos, registry
 from eha_common import topics as T
@@ -69,11 +69,7 @@ def test_fault_services_refusals_and_live_parameters(make_system, probe, tmp_pat
     unknown = node.create_client(SetBool, '/eha/plant/faults/nope')
     assert not unknown.wait_for_service(timeout_sec=1.0), 'no service for an unknown type'
 
-    plant = sysm.procs['plant']
-    assert plant.wait(120) == 0, plant.tail()
-    codes = sysm.stop(0)
-    assert all(c == 0 for c in codes.values()), codes
-    data = load_bag(bag)
+    data = finish_and_load(sysm, bag)
     truth = data.series[T.TRUTH]
     t = np.asarray(truth['t'])
     on = (np.asarray(truth['fault_code']).astype(int) & 4) > 0

@@ -21,7 +21,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
-from system_runs import run_system
+from system_runs import finish_and_load, run_system
 
 from eha_common import blocks, qos, registry
 from eha_common import topics as node_io
@@ -227,11 +227,7 @@ def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_un
     got = call(node, getp, GetParameters.Request(names=['gains.k1'])).values
     assert got[0].double_value == 45.0
 
-    plant = sysm.procs['plant']
-    assert plant.wait(120) == 0, plant.tail()
-    codes = sysm.stop(0)
-    assert all(c == 0 for c in codes.values()), codes
-    data = load_bag(bag)
+    data = finish_and_load(sysm, bag)
     truth = data.series[node_io.TRUTH]
     t = np.asarray(truth['t'])
     active = np.asarray(truth['fault_active']) > 0.5
