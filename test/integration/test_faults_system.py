@@ -28,7 +28,10 @@ def _param(name, value):
 def test_fault_services_refusals_and_live_parameters(make_system, probe, tmp_path, spin_until,
                                                     call):
     bag = tmp_path / 'faults'
-    sysm = make_system('proposed', 'vfs', 'case1', duration=4.0, bag_path=bag)
+    # the service calls below must all land while the lockstep plant still runs: at about 3x
+    # real time, 9 s of sim after t = 1 s leave about 3 s of wall time for them
+    duration = 10.0
+    sysm = make_system('proposed', 'vfs', 'case1', duration=duration, bag_path=bag)
     node = probe(sysm.domain_id)
     now = {'t': -1.0}
     node.create_subscription(Clock, T.CLOCK, lambda m: now.update(t=qos.time_of(m.clock)), 10)
@@ -77,7 +80,7 @@ def test_fault_services_refusals_and_live_parameters(make_system, probe, tmp_pat
     t_on = t[np.argmax(on)]
     assert np.all(on[t >= t_on]) and np.all(np.asarray(truth['valve_bias'])[on] == 0.003)
     alarm = data.series[T.ALARM]
-    assert len(alarm['t']) == len(t) == 4000
+    assert len(alarm['t']) == len(t) == round(duration * 1000)
     a = np.asarray(alarm['alarm']) > 0.5
     assert a.any() and not a[np.asarray(alarm['t']) < t_on].any(), 'no alarm before the fault'
     # detected (which flow type it is named is not reliable for valve faults: docs/faults.md)
