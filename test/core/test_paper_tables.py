@@ -23,3 +23,17 @@ def test_side_by_side_rows():
         '-73.9 %) | -48.4 % (text: -48.4 %) |' in md
     assert '| case1 | ramp | mine | - | - | - | - | - |' in md
     assert md.count('\n') == 2 + 4 * 2
+
+
+def test_vs_paper_runs_every_shipped_set():
+    from eha_bringup.commands.sim import paper_sets, vs_paper
+    from eha_bringup.jit_engine import run
+    from eha_bringup.scenarios import get_scenario
+    text, sets = vs_paper(0.2, workers=1)
+    assert list(sets) == [name for name, _, _ in paper_sets()]
+    assert 'realistic, tuned gains' in sets and 'ideal, Section 4.1 gains' in sets
+    for results in sets.values():
+        assert set(results) == {(c, t, k) for (k, t) in P.TABLES for c in P.CONTROLLERS}
+    m = run('dbc', get_scenario('vfs', 'case2'), duration=0.2).metrics()['full']
+    assert sets['ideal, Section 4.1 gains'][('dbc', 'vfs', 'case2')] == m
+    assert f'| case2 | vfs | ideal, Section 4.1 gains | {m["erms"]:.4f} |' in text

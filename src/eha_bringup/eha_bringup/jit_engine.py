@@ -38,30 +38,20 @@ from eha_controller.baselines import (
     dbc_inner,
     dbc_outer,
 )
-from eha_controller.gain_params import gains_from
 from eha_controller.gains import ControllerGains
-from eha_controller.manifold import remark3_coefficients
 from eha_controller.ntsmc import NTSMCOuter, ntsmc_law
 from eha_controller.trajectory import make_trajectory
 from eha_observers.matched import matched_drive
 from eha_observers.mismatched import mismatched_drive
 from eha_observers.zoh_observer import zoh_chi, zoh_estimate
-from eha_plant.block import disturbance_from, fault_from
+from eha_plant.block import valve_clamp
 from eha_plant.jit import njit
-from eha_plant.model_params import plant_parameters
 from eha_plant.parameters import PlantParameters
-from eha_plant.plant import _rk4
-from eha_plant.realism import (
-    Sensors,
-    encoder,
-    measured_force,
-    sensor_stages,
-    valve_matrices,
-    valve_step,
-    velocity_from_position,
-)
+from eha_plant.plant import _rk4, next_time
+from eha_plant.realism import Sensors, ServoValve, ValveGain, sense, valve_step
 
 from eha_bringup.engine import SimResult, prepare
+from eha_common import blocks
 
 #: law codes of the kernel, by core class (a class not listed runs on the Python engine)
 OUTER_LAWS = {NTSMCOuter: 0, DBCOuter: 1, BSMCDOOuter: 2}
@@ -77,6 +67,10 @@ def _gains(g):
                    else getattr(g, f.name) for f in fields(ControllerGains)))
 
 
+#: the sensor configuration of a plant without a sensor stage (the kernel skips it)
+_NO_SENSORS = (0.0, 0.0, False, 0.0, 0, 0.0, 0.0, 1.0, 0.0, 1e-3)
+
+
 def _params(p):
     return Params(*(float(getattr(p, name)) for name in Params._fields))
 
@@ -85,7 +79,7 @@ def _params(p):
 def _kernel(n, ts, outer_law, inner_law, uses_obs,
             pp, dist, leak, substeps, u_max, z0,
             valve_gain, vad, vbd, vcm, vdm,
-            sensing, zq, zn, v_from_z, va, p_sensors, pn, pq, s_a, s_ps, noise,
+            sensing, sensor_config, noise,
             ref, go, po, k1s, k2s, gi, pin,
             a1, b1, kap1, p1, a2, b2, kap2, p2,
             wa, wc, centres, z_out, u_out):
@@ -103,22 +97,8 @@ def _kernel(n, ts, outer_law, inner_law, uses_obs,
         # plant sample: y_k through the sensor stages (realism.Sensors)
         zm, vm, Fm = z, v, F
         if sensing:
-            j = 0
-            nz = 0.0
-            if zn > 0.0:
-                nz = noise[k, j]
-                j += 1
-            zm = encoder(z, zn, nz, zq)
-            if v_from_z:
-                v_f = velocity_from_position(zm, zm_prev, k > 0, v_f, va, ts)
-                zm_prev = zm
-                vm = v_f
-            n1 = n2 = 0.0
-            if pn > 0.0 and p_sensors >= 1:
-                n1 = noise[k, j]
-                if p_sensors == 2:
-                    n2 = noise[k, j + 1]
-            Fm = measured_force(F, s_a, s_ps, p_sensors, pn, pq, n1, n2)
+            zm, vm, Fm, v_f = sense(z, v, F, noise[k], sensor_config, zm_prev, k > 0, v_f)
+            zm_prev = zm
         # observers (eq. 13: x = m v, input s_k-1; eq. 20: x = F, input u_k-1)
         if k == 0:
             chi1 = -kap1 * (p1.m * vm)
@@ -152,9 +132,7 @@ def _kernel(n, ts, outer_law, inner_law, uses_obs,
             return k
         sig1, sig2, alpha2, alpha2_dot, s_prev, u_prev = est1, est2, na2, na2d, ns, u
         # plant advance (block.PlantCore.advance): clamp, actuator stages, RK4
-        ua = u
-        if abs(ua) > u_max:
-            ua = math.copysign(u_max, ua)
+        ua = valve_clamp(u, u_max)
         if valve_gain != 1.0:
             ua = ua * valve_gain
         if vad.shape[0] > 0:
@@ -164,9 +142,7 @@ def _kernel(n, ts, outer_law, inner_law, uses_obs,
                        leak[0], leak[1], leak[2], leak[3])
         if not (math.isfinite(z) and math.isfinite(v) and math.isfinite(F)):
             return k
-        t_next = t_plant + ts
-        nsec = round(t_next * 1e9)
-        t_plant = nsec / 1e9 if abs(t_next * 1e9 - nsec) < 1e-3 else t_next
+        t_plant = next_time(t_plant, ts)
     return -1
 
 
@@ -192,49 +168,44 @@ def unsupported(controller, values):
     return None
 
 
-def _kernel_args(controller, values, n, ts):
-    plant = values['plant']
-    entry = controller_entry(controller)
-    outer_cls, inner_cls = entry.classes()
-    pl, fl = values['position_loop'], values['force_loop']
-    o1, o2 = values['mismatched_observer'], values['matched_observer']
-    go, gi = gains_from(pl), gains_from(fl)
-    k1s, k2s = remark3_coefficients(float(go.eta_s), float(go.nu))
-    # sensors: the stage the plant would build, its noise drawn up front in its order
-    stages = sensor_stages(plant, ts, None)
-    sens = stages[0] if stages else None
-    draws = sens.draws() if isinstance(sens, Sensors) else 0
-    noise = np.random.default_rng(plant['seed']).standard_normal((n, draws))
-    order = plant.get('realism.valve_order', 0)
-    if order:
-        vad, vbd, vcm, vdm = valve_matrices(order, plant['realism.valve_bandwidth'],
-                                            plant['realism.valve_damping'], ts)
-        vad, vbd, vcm = (np.ascontiguousarray(x) for x in (vad, vbd, vcm))
-        vdm = float(vdm)
+def _kernel_args(values, n, ts):
+    """(reference, kernel arguments) read off the cores the engine builds from ``values``
+    (the same gains, nominal models, observer coefficients, stages and seeded generator)."""
+    cores = {b.name: b.make_core(values[b.name], ts) for b in blocks.BLOCKS}
+    plant = cores['plant']
+    pos, force = cores['position_loop'], cores['force_loop']
+    obs1, obs2 = cores['mismatched_observer'].observer, cores['matched_observer'].observer
+    actuator = {type(st): st for st in plant.actuator.stages}
+    gain = actuator[ValveGain].gain if ValveGain in actuator else 1.0
+    valve = actuator.get(ServoValve)
+    if valve is not None:
+        vad, vbd, vcm = (np.ascontiguousarray(x) for x in (valve.ad, valve.bd, valve.cm))
+        vdm = float(valve.dm)
     else:
         vad, vbd, vcm, vdm = np.zeros((0, 0)), np.zeros(0), np.zeros(0), 0.0
-    ref = _reference(pl['trajectory'], n, float(ts))
-    p1, p2 = _params(plant_parameters(o1)), _params(plant_parameters(o2))
-    kap1, kap2 = float(o1['gains.kappa1']), float(o2['gains.kappa2'])
-    a1, a2 = math.exp(-kap1 * ts), math.exp(-kap2 * ts)
-    ac = gains_from(fl)
-    centres = np.linspace(ac.centre_min, ac.centre_max, int(ac.n_nodes))
-    wa = np.full(ac.n_nodes, float(ac.wa0))
-    wc = np.full(ac.n_nodes, float(ac.wc0))
-    s = sens
-    leak = tuple(float(x) for x in fault_from(plant).kernel_args())
-    dist = tuple(float(x) for x in disturbance_from(plant).kernel_args())
-    return ref, (n, float(ts), OUTER_LAWS[outer_cls], INNER_LAWS[inner_cls], entry.uses_observers,
-            _params(plant_parameters(plant)), dist, leak, int(plant['rk4_substeps']),
-            float(plant['valve.u_max']), float(plant['initial.z']),
-            float(plant.get('realism.valve_gain', 1.0)), vad, vbd, vcm, vdm,
-            s is not None, float(s.zq if s else 0.0), float(s.zn if s else 0.0),
-            bool(s.v_from_z if s else False), float(s.va if s else 0.0),
-            int(s.p_sensors if s else 0), float(s.pn if s else 0.0),
-            float(s.pq if s else 0.0), float(s.A if s else 1.0), float(s.Ps if s else 0.0),
-            noise, ref, _gains(go), _params(plant_parameters(pl)), k1s, k2s, _gains(gi),
-            _params(plant_parameters(fl)), a1, (1.0 - a1) / kap1, kap1, p1,
-            a2, (1.0 - a2) / kap2, kap2, p2, wa, wc, centres)
+    sensors = [st for st in plant.sensor.stages if isinstance(st, Sensors)]
+    sens = sensors[0] if sensors else None
+    # the plant's own generator, drawn up front in the sensor stage's order
+    noise = plant.rng.standard_normal((n, sens.draws() if sens else 0))
+    ref = _reference(pos.trajectory.name, n, float(ts))
+    outer, inner = pos.law, force.law
+    mf = outer.manifold if isinstance(outer, NTSMCOuter) else None
+    k1s, k2s = (mf.k1s, mf.k2s) if mf else (0.0, 0.0)
+    centres = getattr(inner, 'centres', np.zeros(1))
+    wa = np.array(getattr(inner, 'wa', centres), dtype=float)
+    wc = np.array(getattr(inner, 'wc', centres), dtype=float)
+    eha = plant.plant
+    return ref, (n, float(ts), OUTER_LAWS[type(outer)], INNER_LAWS[type(inner)],
+                 pos.uses_observers, _params(eha.params),
+                 tuple(float(x) for x in eha.disturbance.kernel_args()),
+                 tuple(float(x) for x in plant.fault.kernel_args()), eha.substeps,
+                 float(plant.u_max), float(eha.state[0]), float(gain), vad, vbd, vcm, vdm,
+                 sens is not None, sens.config() if sens else _NO_SENSORS, noise, ref,
+                 _gains(outer.gains), _params(outer.params), float(k1s), float(k2s),
+                 _gains(inner.gains), _params(inner.params),
+                 obs1._a, obs1._b, obs1.kappa, _params(obs1.params),
+                 obs2._a, obs2._b, obs2.kappa, _params(obs2.params), wa, wc,
+                 np.ascontiguousarray(centres, dtype=float))
 
 
 def run(controller, scenario, gains=None, duration=None, params=None, sections=(),
@@ -248,7 +219,7 @@ def run(controller, scenario, gains=None, duration=None, params=None, sections=(
             raise ValueError(why)
         from eha_bringup.engine import run_in_process
         return run_in_process(controller, scenario, gains, duration, params, sections)
-    ref, args = _kernel_args(controller, values, n, ts)
+    ref, args = _kernel_args(values, n, ts)
     z_out, u_out = np.empty(n), np.empty(n)
     bad = _kernel(*args, z_out, u_out)
     if bad >= 0:

@@ -162,15 +162,13 @@ def _finite(ns, values, topic):
 def _decode(topic, data, key):
     """The fixed-layout (signed) path of both decoders: (ns, values), or None when the data
     is not in our exact layout (then: refused with a key, the generic decoder without)."""
-    enc = _ENCODERS[topic]
-    fast = enc.decode(data)
-    if fast is None:
+    hit = fixed_layout(topic, data)
+    if hit is None:
         if key is not None:
             raise ForeignSample(f'unsigned sample on {topic}: refused')
         return None
-    _check(key, topic, enc, data)
-    sec, nsec, values = fast
-    return _finite(sec * 1_000_000_000 + nsec, values, topic)
+    _check(key, topic, _ENCODERS[topic], data)
+    return _finite(*hit, topic)
 
 
 def _generic(data):

@@ -39,12 +39,19 @@ import numpy as np
 from eha_plant.dynamics import f3, g3
 from eha_plant.jit import jitable, njit
 
+from eha_controller.gains import AC_LAWS
 from eha_controller.ntsmc import check_finite
 
 InnerOutput = namedtuple('InnerOutput', 'u e3 wa_norm wc_norm')
 
-#: kernel code of each ac_law (gains.AC_LAWS)
-AC_LAW_CODES = {'printed': 0, 'tracking': 1}
+@jitable
+def ac_law_code(name):
+    """The kernel code of an ``ac_law`` (gains.AC_LAWS): 0 printed, 1 tracking."""
+    return 1 if name == 'tracking' else 0
+
+
+#: kernel code of each ac_law
+AC_LAW_CODES = {name: ac_law_code(name) for name in AC_LAWS}
 
 
 def _network(wa, wc, centres, x0, x1, x2, bb, Ts, beta_a, beta_c, law=0, beta_e3=0.0,
@@ -134,8 +141,8 @@ def actor_critic_law(g, p, Ts, z, v, F, d, alpha2, alpha2_dot, wa, wc, centres):
     if g.alpha2_feedforward:
         w += alpha2_dot
     if g.use_actor_critic:
-        law = 1 if g.ac_law == 'tracking' else 0          # AC_LAW_CODES
         nn, wa, wc = _network(wa, wc, centres, z / g.z_scale, v / g.v_scale, e3 / g.e3_scale,
-                              g.width * g.width, Ts, g.beta_a, g.beta_c, law, g.beta_e3, e3)
+                              g.width * g.width, Ts, g.beta_a, g.beta_c, ac_law_code(g.ac_law),
+                              g.beta_e3, e3)
         w -= nn
     return saturate(w / input_gain(F, w, p), g.u_max), e3, wa, wc

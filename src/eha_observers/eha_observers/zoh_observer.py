@@ -41,8 +41,7 @@ class ZOHObserver:
         self.kappa = kappa
         if params is not None:
             self.params = params
-        self._a = math.exp(-kappa * self.Ts)
-        self._b = (1.0 - self._a) / kappa
+        self._a, self._b = zoh_coefficients(kappa, self.Ts)
 
     def reset(self):
         self.chi = None
@@ -71,6 +70,12 @@ class ZOHObserver:
 
     def drive(self, prev, now, input_prev):
         raise NotImplementedError
+
+
+def zoh_coefficients(kappa, Ts):
+    """(a, b) = (exp(-kappa Ts), (1 - a) / kappa) of the zero-order-hold update."""
+    a = math.exp(-kappa * Ts)
+    return a, (1.0 - a) / kappa
 
 
 @jitable

@@ -16,6 +16,7 @@ from eha_common.registry import FAULT_TYPES
 from eha_common import topics as T
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.fault import LeakageFault
+from eha_plant.jit import jitable
 from eha_plant.model_params import plant_parameters
 from eha_plant.plant import EHAPlant
 from eha_plant.stages import build as build_stages
@@ -37,6 +38,12 @@ def check(values):
     plant_parameters(values)
     disturbance_from(values)
     fault_from(values)
+
+
+@jitable
+def valve_clamp(u, u_max):
+    """u limited to the valve's range +-u_max [V] (a real servo valve saturates)."""
+    return math.copysign(u_max, u) if abs(u) > u_max else u
 
 
 class PlantCore:
@@ -113,9 +120,10 @@ class PlantCore:
         u = float(u)
         if not math.isfinite(u):
             raise ValueError(f'valve command must be finite, got {u!r}')
-        if abs(u) > self.u_max:
+        clamped = valve_clamp(u, self.u_max)
+        if clamped != u:
             self.clamped += 1
-            u = math.copysign(self.u_max, u)
+            u = clamped
         if self.actuator:
             u = self.actuator(self.plant.t, u)
         self.plant.step(u, self.ts)

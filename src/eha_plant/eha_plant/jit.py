@@ -16,6 +16,7 @@ changing any law recompiles, never runs stale code.
 
 import hashlib
 import os
+import shutil
 from pathlib import Path
 
 #: the packages whose functions the kernels compile (their sources name the cache)
@@ -45,7 +46,6 @@ def _cache_dir():
         old = sorted((p for p in base.iterdir() if p.is_dir() and p != path),
                      key=lambda p: p.stat().st_mtime)
         for p in old[:max(0, len(old) - (KEEP_CACHES - 1))]:
-            import shutil
             shutil.rmtree(p, ignore_errors=True)
     except OSError:
         return None

@@ -10,7 +10,7 @@ from collections import namedtuple
 
 from eha_plant import dynamics
 from eha_plant.disturbance import NO_DISTURBANCE, LumpedDisturbance
-from eha_plant.jit import JIT, njit  # noqa: F401 - JIT, njit: re-exported
+from eha_plant.jit import JIT, jitable, njit  # noqa: F401 - JIT, njit: re-exported
 from eha_plant.parameters import PlantParameters
 
 Truth = namedtuple('Truth', 'sigma1 sigma2 cf p_l')
@@ -75,6 +75,14 @@ def _rk4(z, v, F, u, t, h, n, beta_e, ks, kb, m, A, Ps, Vc, C0,
 _rk4 = njit(cache=True)(_rk4)
 
 
+@jitable
+def next_time(t, Ts):
+    """t + Ts, snapped to the whole nanosecond when within 1e-3 ns of it (no drift of k Ts)."""
+    t = t + Ts
+    ns = round(t * 1e9)
+    return ns / 1e9 if abs(t * 1e9 - ns) < 1e-3 else t
+
+
 class EHAPlant:
     """The EHA of eq. (1)-(6) integrated with fixed-step RK4 (``substeps`` per step)."""
 
@@ -120,9 +128,7 @@ class EHAPlant:
         if not (math.isfinite(z) and math.isfinite(v) and math.isfinite(F)):
             raise FloatingPointError(f'plant state diverged at t = {self.t + Ts:.6f} s')
         self._x = (z, v, F)
-        t = self.t + Ts
-        ns = round(t * 1e9)
-        self.t = ns / 1e9 if abs(t * 1e9 - ns) < 1e-3 else t  # no drift of k * Ts
+        self.t = next_time(self.t, Ts)
         return self._x
 
     def truth(self):

@@ -177,27 +177,49 @@ class Sensors:
         self.Ps = values['plant.Ps']
         self.z_prev = None
         self.v_f = 0.0
+        self._config = self.config()
 
     def draws(self):
         """Standard normals drawn per sample, in order (z noise, then the pressures)."""
         return int(self.zn > 0.0) + (self.p_sensors if self.pn > 0.0 else 0)
 
+    def config(self):
+        """The fixed arguments of :func:`sense` (one tuple: the jitted loop passes it too)."""
+        return (float(self.zq), float(self.zn), bool(self.v_from_z), float(self.va),
+                int(self.p_sensors), float(self.pn), float(self.pq), float(self.A),
+                float(self.Ps), self.ts)
+
     def __call__(self, t, x):
         z, v, f = x
-        zm = encoder(z, self.zn, self.rng.standard_normal() if self.zn > 0.0 else 0.0,
-                     self.zq)
-        if self.v_from_z:
-            self.v_f = velocity_from_position(zm, self.z_prev or 0.0, self.z_prev is not None,
-                                              self.v_f, self.va, self.ts)
-            self.z_prev = zm
-            v = self.v_f
-        n1 = n2 = 0.0
-        if self.pn > 0.0 and self.p_sensors >= 1:
-            n1 = self.rng.standard_normal()
-            if self.p_sensors == 2:
-                n2 = self.rng.standard_normal()
-        f = measured_force(f, self.A, self.Ps, self.p_sensors, self.pn, self.pq, n1, n2)
+        zm, v, f, self.v_f = sense(z, v, f, self.rng.standard_normal(self.draws()),
+                                   self._config, self.z_prev or 0.0, self.z_prev is not None,
+                                   self.v_f)
+        self.z_prev = zm
         return (zm, v, f)
+
+
+@jitable
+def sense(z, v, f, noise, config, z_prev, has_prev, v_f):
+    """(z_m, v_m, F_m, v_f) of one sample: encoder, velocity from it (filter state v_f, the
+    previous measured position z_prev if has_prev), pressure sensors; ``noise``: this
+    sample's standard normals in draw order (z noise if zn > 0, then P1 or P_L, then P2 if
+    pn > 0); ``config``: :meth:`Sensors.config`."""
+    zq, zn, v_from_z, va, p_sensors, pn, pq, A, Ps, ts = config
+    j = 0
+    nz = 0.0
+    if zn > 0.0:
+        nz = noise[0]
+        j = 1
+    zm = encoder(z, zn, nz, zq)
+    if v_from_z:
+        v_f = velocity_from_position(zm, z_prev, has_prev, v_f, va, ts)
+        v = v_f
+    n1 = n2 = 0.0
+    if pn > 0.0 and p_sensors >= 1:
+        n1 = noise[j]
+        if p_sensors == 2:
+            n2 = noise[j + 1]
+    return zm, v, measured_force(f, A, Ps, p_sensors, pn, pq, n1, n2), v_f
 
 
 def sensing_active(values):

@@ -153,16 +153,21 @@ def paper_sets(seed=0):
 def vs_paper(duration, workers, seed=0):
     """Markdown of the paper's Tables 2-3 next to ours (eha_analysis.paper_tables)."""
     from eha_analysis import paper_tables
-    sets = {}
+    names, jobs = [], []
     for name, gains_file, profile in paper_sets(seed):
-        jobs = [(c, t, k, GainsOf(gains_file), duration, profile_sections(profile, seed))
-                for (k, t) in paper_tables.TABLES for c in paper_tables.CONTROLLERS]
-        if workers > 1:
-            with Pool(workers) as pool:
-                out = pool.map(_run_one, jobs)
-        else:
-            out = [_run_one(j) for j in jobs]
-        sets[name] = {key: m['full'] for key, m in out}
+        for (k, t) in paper_tables.TABLES:
+            for c in paper_tables.CONTROLLERS:
+                names.append(name)
+                jobs.append((c, t, k, GainsOf(gains_file), duration,
+                             profile_sections(profile, seed)))
+    if workers > 1:
+        with Pool(workers) as pool:            # one pool for every set
+            out = pool.map(_run_one, jobs)
+    else:
+        out = [_run_one(j) for j in jobs]
+    sets = {name: {} for name in names}
+    for name, (key, m) in zip(names, out, strict=True):
+        sets[name][key] = m['full']
     text = []
     for metric, label in (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax')):
         text += [f'### {label} (mm, 0 to the end; improvements: (proposed - baseline) / '
