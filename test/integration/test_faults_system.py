@@ -28,10 +28,11 @@ def _param(name, value):
 def test_fault_services_refusals_and_live_parameters(make_system, probe, tmp_path, spin_until,
                                                     call):
     bag = tmp_path / 'faults'
-    # the service calls below must all land while the lockstep plant still runs: at about 3x
-    # real time, 9 s of sim after t = 1 s leave about 3 s of wall time for them
+    # the service calls below must all land while the lockstep plant still runs: at most 2x
+    # real time, 9 s of sim after t = 1 s leave at least 4.5 s of wall time for them
     duration = 10.0
-    sysm = make_system('proposed', 'vfs', 'case1', duration=duration, bag_path=bag)
+    sysm = make_system('proposed', 'vfs', 'case1', duration=duration, bag_path=bag,
+                       plant_overrides={'lockstep.max_speed': 2.0})
     node = probe(sysm.domain_id)
     now = {'t': -1.0}
     node.create_subscription(Clock, T.CLOCK, lambda m: now.update(t=qos.time_of(m.clock)), 10)

@@ -42,9 +42,11 @@ def test_foreign_writer_is_refused_reported_and_fails_the_run(tmp_path, layout, 
             intruder['p'] = _start_intruder(sysm, topic)
             intruder['t'] = time.monotonic()
     try:
+        # at most 2x real time: the intruder is up and seen well before the end
         sysm, codes = run_system('proposed', 'vfs', 'case1', bag_path=tmp_path / 'bag',
                                  duration=4.0, layout=layout, during=during,
-                                 log_dir=tmp_path / 'logs')
+                                 log_dir=tmp_path / 'logs',
+                                 plant_overrides={'lockstep.max_speed': 2.0})
     finally:
         if 'p' in intruder:
             intruder['p'].kill()

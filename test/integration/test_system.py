@@ -200,8 +200,10 @@ def _param(name, value):
 def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_until, call,
                                            layout):
     bag = tmp_path / 'fault'
+    # at most 2x real time: the service calls below land while the plant still runs,
+    # however fast the nodes are
     sysm = make_system('proposed', 'vfs', 'case1', duration=6.0, bag_path=bag, layout=layout,
-                       plant_overrides={'fault.cf0': 3.5e-10})
+                       plant_overrides={'fault.cf0': 3.5e-10, 'lockstep.max_speed': 2.0})
     node = probe(sysm.domain_id)
     now = {'t': -1.0}
     node.create_subscription(Clock, node_io.CLOCK,
@@ -228,6 +230,10 @@ def test_fault_service_and_live_parameters(make_system, probe, tmp_path, spin_un
     assert got[0].double_value == 45.0
 
     data = finish_and_load(sysm, bag)
+    import re
+    speed = re.findall(r'run complete: .*\(([0-9.]+)x real time\)',
+                       Path(sysm.procs['plant'].log_path).read_text())
+    assert speed and float(speed[-1]) <= 2.05, speed     # lockstep.max_speed held
     truth = data.series[node_io.TRUTH]
     t = np.asarray(truth['t'])
     active = np.asarray(truth['fault_active']) > 0.5
@@ -326,3 +332,29 @@ def test_eha_run_command_records_and_prints_the_scores(tmp_path):
                              capture_output=True, text=True, timeout=60)
         assert res.returncode == 2, (bad, res.stderr)
         assert len(res.stderr.strip().splitlines()) == 1 and 'Traceback' not in res.stderr
+
+
+def test_composed_with_a_block_in_another_process(tmp_path, monkeypatch):
+    """eha_system --exclude force_loop, and the force loop in a process of its own (as
+    ``ros2 run eha_controller force_loop_node`` starts it): the composed process delivers
+    in-process (eha_common.intra) and still publishes over DDS what the outside force loop
+    reads, and reads its command over DDS; the bag equals the in-process engine's run."""
+    from eha_bringup import system
+    force_loop = blocks.block('force_loop')
+
+    def processes(layout, record):
+        assert layout == 'composed' and record
+        return [('eha_bringup', 'eha_system', None, ['--record', '--exclude', 'force_loop']),
+                (force_loop.package, force_loop.executable, force_loop.name, [])]
+    monkeypatch.setattr(system, 'processes', processes)
+    sysm, codes = run_system('proposed', 'vfs', 'case2', duration=DURATION,
+                             bag_path=tmp_path / 'bag', log_dir=tmp_path / 'logs',
+                             plant_overrides={'fault.t0': FAULT_T0})
+    assert set(codes) == {'plant', 'force_loop'} and all(c == 0 for c in codes.values()), codes
+    data = load_bag(sysm.bag_path)
+    ref = _engine('proposed')
+    for topic in node_io.SAMPLED_TOPICS:
+        assert data.counts[topic] == STEPS, topic
+        for name in node_io.FIELDS[topic]:
+            assert np.array_equal(np.asarray(data.series[topic][name]), ref.data[name]), \
+                (topic, name)

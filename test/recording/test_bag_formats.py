@@ -242,3 +242,50 @@ def test_disk_full_on_a_tiny_tmpfs(tmp_path):
 
 def test_helpers_exist():
     assert HERE.is_dir() and Path(bagmod.__file__).name == 'bag.py'
+
+
+def _drive_mcap(writer, seed, batched):
+    """The same calls to an MCAP writer: schemas, channels, messages in batches of 1-5 with
+    repeated and increasing log times, flushes; several chunks."""
+    import random
+    rng = random.Random(seed)
+    writer.start(profile='ros2', library='test')
+    schemas = [writer.register_schema(name=f'p/msg/M{i}', encoding='ros2msg',
+                                      data=f'float64 x{i}\n'.encode()) for i in range(2)]
+    channels = [writer.register_channel(topic=f'/t{i}', message_encoding='cdr',
+                                        schema_id=schemas[i % 2],
+                                        metadata={'offered_qos_profiles': 'q' * i, 'k': 'v'})
+                for i in range(5)]
+    seq, t = 0, 10**9
+    for step in range(2000):
+        t += rng.randint(0, 2)
+        items = [(rng.choice(channels), rng.randbytes(rng.randint(0, 300)))
+                 for _ in range(rng.randint(1, 5))]
+        if batched:
+            writer.add_messages(items, t, seq)
+        else:
+            for j, (cid, data) in enumerate(items):
+                writer.add_message(cid, t, data, t, seq + j)
+        seq += len(items)
+        if step % 600 == 599:
+            writer.flush()
+    writer.finish()
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_lean_mcap_writer_writes_the_bytes_of_the_mcap_package(seed):
+    """eha_analysis.mcap_writer against mcap.writer.Writer (no compression): byte for byte,
+    in batches and one message at a time."""
+    import io
+
+    from eha_analysis.mcap_writer import McapWriter
+    from mcap.writer import CompressionType, Writer
+    ref = io.BytesIO()
+    _drive_mcap(Writer(ref, chunk_size=20000, compression=CompressionType.NONE), seed, False)
+    for batched in (True, False):
+        ours = io.BytesIO()
+        _drive_mcap(McapWriter(ours, chunk_size=20000), seed, batched)
+        assert ours.getvalue() == ref.getvalue()
+    from mcap.reader import make_reader
+    summary = make_reader(io.BytesIO(ref.getvalue())).get_summary()
+    assert len(summary.chunk_indexes) > 5 and summary.statistics.message_count > 5000

@@ -19,6 +19,7 @@ import argparse
 import sys
 
 from eha_analysis.bag import BagError
+from eha_common.intra import IntraProcess
 from eha_common.params import ParameterError
 from eha_common.sampled_node import SampledNode, run
 from eha_plant.plant_node import PlantNode
@@ -28,14 +29,25 @@ from eha_bringup.recorder_node import Recorder
 from eha_common import blocks
 
 
-def make_nodes(record=False, exclude=()):
+def local_topics(record=False, exclude=()):
+    """The topics a node of the composed process writes (delivered in-process)."""
+    held = [b for b in blocks.BLOCKS if b.name not in exclude] + ([blocks.RECORDER] if record
+                                                                  else [])
+    return [t for b in held for t in b.outputs]
+
+
+def make_nodes(record=False, exclude=(), intra=True):
+    """The nodes of the process; ``intra``: in-process delivery (eha_common.intra) between
+    them, else every sample goes through DDS as between processes."""
+    bus = IntraProcess(local_topics(record, exclude)) if intra else None
     nodes = []
     for b in blocks.BLOCKS:
         if b.name in exclude:
             continue
-        nodes.append(PlantNode() if b is blocks.PLANT else SampledNode(b.name))
+        nodes.append(PlantNode(intra=bus) if b is blocks.PLANT else SampledNode(b.name,
+                                                                                 intra=bus))
     if record:
-        recorder = Recorder()
+        recorder = Recorder(intra=bus)
         recorder.shares_process = True
         nodes.append(recorder)
     return nodes
@@ -47,8 +59,12 @@ def main(argv=None):
     ap.add_argument('--record', action='store_true', help='run the recorder in this process')
     ap.add_argument('--exclude', nargs='*', default=[], choices=[b.name for b in blocks.BLOCKS],
                     metavar='BLOCK', help='blocks another process provides')
+    ap.add_argument('--no-intra', action='store_true',
+                    help='deliver between the nodes of the process through DDS too (by '
+                         'default in-process, as rclcpp intra-process communication)')
     args = ap.parse_args(remove_ros_args(argv)[1:])
-    return run(lambda: make_nodes(args.record, args.exclude), argv, name='eha_system',
+    return run(lambda: make_nodes(args.record, args.exclude, not args.no_intra), argv,
+               name='eha_system',
                startup_errors=(ParameterError, BagError))
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from eha_analysis.bag import BagError, BagWriter
 from eha_common.guard import ChainGuard
+from eha_common.intra import Writer
 from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
 from eha_common.ros_params import NamedUndeclared, declare
 from eha_common.sampled_node import run
@@ -61,8 +62,9 @@ def resolve_bag_path(bag_path, bags_dir='bags'):
 
 
 class Recorder(NamedUndeclared, ChainGuard, Node):
-    def __init__(self, **node_kwargs):
+    def __init__(self, intra=None, **node_kwargs):
         super().__init__('recorder', **node_kwargs)
+        self.intra = intra
         p = declare(self, PARAMS)
         self.params = p
         topics = list(p['topics'])
@@ -88,8 +90,13 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         clock = self.get_clock()
         self._now_ns = (lambda: clock.now().nanoseconds) if use_sim else time.time_ns
         self._subs = []
+        self._pending = []              # in-process samples (composed layout), in order
         for topic in topics:
             conn = self.writer.connections[topic]
+            if intra is not None and topic in intra:
+                intra.add_sink(topic, lambda data, _conn=conn: self._pending.append(
+                    (_conn, data)), self.get_name())
+                continue
 
             # the batches take the messages (drain); a message an executor takes (parameter
             # and graph housekeeping) is written here, so none is ever lost
@@ -101,10 +108,14 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                         self._failed(exc)
             sub = self.create_subscription(qos.message_type(T.TOPIC_TYPES[topic]), topic,
                                            write_one, qos.RECORDER_QOS, raw=True)
-            self._subs.append((sub, self.writer.connections[topic], topic in T.SAMPLED_TOPICS))
-        self._sampled = [c for _, c, sampled in self._subs if sampled]
-        self._progress = self.create_publisher(JointState, T.RECORDER_PROGRESS,
-                                               qos.control_qos(p['mode']))
+            self._subs.append((sub, self.writer.connections[topic]))
+        self._sampled = [self.writer.connections[t] for t in topics if t in T.SAMPLED_TOPICS]
+        self._progress = Writer(self.create_publisher(JointState, T.RECORDER_PROGRESS,
+                                                      qos.control_qos(p['mode'])),
+                                T.RECORDER_PROGRESS,
+                                lambda t, values: T.encode_vector(T.RECORDER_PROGRESS, t,
+                                                                  values, self.key),
+                                intra, self.get_name())
         self._acked = 0
         self._acked_count = 0
         #: in the composed layout's process (set by eha_system): small batches every period
@@ -127,7 +138,23 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         write = self.writer.write
         end = time.monotonic() + budget if budget is not None else None
         try:
-            for sub, conn, _ in self._subs:
+            pending = self._pending
+            if pending:
+                # in-process samples (composed layout): written in order, in one batch (they
+                # need no tag check: only this process's writers deliver them); in real
+                # time, slices of 32 within the budget
+                if end is None:
+                    batch, self._pending = pending, []
+                    self.writer.write_batch(batch, now)
+                    n += len(batch)
+                else:
+                    done = 0
+                    while done < len(pending) and time.monotonic() < end:
+                        self.writer.write_batch(pending[done:done + 32], now)
+                        done = min(done + 32, len(pending))
+                    del pending[:done]
+                    n += done
+            for sub, conn in self._subs:
                 handle = sub.handle
                 while end is None or time.monotonic() < end:
                     with handle:
@@ -154,8 +181,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             if held > self._acked:
                 self._acked = held
                 k = held - 1
-                self._progress.publish(T.encode_vector(
-                    T.RECORDER_PROGRESS, k * self.ts_ns / 1e9, (float(held),), self.key))
+                self._progress.publish(k * self.ts_ns / 1e9, (float(held),))
 
     def _authentic(self, topic, data):
         if self.key is None or T.verify(topic, data, self.key):

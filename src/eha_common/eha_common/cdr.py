@@ -73,14 +73,23 @@ class Encoder:
         self._blank = b'0' * self.tag_len
 
     def encode(self, sec, nanosec, position=(), velocity=(), effort=(), tag=None):
+        stamp, tail = self.parts(sec, nanosec, position, velocity, effort)
+        return self.assemble(stamp, tag, tail)
+
+    def parts(self, sec, nanosec, position=(), velocity=(), effort=()):
+        """(stamp, tail): the two byte strings a tag authenticates (see signed_part)."""
         n_p, n_v, n_e = self._sizes
         if len(position) != n_p or len(velocity) != n_v or len(effort) != n_e:
             raise ValueError('sizes do not match the encoder')
+        return (_STAMP.pack(sec, nanosec),
+                self._tail.pack(n_p, *position, n_v, *velocity, n_e, *effort))
+
+    def assemble(self, stamp, tag, tail):
+        """The message from its parts and its tag (None: the blank tag)."""
         tag = self._blank if tag is None else tag
         if len(tag) != self.tag_len:
             raise ValueError(f'tag must be {self.tag_len} bytes')
-        return (_ENCAP + _STAMP.pack(sec, nanosec) + self._head + tag + self._rest
-                + self._tail.pack(n_p, *position, n_v, *velocity, n_e, *effort))
+        return b''.join((_ENCAP, stamp, self._head, tag, self._rest, tail))
 
     def signed_part(self, data):
         """The bytes a tag authenticates: the stamp and the values (not the tag itself)."""

@@ -8,6 +8,8 @@ process), takes their messages and calls the same callbacks, and lets a regular 
 serve everything else (parameters, services, timers) every ``housekeeping`` seconds.
 ``timers`` are (due, fire) pairs: ``due()`` returns the monotonic time at which ``fire()``
 is next due, or None (the real-time plant's tick, the in-process recorder's drain).
+``intra`` (the composed layout): the process's in-process deliveries
+(:class:`eha_common.intra.IntraProcess`), run before each wait.
 """
 
 import time
@@ -23,8 +25,20 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 
 class HotLoop:
-    def __init__(self, nodes, subscriptions, housekeeping=0.1, timers=()):
+    #: composed layout: the longest the in-process queue runs before the DDS readers are polled
+    poll_period = 1e-3
+    #: real time: a housekeeping callback (a few hundred microseconds for rclpy's executor)
+    #: starts only this long before the next timer (the tick) is due...
+    guard_time = 4e-4
+    #: ...unless none was served for this long
+    max_delay = 0.5
+
+    def __init__(self, nodes, subscriptions, housekeeping=0.1, timers=(), intra=None,
+                 realtime=False):
         self.nodes = list(nodes)
+        self.intra = intra
+        #: real time: housekeeping keeps clear of the next tick (lockstep: no deadlines)
+        self.guard = self.guard_time if realtime else 0.0
         self.subs = list(subscriptions)
         self.housekeeping = housekeeping
         self.timers = list(timers)
@@ -35,6 +49,7 @@ class HotLoop:
             self.executor.add_node(node)
         self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, context.handle)
         self._by_pointer = {}
+        self._served = time.monotonic()
 
     def spin(self, until=lambda: False):
         context = self.context
@@ -69,7 +84,20 @@ class HotLoop:
             d = due()
             if d is not None and d < wake:
                 wake = d
-        if not self.subs:  # e.g. the recorder alone: only its timers and housekeeping
+        intra = self.intra
+        if intra is not None and intra.queue:
+            # the composed layout's in-process deliveries first; the DDS readers (topics
+            # written in other processes) are polled at least once a millisecond meanwhile
+            intra.drain(min(wake, now + self.poll_period))
+            ready = ()
+            if self.subs:
+                ws = self._ws
+                ws.clear_entities()
+                for sub in self.subs:
+                    ws.add_subscription(sub.handle)
+                ws.wait(0)
+                ready = ws.get_ready_entities('subscription')
+        elif not self.subs:  # e.g. the recorder alone: only its timers and housekeeping
             time.sleep(max(0.0, wake - now))
             ready = ()
         else:
@@ -93,11 +121,28 @@ class HotLoop:
             d = due()
             if d is not None and now >= d:
                 fire()
-        if now >= next_hk:
-            # serve everything that is ready (parameters, services, timers of every node),
-            # not just one callback: in the composed layout one process holds them all
-            for _ in range(100):
-                if not self._housekeep_once():
-                    break
-            next_hk = now + self.housekeeping
+                if intra is not None and intra.queue:
+                    break  # what it published goes first (the plant's tick: the chain)
+        # the chain's pending deliveries first (real time: they end well before the next
+        # tick); a queue that never empties (lockstep) waits at most one more period
+        if now >= next_hk and (intra is None or not intra.queue
+                               or now - next_hk > self.housekeeping):
+            next_hk = self._housekeep(now)
         return next_hk
+
+    def _housekeep(self, now):
+        """Serve what is ready (parameters, services, timers of every node: in the composed
+        layout one process holds them all), one callback at a time while the next timer
+        (the real-time plant's tick) is at least ``guard_time`` away; -> when to look again.
+        A callback is served anyway once none was for ``max_delay`` seconds."""
+        for _ in range(100):
+            nxt = min((d for d in (due() for due, _ in self.timers) if d is not None),
+                      default=None) if self.guard else None
+            if (nxt is not None and nxt - now < self.guard
+                    and now - self._served < self.max_delay):
+                return nxt + 1e-5           # right after that timer (and what it starts)
+            if not self._housekeep_once():
+                self._served = now
+                return now + self.housekeeping
+            self._served = now = time.monotonic()
+        return now

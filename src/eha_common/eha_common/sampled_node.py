@@ -28,6 +28,7 @@ from eha_common import blocks, qos
 from eha_common import topics as T
 from eha_common.guard import ChainGuard
 from eha_common.hot_loop import HotLoop
+from eha_common.intra import Writer, finite, subscribe
 from eha_common.params import ParameterError
 from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.step_sync import StepSync
@@ -42,9 +43,10 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
     and, where the core has a safe output (the force loop: valve 0), that is published
     instead."""
 
-    def __init__(self, block_name, **node_kwargs):
+    def __init__(self, block_name, intra=None, **node_kwargs):
         self.block = blocks.block(block_name)
         super().__init__(self.block.name, **node_kwargs)
+        self.intra = intra
         b = self.block
         self.params = declare(self, b.param_specs(),
                               validate=validator(lambda v: b.make_core(v, v['control_period'])),
@@ -67,20 +69,26 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.exit_code = 0
         self.done = False
         profile = qos.control_qos(p['mode'])
-        self._pubs = {t: self.create_publisher(JointState, t, profile) for t in b.outputs}
+        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t,
+                                lambda t_, values, topic=t: T.encode_vector(topic, t_, values,
+                                                                            self.key),
+                                intra, self.get_name())
+                      for t in b.outputs}
         extra = p['startup.extra_subscribers']
         self._expected = {t: len(blocks.readers_of(t)) + extra for t in b.outputs}
         self._barrier_done = False
         # raw: the nodes decode and encode the CDR themselves (eha_common.cdr), several
         # times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
-        self.hot_subscriptions = [self.create_subscription(
-            JointState, T.STATE, self._on_state, profile, raw=True)]
+        subs = [subscribe(self, intra, JointState, T.STATE, self._on_state,
+                          self._on_state_values, profile, b.priority)]
         for i in lagged:
-            self.hot_subscriptions.append(self.create_subscription(
-                JointState, i.topic,
+            subs.append(subscribe(
+                self, intra, JointState, i.topic,
                 lambda data, n=i.name, t=i.topic: self._on_input(n, t, data),
-                profile, raw=True))
+                lambda ns, values, n=i.name, t=i.topic: self._on_input_values(n, t, ns, values),
+                profile, b.priority))
+        self.hot_subscriptions = [sub for sub in subs if sub is not None]
         self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -103,6 +111,16 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         except T.BadMessage as exc:
             self._drop(T.STATE, exc)
             return
+        self._state(ns, state)
+
+    def _on_state_values(self, ns, state):
+        """In-process delivery (eha_common.intra): the values as published."""
+        if not finite(state):
+            self._drop(T.STATE, f'non-finite value on {T.STATE}')
+            return
+        self._state(ns, state)
+
+    def _state(self, ns, state):
         k = round(ns / self._ts_ns)
         if not self.sync.add_state(k, state, time.monotonic()):
             self._refused_stamp(T.STATE, k)
@@ -118,6 +136,15 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         except T.BadMessage as exc:
             self._drop(topic, exc)
             return
+        self._input(name, topic, ns, values)
+
+    def _on_input_values(self, name, topic, ns, values):
+        if not finite(values):
+            self._drop(topic, f'non-finite value on {topic}')
+            return
+        self._input(name, topic, ns, values)
+
+    def _input(self, name, topic, ns, values):
         k = round(ns / self._ts_ns)
         if not self.sync.add_input(name, k, values):
             self._refused_stamp(topic, k)
@@ -189,9 +216,8 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                 continue
             if not self._barrier_done and not self._barrier():
                 return
-            key = self.key
             for topic, values in outputs.items():
-                self._pubs[topic].publish(T.encode_vector(topic, t, values, key))
+                self._pubs[topic].publish(t, values)
 
     def _publish_diagnostics(self):
         st = self.sync.stats
@@ -245,9 +271,12 @@ def spin(nodes, until=None, executor=None):
     if executor not in EXECUTORS:
         raise ValueError(f'unknown executor {executor!r} (choose from {EXECUTORS})')
     timers = [t for n in nodes for t in n.hot_timers()]
+    intra = next((n.intra for n in nodes if getattr(n, 'intra', None) is not None), None)
     if executor == 'hot':
         subs = [s for n in nodes for s in getattr(n, 'hot_subscriptions', ())]
-        HotLoop(nodes, subs, timers=[(due, fire) for due, fire, _ in timers]).spin(until=until)
+        realtime = any(getattr(n, 'lockstep', True) is False for n in nodes)
+        HotLoop(nodes, subs, timers=[(due, fire) for due, fire, _ in timers],
+                intra=intra, realtime=realtime).spin(until=until)
         return
     from rclpy.clock import Clock, ClockType
     from rclpy.experimental import EventsExecutor
@@ -266,7 +295,11 @@ def spin(nodes, until=None, executor=None):
     context = nodes[0].context
     try:
         while rclpy.ok(context=context) and not until():
-            ex.spin_once(timeout_sec=0.05)
+            if intra is not None and intra.queue:
+                intra.drain(time.monotonic() + 1e-3)
+                ex.spin_once(timeout_sec=0.0)
+            else:
+                ex.spin_once(timeout_sec=0.05)
     except ExternalShutdownException:
         pass
     finally:

@@ -117,15 +117,33 @@ def run_key(text):
     return key
 
 
+_MACS = {}
+
+
+def _mac(key, topic):
+    """A copy of the keyed BLAKE2b state that has absorbed the topic name (the keyed set-up
+    is done once per topic and key, not once per sample)."""
+    base = _MACS.get((key, topic))
+    if base is None:
+        base = _MACS[key, topic] = hashlib.blake2b(topic.encode(), key=key, digest_size=8)
+    return base.copy()
+
+
 def _tag(key, topic, enc, data):
-    mac = hashlib.blake2b(topic.encode() + enc.signed_part(data), key=key, digest_size=8)
+    mac = _mac(key, topic)
+    mac.update(enc.signed_part(data))
     return mac.hexdigest().encode()
 
 
-def _sign(key, topic, enc, data):
+def _encode(key, topic, enc, sec, nsec, *values):
+    """The message, signed: tag = MAC(topic, stamp, tail), as _tag computes it from data."""
+    stamp, tail = enc.parts(sec, nsec, *values)
     if key is None:
-        return data
-    return data[:enc._tag_at] + _tag(key, topic, enc, data) + data[enc._rest_at:]
+        return enc.assemble(stamp, None, tail)
+    mac = _mac(key, topic)
+    mac.update(stamp)
+    mac.update(tail)
+    return enc.assemble(stamp, mac.hexdigest().encode(), tail)
 
 
 def _check(key, topic, enc, data):
@@ -140,8 +158,8 @@ def split_ns(t):
 
 def encode_state(t, z, v, f, key=None):
     """Serialized /eha/state sample (bytes for Publisher.publish), signed with ``key``."""
-    data = _STATE_ENCODER.encode(*split_ns(t), (float(z),), (float(v),), (float(f),))
-    return _sign(key, STATE, _STATE_ENCODER, data)
+    return _encode(key, STATE, _STATE_ENCODER, *split_ns(t), (float(z),), (float(v),),
+                   (float(f),))
 
 
 def encode_vector(topic, t, values, key=None):
@@ -149,8 +167,7 @@ def encode_vector(topic, t, values, key=None):
     names = LAYOUTS[topic]
     if len(values) != len(names):
         raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
-    enc = _ENCODERS[topic]
-    return _sign(key, topic, enc, enc.encode(*split_ns(t), tuple(map(float, values))))
+    return _encode(key, topic, _ENCODERS[topic], *split_ns(t), tuple(map(float, values)))
 
 
 def _finite(ns, values, topic):

@@ -15,7 +15,8 @@ Timing modes (parameter ``mode``):
   is missing. With ``lockstep.wait_for_recorder`` the plant never runs more than
   ``qos.RECORDER_WINDOW`` steps ahead of the step the recorder acknowledged on
   ``/eha/recorder/progress`` (so no writer history can overflow: lossless by construction),
-  and at the end waits until the recorder holds every step.
+  and at the end waits until the recorder holds every step. ``lockstep.max_speed`` (> 0)
+  caps the run at that many times real time (a simulator's real-time factor).
 - ``realtime``: a 1/Ts wall-clock schedule integrates with the latest command held. A command
   older than ``realtime.watchdog_periods`` periods sets the valve to 0 (warned, counted).
 
@@ -30,6 +31,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eha_common.guard import ChainGuard
+from eha_common.intra import Writer, finite, subscribe
 from eha_common.registry import FAULT_TYPES
 from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.sampled_node import run
@@ -48,8 +50,9 @@ BLOCK = blocks.PLANT
 
 class PlantNode(NamedUndeclared, ChainGuard, Node):
 
-    def __init__(self, **node_kwargs):
+    def __init__(self, intra=None, **node_kwargs):
         super().__init__(BLOCK.name, **node_kwargs)
+        self.intra = intra
         self.params = declare(self, BLOCK.param_specs(), validate=validator(check),
                               on_change=self._on_params)
         p = self.params
@@ -73,16 +76,19 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self.waiting = None        # 'recorder' while held back by it
 
         profile = qos.control_qos(p['mode'])
-        self._pubs = {t: self.create_publisher(JointState, t, profile) for t in BLOCK.outputs}
+        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t,
+                                self._encoder(t), intra, self.get_name())
+                      for t in BLOCK.outputs}
         self.clock_pub = (self.create_publisher(Clock, T.CLOCK, qos.CLOCK_QOS)
                           if self.lockstep and p['publish_clock'] else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
-        self.command_sub = self.create_subscription(JointState, T.COMMAND, self._on_command,
-                                                    profile, raw=True)
-        self.hot_subscriptions = [self.command_sub]
+        self.command_sub = subscribe(self, intra, JointState, T.COMMAND, self._on_command,
+                                     self._on_command_values, profile, BLOCK.priority)
+        subs = [self.command_sub]
         if self.wait_recorder:
-            self.hot_subscriptions.append(self.create_subscription(
-                JointState, T.RECORDER_PROGRESS, self._on_progress, profile, raw=True))
+            subs.append(subscribe(self, intra, JointState, T.RECORDER_PROGRESS,
+                                  self._on_progress, self._progress, profile))
+        self.hot_subscriptions = [sub for sub in subs if sub is not None]
         self._ts_ns = int(round(self.ts * 1e9))
         self.next_tick = None
         self.create_service(SetBool, T.INJECT_FAULT, self._on_inject_fault)
@@ -105,7 +111,22 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self.params = values
         self.core.apply(values)
 
+    def _encoder(self, topic):
+        if topic == T.STATE:
+            return lambda t, values: T.encode_state(t, *values, key=self.key)
+        return lambda t, values: T.encode_vector(topic, t, values, self.key)
+
     # -- start-up: wait until every block of the control chain is there ------------------
+    def _writer_count(self, topic):
+        """Writers of ``topic`` in the graph, or in this process (composed layout)."""
+        if self.intra is not None and topic in self.intra:
+            return len(self.intra.writers(topic))
+        return self.count_publishers(topic)
+
+    def _reader_names(self, topic):
+        """Readers of ``topic`` in the graph and, composed, in this process."""
+        names = [i.node_name for i in self.get_subscriptions_info_by_topic(topic)]
+        return names + (self.intra.readers(topic) if self.intra is not None else [])
     def _expected_readers(self, topic):
         names = [b.name for b in blocks.readers_of(topic)]
         return names + ['recorder'] * self.params['startup.extra_subscribers']
@@ -117,14 +138,15 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
             want = len(self._expected_readers(topic))
             if pub.get_subscription_count() < want:
                 missing.append(self._missing_readers(topic))
-        if self.command_sub.get_publisher_count() < 1:
+        if (self.command_sub.get_publisher_count() if self.command_sub is not None
+                else self._writer_count(T.COMMAND)) < 1:
             missing.append(f'writer {blocks.writer_of(T.COMMAND).name} of {T.COMMAND}')
         for topic in blocks.chain_topics():
             if topic in self._pubs:
                 continue
-            if self.count_publishers(topic) < 1:
+            if self._writer_count(topic) < 1:
                 missing.append(f'writer {blocks.writer_of(topic).name} of {topic}')
-            if self.count_subscribers(topic) < len(self._expected_readers(topic)):
+            if len(self._reader_names(topic)) < len(self._expected_readers(topic)):
                 missing.append(self._missing_readers(topic))
         if self.clock_pub is not None:
             want = sum(b.sim_time for b in blocks.BLOCKS) + \
@@ -136,7 +158,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
 
     def _missing_readers(self, topic):
         want = self._expected_readers(topic)
-        have = [i.node_name for i in self.get_subscriptions_info_by_topic(topic)]
+        have = self._reader_names(topic)
         gone = list(want)
         for name in have:
             if name in gone:
@@ -177,19 +199,34 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
             self.next_tick = time.monotonic() + self.ts
 
     # -- publishing a sample -----------------------------------------------------------
+    def _pace_time(self):
+        """Lockstep with ``lockstep.max_speed``: when sample k may go out (None: at once)."""
+        speed = self.params['lockstep.max_speed']
+        if not self.lockstep or speed <= 0.0:
+            return None
+        return self.stats.t_start + self.k * self.ts / speed
+
+    def _paced(self):
+        """The hot loop's timer: sample k's time has come."""
+        if self.waiting == 'pace' and not self.done:
+            self._last_progress = time.monotonic()
+            self._publish_sample()
+
     def _publish_sample(self):
         if self.wait_recorder and self.k - self.acked > qos.RECORDER_WINDOW:
             self.waiting = 'recorder'
+            return
+        due = self._pace_time()
+        if due is not None and time.monotonic() < due:
+            self.waiting = 'pace'
             return
         self.waiting = None
         t = self.k * self.ts
         if self.clock_pub is not None and self.k % self.params['clock_divider'] == 0:
             self.clock_pub.publish(Clock(clock=qos.stamp_of(t)))
         self.stats.published(self.k, time.monotonic())
-        key = self.key
         for topic, values in self.core.sample(self.k, t).items():
-            self._pubs[topic].publish(T.encode_vector(topic, t, values, key) if topic != T.STATE
-                                      else T.encode_state(t, *values, key=key))
+            self._pubs[topic].publish(t, values)
 
     def _advance(self, u):
         """Integrate [t_k, t_k+1] with u held, then publish sample k+1 (or finish)."""
@@ -216,6 +253,9 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
             return
         except T.BadMessage:
             return
+        self._progress(ns, None)
+
+    def _progress(self, ns, _values):
         k = round(ns / self._ts_ns)
         if k <= self.acked:
             return
@@ -238,6 +278,18 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
             self.get_logger().warn(f'dropped command: {exc} ({self.dropped} so far)',
                                    throttle_duration_sec=1.0)
             return
+        self._command(ns, values)
+
+    def _on_command_values(self, ns, values):
+        """In-process delivery (eha_common.intra): the values as published."""
+        if not finite(values):
+            self.dropped += 1
+            self.get_logger().warn(f'dropped command: non-finite value ({self.dropped} so '
+                                   f'far)', throttle_duration_sec=1.0)
+            return
+        self._command(ns, values)
+
+    def _command(self, ns, values):
         u = values[0]
         k = round(ns / self._ts_ns)
         if not self.started or self.done:
@@ -261,6 +313,8 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         if self.done:
             return
         waited = time.monotonic() - self._last_progress
+        if self.waiting == 'pace':
+            return
         if self.waiting:
             if waited > self.params['lockstep.recorder_timeout']:
                 self._fail(f'the recorder acknowledged no step since {self.acked} for '
@@ -277,8 +331,14 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
 
     # -- real-time mode ------------------------------------------------------------------
     def hot_timers(self):
-        """(due, fire, period): the real-time tick (lockstep is sample-driven: none)."""
-        return () if self.lockstep else ((self.realtime_deadline, self.realtime_tick, self.ts),)
+        """(due, fire, period): the real-time tick; lockstep (sample-driven): the pace of
+        ``lockstep.max_speed``."""
+        if self.lockstep:
+            if self.params['lockstep.max_speed'] <= 0.0:
+                return ()
+            return ((lambda: self._pace_time() if self.waiting == 'pace' else None,
+                     self._paced, self.ts),)
+        return ((self.realtime_deadline, self.realtime_tick, self.ts),)
 
     def realtime_deadline(self):
         return None if self.done else self.next_tick

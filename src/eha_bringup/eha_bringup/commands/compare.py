@@ -12,6 +12,7 @@ and after, recovery time: eha_analysis.faults) and figures/faults/*.png (onset a
 marked).
 """
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -47,6 +48,8 @@ def add_arguments(parser):
                              'faults.valve_bias.bias=0.005 (repeatable)')
     add_system_arguments(parser)
     add_profile_arguments(parser)
+    parser.add_argument('--jobs', type=int, metavar='N',
+                        help='runs at once (default: lockstep one per CPU, real time 1)')
     parser.add_argument('--bags', nargs='+', metavar='BAG',
                         help='do not run: build the report from these recorded bags')
 
@@ -96,6 +99,87 @@ def fault_runs(args):
             for name in args.faults]
 
 
+def run_jobs(args, n_runs):
+    """How many runs go at once: --jobs, else (lockstep) one per CPU, at most the runs;
+    real time: one (runs side by side would compete for the cores the periods need)."""
+    if args.jobs is not None:
+        if args.jobs < 1:
+            raise UsageError(f'--jobs must be >= 1, got {args.jobs}')
+        return min(args.jobs, max(n_runs, 1))
+    if args.mode == 'realtime':
+        return 1
+    return max(1, min(os.cpu_count() or 1, n_runs))
+
+
+def _one(job):
+    """One run and its score, in a worker process: (name, failures, score, data)."""
+    i, n, name, ctl, traj, case, mode, layout, duration, bags_dir, overrides = job
+    from eha_analysis.bag import BagError
+    from eha_analysis.scoring import score_bag
+
+    from eha_bringup.bringup import run_scenario
+    print(f'eha compare: [{i}/{n}] {name}', file=sys.stderr, flush=True)
+    try:
+        outcome = run_scenario(ctl, traj, case, mode=mode, layout=layout, duration=duration,
+                               record=True, bag_name=name, bags_dir=bags_dir,
+                               progress=_PROGRESS, overrides=overrides)
+    except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
+        return name, [(name, str(exc))], None, None
+    if outcome.returncode == 130:
+        return name, [(name, 'interrupted')], None, None
+    failures = []
+    if outcome.returncode != 0:
+        failures.append((name, getattr(outcome, 'message', '') or
+                         f'exit code {outcome.returncode}'))
+    if outcome.bag_path is None or not Path(outcome.bag_path).exists():
+        if outcome.returncode == 0:
+            failures.append((name, 'no bag recorded'))
+        return name, failures, None, None
+    try:
+        score, data = score_bag(outcome.bag_path)
+    except BagError as exc:
+        return name, failures + [(name, str(exc))], None, None
+    print(f'eha compare: {name}: {outcome.wall_time:.1f} s wall for '
+          f'{outcome.sim_time:.2f} s simulated', file=sys.stderr, flush=True)
+    return name, failures, score, data
+
+
+#: the progress display of a run (only when the runs go one at a time)
+_PROGRESS = True
+
+
+def _ignore_sigint():
+    """A worker between runs ignores SIGINT (the parent ends the pool); run_scenario handles
+    it during a run and restores this afterwards."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_all(jobs, workers):
+    """The results of ``jobs`` in their order; None if interrupted (SIGINT reaches the
+    workers' runs too: each stops its nodes and keeps its bag)."""
+    global _PROGRESS
+    if workers <= 1:
+        results = []
+        for job in jobs:
+            result = _one(job)
+            if result[1] and result[1][-1][1] == 'interrupted':
+                return None
+            results.append(result)
+        return results
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    _PROGRESS = False
+    # fork: the workers inherit the imported modules (no second start-up of the venv)
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork'),
+                             initializer=_ignore_sigint) as pool:
+        try:
+            return list(pool.map(_one, jobs))
+        except KeyboardInterrupt:
+            pool.shutdown(wait=True, cancel_futures=True)
+            return None
+
+
 def run(args):
     def warn(text):
         print(f'eha compare: warning: {text}', file=sys.stderr)
@@ -118,51 +202,34 @@ def run(args):
         fault_notes = [] if args.faults else fault_after_end(args.cases, args.duration)
         for text in fault_notes:
             warn(text)
-        from eha_analysis.bag import BagError
-        from eha_analysis.scoring import score_bag
-
-        from eha_bringup.bringup import run_scenario
         from eha_bringup.commands.run import with_profile
         bags_dir = out / 'bags'
         combos = [(c, t, k) for k in runs_of for t in args.trajectories
                   for c in args.controllers]
-        runs, failures = [], []
+        jobs = [(i, len(combos), f'{ctl}_{traj}_{label}', ctl, traj, case, args.mode,
+                 args.layout, args.duration, str(bags_dir),
+                 with_profile(overrides, args, ctl) or None)
+                for i, (ctl, traj, (label, case, overrides)) in enumerate(combos, 1)]
+        workers = run_jobs(args, len(jobs))
         t0 = time.monotonic()
-        for i, (ctl, traj, (label, case, overrides)) in enumerate(combos, 1):
-            name = f'{ctl}_{traj}_{label}'
-            print(f'eha compare: [{i}/{len(combos)}] {name}', file=sys.stderr)
-            try:
-                outcome = run_scenario(ctl, traj, case, mode=args.mode, layout=args.layout,
-                                       duration=args.duration,
-                                       record=True, bag_name=name, bags_dir=str(bags_dir),
-                                       progress=True,
-                                       overrides=with_profile(overrides, args, ctl) or None)
-            except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
-                failures.append((name, str(exc)))
-                continue
-            if outcome.returncode == 130:
-                print('eha compare: interrupted', file=sys.stderr)
-                return 130
-            if outcome.returncode != 0:
-                failures.append((name, getattr(outcome, 'message', '') or
-                                 f'exit code {outcome.returncode}'))
-            if outcome.bag_path is None or not Path(outcome.bag_path).exists():
-                if outcome.returncode == 0:
-                    failures.append((name, 'no bag recorded'))
-                continue
-            try:
-                score, data = score_bag(outcome.bag_path)
-            except BagError as exc:
-                failures.append((name, str(exc)))
-                continue
-            for text in score['warnings']:
-                warn(text)
-            runs.append((score, data))
-            print(f'eha compare: {name}: {outcome.wall_time:.1f} s wall for '
-                  f'{outcome.sim_time:.2f} s simulated', file=sys.stderr)
+        results = _run_all(jobs, workers)
+        if results is None:
+            print('eha compare: interrupted', file=sys.stderr)
+            return 130
+        runs, failures = [], []
+        for _name, run_failures, score, data in results:
+            failures += run_failures
+            if score is not None:
+                for text in score['warnings']:
+                    warn(text)
+                runs.append((score, data))
+        if any(f[1] == 'interrupted' for f in failures):
+            print('eha compare: interrupted', file=sys.stderr)
+            return 130
+        parallel = f', {workers} at a time' if workers > 1 else ''
         notes = [f'{len(combos)} runs ({args.mode}, {args.layout} layout, profile '
                  f'{args.profile}, gains {args.gains or "Section 4.1"}, duration '
-                 f'{args.duration if args.duration else "scenario default"} s), '
+                 f'{args.duration if args.duration else "scenario default"} s{parallel}), '
                  f'{time.monotonic() - t0:.0f} s wall time; bags in `bags/`.']
         notes += [f'Note: {text}' for text in fault_notes]
     if args.faults:

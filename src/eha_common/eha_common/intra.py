@@ -1,0 +1,170 @@
+"""Intra-process delivery for the composed layout: the nodes of one process hand each other
+their samples directly, the way rclcpp's intra-process communication
+(``use_intra_process_comms``) does for nodes in one component container.
+
+- Every sample is still published over DDS, on the same topic with the same QoS, so
+  ``ros2 topic echo``, a recorder or a replacement node in another process see it and take
+  part (a writer with no DDS reader and no in-process recorder skips the CDR encoding).
+- A reader in the same process as a topic's writer takes that topic from the in-process
+  queue and has no DDS subscription for it (rclcpp's intra-process subscriptions ignore
+  local publications in the same way), so nothing is delivered twice. It receives the values
+  the writer published, so it need not decode CDR or check a tag: no foreign sample can come
+  this way, and a foreign writer on such a topic is still reported by the guard's graph
+  check (eha_common.guard) and ends the run with its exit code.
+- Topics written in another process (an excluded block, ``/clock``, ``/diagnostics``) are
+  read over DDS as in the ``processes`` layout.
+
+Delivery is first in, first out: a callback that publishes only queues, and the hot loop
+(eha_common.hot_loop) drains the queue between its waits, so the chain never recurses.
+Measured (bench/bench_nodes.py): a delivery inside one process through DDS costs about
+13 us of the one thread (publish, wait, take, decode); through this queue about 1 us.
+
+No ROS imports: the shells pass their rclpy publishers in (:class:`Writer`).
+"""
+
+import math
+import time
+from collections import deque
+
+
+class IntraProcess:
+    """The in-process readers and the delivery queue of one process.
+
+    ``topics``: the topics some node of this process writes (the outputs of the blocks it
+    holds; eha_bringup.composed derives them from the block table).
+    """
+
+    def __init__(self, topics):
+        self.topics = frozenset(topics)
+        self._readers = {t: [] for t in self.topics}   # (queue, callback(ns, values))
+        self._sinks = {t: [] for t in self.topics}     # sink(data), called at once
+        self._names = {t: [] for t in self.topics}     # node names of the readers
+        self._writers = {t: [] for t in self.topics}
+        #: one queue per priority, highest first: the critical path (the plant and the force
+        #: loop, priority 60 in the block table) runs before the blocks off it
+        self._queues = {}
+        self._order = []
+        self.delivered = 0
+
+    def __contains__(self, topic):
+        return topic in self.topics
+
+    def add_writer(self, topic, node_name):
+        self._writers[topic].append(node_name)
+
+    def add_reader(self, topic, callback, node_name, priority=50):
+        """``callback(ns, values)``: the stamp [ns] and the published values (floats).
+        Deliveries to readers of a higher ``priority`` run first."""
+        queue = self._queues.get(priority)
+        if queue is None:
+            queue = self._queues[priority] = deque()
+            self._order = [self._queues[p] for p in sorted(self._queues, reverse=True)]
+        readers = self._readers[topic]
+        readers.append((priority, queue, callback))
+        readers.sort(key=lambda r: -r[0])
+        self._names[topic].append(node_name)
+
+    @property
+    def queue(self):
+        """True while a delivery is waiting."""
+        return any(self._order)
+
+    def add_sink(self, topic, sink, node_name):
+        """``sink(data)``: the serialized sample, called during the publication (it must only
+        buffer: the recorder)."""
+        self._sinks[topic].append(sink)
+        self._names[topic].append(node_name)
+
+    def readers(self, topic):
+        """Node names of the in-process readers of ``topic``."""
+        return list(self._names.get(topic, ()))
+
+    def writers(self, topic):
+        return list(self._writers.get(topic, ()))
+
+    def needs_data(self, topic):
+        return bool(self._sinks[topic])
+
+    def deliver(self, topic, data, ns, values):
+        for sink in self._sinks[topic]:
+            sink(data)
+        for _priority, queue, callback in self._readers[topic]:
+            queue.append((callback, ns, values))
+
+    def drain(self, deadline):
+        """Run queued deliveries (and what they queue), highest priority first, until none
+        is left or the monotonic time passes ``deadline``; -> number run."""
+        order = self._order
+        n = 0
+        while True:
+            for queue in order:
+                if queue:
+                    break
+            else:
+                break
+            callback, ns, values = queue.popleft()
+            callback(ns, values)
+            n += 1
+            if not n & 31 and time.monotonic() >= deadline:
+                break
+        self.delivered += n
+        return n
+
+
+class Writer:
+    """The publisher of one sampled topic: raw CDR over DDS (``dds``: an rclpy publisher)
+    and, with ``intra``, the in-process readers. ``encode(t, values) -> bytes``."""
+
+    #: in-process: how often [s] the count of DDS readers (other processes) is refreshed
+    #: (asking costs about 1 us, a tenth of a step's publishing); the start barrier asks
+    #: itself, so a reader it waits for gets every sample from step 0
+    refresh_period = 5e-3
+
+    def __init__(self, dds, topic, encode, intra=None, node_name=''):
+        self.dds = dds
+        self.topic = topic
+        self.encode = encode
+        self.intra = intra if intra is not None and topic in intra else None
+        if self.intra is not None:
+            self.intra.add_writer(topic, node_name)
+        self._dds_readers = 0
+        self._refresh_at = 0.0
+
+    def get_subscription_count(self):
+        """Matched DDS readers plus in-process readers (what the start barrier counts)."""
+        n = self._dds_readers = self.dds.get_subscription_count()
+        self._refresh_at = time.monotonic() + self.refresh_period
+        return n + (len(self.intra.readers(self.topic)) if self.intra is not None else 0)
+
+    def publish(self, t, values):
+        """Publish the sample stamped t [s] with ``values`` (a sequence of floats)."""
+        intra = self.intra
+        if intra is None:
+            self.dds.publish(self.encode(t, values))
+            return
+        values = tuple(map(float, values))
+        data = None
+        if time.monotonic() >= self._refresh_at:  # readers in other processes (as rclcpp)
+            self._dds_readers = self.dds.get_subscription_count()
+            self._refresh_at = time.monotonic() + self.refresh_period
+        dds = self._dds_readers
+        if dds or intra.needs_data(self.topic):
+            data = self.encode(t, values)
+            if dds:
+                self.dds.publish(data)
+        intra.deliver(self.topic, data, int(round(t * 1e9)), values)
+
+
+def subscribe(node, intra, msg_type, topic, on_data, on_values, profile, priority=50):
+    """Read ``topic`` for ``node``: in-process (``on_values(ns, values)``, at ``priority``)
+    when a node of this process writes it, else a raw DDS subscription (``on_data(bytes)``),
+    returned (None for an in-process reader)."""
+    if intra is not None and topic in intra:
+        intra.add_reader(topic, on_values, node.get_name(), priority)
+        return None
+    return node.create_subscription(msg_type, topic, on_data, profile, raw=True)
+
+
+def finite(values):
+    """True when every value is finite (the check a DDS reader's decoder makes)."""
+    return all(map(math.isfinite, values))

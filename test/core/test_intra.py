@@ -1,0 +1,136 @@
+"""In-process delivery of the composed layout (eha_common.intra), without ROS: order,
+priorities, bounded draining, the recorder's sinks, and what goes over DDS."""
+
+import math
+import time
+
+import pytest
+from eha_common.intra import IntraProcess, Writer, finite
+
+from eha_common import topics as node_io
+
+
+class FakeDDS:
+    """Stands in for an rclpy publisher: counts publications, readers set by the test."""
+
+    def __init__(self, readers=0):
+        self.readers = readers
+        self.sent = []
+        self.asked = 0
+
+    def get_subscription_count(self):
+        self.asked += 1
+        return self.readers
+
+    def publish(self, data):
+        self.sent.append(data)
+
+
+def _encode(topic):
+    calls = []
+
+    def encode(t, values):
+        calls.append(t)
+        return node_io.encode_vector(topic, t, values)
+    return encode, calls
+
+
+def test_deliveries_run_in_priority_then_arrival_order_and_never_recurse():
+    bus = IntraProcess([node_io.STATE, node_io.COMMAND])
+    log = []
+    depth = {'now': 0, 'max': 0}
+    cmd = Writer(FakeDDS(), node_io.COMMAND, _encode(node_io.COMMAND)[0], bus, 'force_loop')
+
+    def reader(name, publish=False):
+        def callback(ns, values):
+            depth['now'] += 1
+            depth['max'] = max(depth['max'], depth['now'])
+            log.append((name, ns, values))
+            if publish:
+                cmd.publish(ns * 1e-9, (1.0, 2.0, 3.0, 4.0))
+            depth['now'] -= 1
+        return callback
+    bus.add_reader(node_io.STATE, reader('observer'), 'observer', priority=50)
+    bus.add_reader(node_io.STATE, reader('monitor'), 'monitor', priority=40)
+    bus.add_reader(node_io.STATE, reader('force_loop', publish=True), 'force_loop', priority=60)
+    bus.add_reader(node_io.COMMAND, reader('plant'), 'plant', priority=60)
+    state = Writer(FakeDDS(), node_io.STATE, _encode(node_io.STATE)[0], bus, 'plant')
+    state.publish(0.002, (0.1, 0.2, 0.3))
+    assert bus.queue
+    assert bus.drain(time.monotonic() + 1.0) == 4
+    assert not bus.queue
+    # the critical path first: force loop, then the plant's command, then the others
+    assert [e[0] for e in log] == ['force_loop', 'plant', 'observer', 'monitor']
+    assert log[0][1] == 2_000_000 and log[0][2] == (0.1, 0.2, 0.3)
+    assert log[1][2] == (1.0, 2.0, 3.0, 4.0)
+    assert depth['max'] == 1            # a callback that publishes only queues
+    assert bus.readers(node_io.STATE) == ['observer', 'monitor', 'force_loop']
+    assert bus.writers(node_io.COMMAND) == ['force_loop']
+
+
+def test_drain_stops_at_its_deadline_and_resumes_in_order():
+    bus = IntraProcess([node_io.SIGMA1])
+    seen = []
+    bus.add_reader(node_io.SIGMA1, lambda ns, v: seen.append(ns), 'r')
+    w = Writer(FakeDDS(), node_io.SIGMA1, _encode(node_io.SIGMA1)[0], bus, 'w')
+    for k in range(100):
+        w.publish(k * 1e-3, (float(k),))
+    first = bus.drain(time.monotonic() - 1.0)        # already past: one slice only
+    assert 0 < first < 100
+    assert bus.drain(time.monotonic() + 1.0) == 100 - first
+    assert seen == [k * 1_000_000 for k in range(100)]
+
+
+def test_writer_encodes_only_for_dds_readers_or_a_sink():
+    bus = IntraProcess([node_io.SIGMA2, node_io.ALARM])
+    dds = FakeDDS(readers=0)
+    encode, calls = _encode(node_io.SIGMA2)
+    w = Writer(dds, node_io.SIGMA2, encode, bus, 'matched_observer')
+    bus.add_reader(node_io.SIGMA2, lambda ns, v: None, 'force_loop')
+    w.publish(0.001, (5.0,))
+    assert not calls and not dds.sent          # nobody needs the bytes: no CDR at all
+    got = []
+    bus.add_sink(node_io.SIGMA2, got.append, 'recorder')
+    w.publish(0.002, (6.0,))
+    assert len(calls) == 1 and not dds.sent    # the recorder's sink gets them at once
+    assert node_io.decode_vector(node_io.SIGMA2, got[0]) == (2_000_000, (6.0,))
+    # a reader in another process: published over DDS once the count is refreshed (the
+    # start barrier's count refreshes it at once)
+    dds.readers = 1
+    assert w.get_subscription_count() == 1 + 2  # DDS + the two in-process readers
+    w.publish(0.003, (7.0,))
+    assert dds.sent and node_io.decode_vector(node_io.SIGMA2, dds.sent[-1])[1] == (7.0,)
+    assert bus.needs_data(node_io.SIGMA2) and not bus.needs_data(node_io.ALARM)
+
+
+def test_writer_refreshes_the_dds_count_at_its_period():
+    bus = IntraProcess([node_io.SIGMA1])
+    dds = FakeDDS(readers=0)
+    w = Writer(dds, node_io.SIGMA1, _encode(node_io.SIGMA1)[0], bus, 'w')
+    for k in range(1000):
+        w.publish(k * 1e-3, (1.0,))
+    assert dds.asked < 100          # not once per publication
+    dds.readers = 1
+    time.sleep(2 * Writer.refresh_period)
+    w.publish(1.0, (1.0,))
+    assert len(dds.sent) == 1
+
+
+def test_without_intra_every_sample_goes_over_dds():
+    dds = FakeDDS()
+    w = Writer(dds, node_io.SIGMA1, _encode(node_io.SIGMA1)[0], None, 'w')
+    w.publish(0.001, (1.0,))
+    assert len(dds.sent) == 1
+    other = IntraProcess([node_io.STATE])          # a bus that does not hold this topic
+    w2 = Writer(dds, node_io.SIGMA1, _encode(node_io.SIGMA1)[0], other, 'w')
+    assert w2.intra is None
+    w2.publish(0.002, (2.0,))
+    assert len(dds.sent) == 2
+
+
+def test_finite_and_unknown_topics():
+    assert finite((0.0, 1e300)) and not finite((0.0, math.nan)) and not finite((math.inf,))
+    bus = IntraProcess([node_io.STATE])
+    assert node_io.STATE in bus and node_io.COMMAND not in bus
+    with pytest.raises(KeyError):
+        bus.add_reader(node_io.COMMAND, lambda ns, v: None, 'x')
