@@ -81,26 +81,24 @@ def test_drain_stops_at_its_deadline_and_resumes_in_order():
     assert seen == [k * 1_000_000 for k in range(100)]
 
 
-def test_writer_encodes_only_for_dds_readers_or_a_sink():
+def test_writer_encodes_only_for_dds_readers_and_sinks_get_the_values():
     bus = IntraProcess([node_io.SIGMA2, node_io.ALARM])
     dds = FakeDDS(readers=0)
     encode, calls = _encode(node_io.SIGMA2)
     w = Writer(dds, node_io.SIGMA2, encode, bus, 'matched_observer')
     bus.add_reader(node_io.SIGMA2, lambda ns, v: None, 'force_loop')
-    w.publish(0.001, (5.0,))
-    assert not calls and not dds.sent          # nobody needs the bytes: no CDR at all
     got = []
-    bus.add_sink(node_io.SIGMA2, got.append, 'recorder')
+    bus.add_sink(node_io.SIGMA2, lambda ns, v: got.append((ns, v)), 'recorder')
     w.publish(0.002, (6.0,))
-    assert len(calls) == 1 and not dds.sent    # the recorder's sink gets them at once
-    assert node_io.decode_vector(node_io.SIGMA2, got[0]) == (2_000_000, (6.0,))
+    assert not calls and not dds.sent          # nobody outside: no CDR at all
+    assert got == [(2_000_000, (6.0,))]        # the recorder's sink, during the publication
+    assert not bus.queue or bus.drain(time.monotonic() + 1) == 1
     # a reader in another process: published over DDS once the count is refreshed (the
     # start barrier's count refreshes it at once)
     dds.readers = 1
     assert w.get_subscription_count() == 1 + 2  # DDS + the two in-process readers
     w.publish(0.003, (7.0,))
-    assert dds.sent and node_io.decode_vector(node_io.SIGMA2, dds.sent[-1])[1] == (7.0,)
-    assert bus.needs_data(node_io.SIGMA2) and not bus.needs_data(node_io.ALARM)
+    assert len(calls) == 1 and node_io.decode_vector(node_io.SIGMA2, dds.sent[-1])[1] == (7.0,)
 
 
 def test_writer_refreshes_the_dds_count_at_its_period():

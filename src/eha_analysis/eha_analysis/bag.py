@@ -192,8 +192,9 @@ class BagWriter:
     """rosbag2/MCAP writer that keeps the bag readable after a crash (see module docstring).
 
     ``topics`` maps topic -> message type; ``qos`` optionally maps topic -> rclpy QoSProfile
-    stored as the offered QoS (``ros2 bag play`` publishes with it); ``custom_data`` is stored
-    in metadata.yaml (string -> string; scoring reads the run labels RUN_KEYS from it).
+    (or its ``qos_yaml`` text) stored as the offered QoS (``ros2 bag play`` publishes with
+    it); ``custom_data`` is stored in metadata.yaml (string -> string; scoring reads the run
+    labels RUN_KEYS from it).
     ``write`` takes the raw CDR bytes and a log time in ns. Call ``maybe_flush()`` from a
     timer; ``close()`` finalizes. OSErrors become :class:`BagError`.
 
@@ -245,7 +246,8 @@ class BagWriter:
                         name=msgtype, encoding='ros2msg', data=text.encode()),
                         store.hash_rihs01(msgtype))
                 schema_id, digest = schemas[msgtype]
-                offered = qos_yaml([qos[topic]] if qos and qos.get(topic) is not None else [])
+                q = qos.get(topic) if qos else None
+                offered = q if isinstance(q, str) else qos_yaml([q] if q is not None else [])
                 cid = self._mcap.register_channel(
                     topic=topic, message_encoding='cdr', schema_id=schema_id,
                     metadata={'offered_qos_profiles': offered, 'topic_type_hash': digest})

@@ -21,12 +21,14 @@ error (disk full) stops the recording with one line and exit 1; what was written
 readable.
 """
 
+import functools
 import json
 import sys
 import time
 from pathlib import Path
 
 from eha_analysis.bag import BagError, BagWriter
+from eha_analysis.bag_process import BagProcess
 from eha_common.guard import ChainGuard
 from eha_common.intra import Writer
 from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
@@ -80,9 +82,12 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             raise BagError(f'run_info must be a JSON object: {exc}') from None
         self.path = resolve_bag_path(p['bag_path'] or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))
         profiles = {t: qos.RECORDER_QOS for t in topics}
-        self.writer = BagWriter(self.path, {t: T.TOPIC_TYPES[t] for t in topics}, qos=profiles,
-                                flush_period=p['flush_period'],
-                                custom_data={k: str(v) for k, v in info.items()})
+        # composed layout: the bag is written by a child process (the second core), which
+        # encodes the in-process samples itself; alone: in this process
+        make = BagProcess if intra is not None else BagWriter
+        self.writer = make(self.path, {t: T.TOPIC_TYPES[t] for t in topics}, qos=profiles,
+                           flush_period=p['flush_period'],
+                           custom_data={k: str(v) for k, v in info.items()})
         self.ts_ns = int(round(p['control_period'] * 1e9))
         # foreign writers are reported; with a run key, unsigned samples are not recorded
         self.guard_init([t for t in topics if t in T.SAMPLED_TOPICS], period=0.5)
@@ -90,12 +95,13 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         clock = self.get_clock()
         self._now_ns = (lambda: clock.now().nanoseconds) if use_sim else time.time_ns
         self._subs = []
-        self._pending = []              # in-process samples (composed layout), in order
         for topic in topics:
             conn = self.writer.connections[topic]
             if intra is not None and topic in intra:
-                intra.add_sink(topic, lambda data, _conn=conn: self._pending.append(
-                    (_conn, data)), self.get_name())
+                # in-process samples go to the bag writer as published (no tag check: only
+                # this process's writers deliver them)
+                intra.add_sink(topic, functools.partial(self.writer.add_sample, topic),
+                               self.get_name())
                 continue
 
             # the batches take the messages (drain); a message an executor takes (parameter
@@ -117,7 +123,6 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                                                                   values, self.key),
                                 intra, self.get_name())
         self._acked = 0
-        self._acked_count = 0
         #: in the composed layout's process (set by eha_system): small batches every period
         self.shares_process = False
         self.received = 0
@@ -133,27 +138,12 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         them, acknowledge; -> count."""
         if self.error is not None:
             return 0
-        n = 0
         now = self._now_ns()
-        write = self.writer.write
         end = time.monotonic() + budget if budget is not None else None
         try:
-            pending = self._pending
-            if pending:
-                # in-process samples (composed layout): written in order, in one batch (they
-                # need no tag check: only this process's writers deliver them); in real
-                # time, slices of 32 within the budget
-                if end is None:
-                    batch, self._pending = pending, []
-                    self.writer.write_batch(batch, now)
-                    n += len(batch)
-                else:
-                    done = 0
-                    while done < len(pending) and time.monotonic() < end:
-                        self.writer.write_batch(pending[done:done + 32], now)
-                        done = min(done + 32, len(pending))
-                    del pending[:done]
-                    n += done
+            # in-process samples waiting in the bag writer process's hand-over (composed)
+            n = self.writer.pending() if isinstance(self.writer, BagProcess) else 0
+            items = []
             for sub, conn in self._subs:
                 handle = sub.handle
                 while end is None or time.monotonic() < end:
@@ -162,26 +152,24 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                     if taken is None:
                         break
                     if self._authentic(conn.topic, taken[0]):
-                        write(conn, now, taken[0])
-                        n += 1
+                        items.append((conn, taken[0]))
+            self.writer.write_batch(items, now)   # BagProcess: with the in-process samples
+            n += len(items)
             self.writer.maybe_flush()
+            self.received += n
+            self._acknowledge()
         except BagError as exc:
             self._failed(exc)
-            return n
-        self.received += n
-        self._acknowledge()
         return n
 
     def _acknowledge(self):
         """Publish the last step held on every sampled topic, if it advanced."""
-        if self.writer.count != self._acked_count:
-            self._acked_count = self.writer.count
-            counts = self.writer.counts()
-            held = min(counts.get(c.topic, 0) for c in self._sampled) if self._sampled else 0
-            if held > self._acked:
-                self._acked = held
-                k = held - 1
-                self._progress.publish(k * self.ts_ns / 1e9, (float(held),))
+        counts = self.writer.counts()
+        held = min(counts.get(c.topic, 0) for c in self._sampled) if self._sampled else 0
+        if held > self._acked:
+            self._acked = held
+            k = held - 1
+            self._progress.publish(k * self.ts_ns / 1e9, (float(held),))
 
     def _authentic(self, topic, data):
         if self.key is None or T.verify(topic, data, self.key):

@@ -2,9 +2,9 @@
 their samples directly, the way rclcpp's intra-process communication
 (``use_intra_process_comms``) does for nodes in one component container.
 
-- Every sample is still published over DDS, on the same topic with the same QoS, so
-  ``ros2 topic echo``, a recorder or a replacement node in another process see it and take
-  part (a writer with no DDS reader and no in-process recorder skips the CDR encoding).
+- Every sample is still published over DDS, on the same topic with the same QoS, whenever a
+  reader in another process is matched, so ``ros2 topic echo``, a recorder or a replacement
+  node in another process see it and take part (with none, the CDR encoding is skipped).
 - A reader in the same process as a topic's writer takes that topic from the in-process
   queue and has no DDS subscription for it (rclcpp's intra-process subscriptions ignore
   local publications in the same way), so nothing is delivered twice. It receives the values
@@ -37,7 +37,7 @@ class IntraProcess:
     def __init__(self, topics):
         self.topics = frozenset(topics)
         self._readers = {t: [] for t in self.topics}   # (queue, callback(ns, values))
-        self._sinks = {t: [] for t in self.topics}     # sink(data), called at once
+        self._sinks = {t: [] for t in self.topics}     # sink(ns, values), called at once
         self._names = {t: [] for t in self.topics}     # node names of the readers
         self._writers = {t: [] for t in self.topics}
         #: one queue per priority, highest first: the critical path (the plant and the force
@@ -70,8 +70,8 @@ class IntraProcess:
         return any(self._order)
 
     def add_sink(self, topic, sink, node_name):
-        """``sink(data)``: the serialized sample, called during the publication (it must only
-        buffer: the recorder)."""
+        """``sink(ns, values)``: called during the publication, so it must only buffer (the
+        recorder's hand-over to its bag writer, eha_analysis.bag_process)."""
         self._sinks[topic].append(sink)
         self._names[topic].append(node_name)
 
@@ -82,12 +82,9 @@ class IntraProcess:
     def writers(self, topic):
         return list(self._writers.get(topic, ()))
 
-    def needs_data(self, topic):
-        return bool(self._sinks[topic])
-
-    def deliver(self, topic, data, ns, values):
+    def deliver(self, topic, ns, values):
         for sink in self._sinks[topic]:
-            sink(data)
+            sink(ns, values)
         for _priority, queue, callback in self._readers[topic]:
             queue.append((callback, ns, values))
 
@@ -143,16 +140,12 @@ class Writer:
             self.dds.publish(self.encode(t, values))
             return
         values = tuple(map(float, values))
-        data = None
         if time.monotonic() >= self._refresh_at:  # readers in other processes (as rclcpp)
             self._dds_readers = self.dds.get_subscription_count()
             self._refresh_at = time.monotonic() + self.refresh_period
-        dds = self._dds_readers
-        if dds or intra.needs_data(self.topic):
-            data = self.encode(t, values)
-            if dds:
-                self.dds.publish(data)
-        intra.deliver(self.topic, data, int(round(t * 1e9)), values)
+        if self._dds_readers:
+            self.dds.publish(self.encode(t, values))
+        intra.deliver(self.topic, int(round(t * 1e9)), values)
 
 
 def subscribe(node, intra, msg_type, topic, on_data, on_values, profile, priority=50):

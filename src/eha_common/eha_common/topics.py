@@ -170,6 +170,19 @@ def encode_vector(topic, t, values, key=None):
     return _encode(key, topic, _ENCODERS[topic], *split_ns(t), tuple(map(float, values)))
 
 
+def encode_at(topic, ns, values, key=None):
+    """The sample of ``topic`` (``/eha/state`` included) stamped ``ns`` [ns] with ``values``
+    in FIELDS[topic] order, serialized and signed: what its writer publishes."""
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    if topic == STATE:
+        z, v, f = values
+        return _encode(key, STATE, _STATE_ENCODER, sec, nsec, (float(z),), (float(v),),
+                       (float(f),))
+    if len(values) != len(LAYOUTS[topic]):
+        raise BadMessage(f'{topic} takes {len(LAYOUTS[topic])} values, got {len(values)}')
+    return _encode(key, topic, _ENCODERS[topic], sec, nsec, tuple(map(float, values)))
+
+
 def _finite(ns, values, topic):
     if not all(map(math.isfinite, values)):
         raise BadMessage(f'non-finite value on {topic}')
