@@ -10,9 +10,9 @@ import uuid
 
 import pytest
 import yaml
+from eha_analysis.bag_process import BagProcess
 
 from eha_analysis import bag as bagmod
-from eha_analysis.bag_process import BagProcess
 from eha_common import topics as node_io
 
 KEY = '11' * 16
