@@ -11,7 +11,9 @@ setting after a warm-up (discovery and matching are not timed):
   (d) two nodes in one process (one context), synchronous;
   (e) the same, RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS;
   (d') as (d), spun by rclpy.experimental.EventsExecutor (spin_until_future_complete)
-       instead of HotLoop.
+       instead of HotLoop;
+  (f) as (d), delivered in-process (eha_common.intra: the composed layout's path; the
+      samples still go to DDS when a reader in another process is matched, none here).
 
 Per setting: wall time per round trip (the pinger's perf_counter over the n round trips) and
 CPU per round trip of each process (time.process_time over the same window; the echo's from
@@ -44,6 +46,8 @@ SETTINGS = (
     ('e', 'one process (two nodes), asynchronous', 1, 'ASYNCHRONOUS', 'volatile', 'hotloop'),
     ("d'", 'one process (two nodes), synchronous, EventsExecutor', 1, 'SYNCHRONOUS',
      'volatile', 'events'),
+    ('f', 'one process (two nodes), in-process delivery (eha_common.intra, the composed '
+     'layout)', 1, 'SYNCHRONOUS', 'volatile', 'intra'),
 )
 
 
@@ -149,6 +153,44 @@ class Echo:
         self.pub.publish(data)
 
 
+def _intra_round_trips(qos, n):
+    """(f): ping-pong between two nodes through eha_common.intra, spun by HotLoop."""
+    import rclpy
+    from eha_common.hot_loop import HotLoop
+    from eha_common.intra import IntraProcess, Writer, subscribe
+    from sensor_msgs.msg import JointState
+
+    from eha_common import topics as T
+    pnode = rclpy.create_node('bench_ping')
+    enode = rclpy.create_node('bench_echo')
+    bus = IntraProcess([PING, PONG])
+
+    def encoder(t, values):
+        return T.encode_vector(T.SIGMA1, t, values)
+    ping = Writer(pnode.create_publisher(JointState, PING, qos), PING, encoder, bus,
+                  'bench_ping')
+    echo = Writer(enode.create_publisher(JointState, PONG, qos), PONG, encoder, bus,
+                  'bench_echo')
+    st = {'i': 0, 'done': False}
+
+    def on_pong(_ns, _values):
+        st['i'] += 1
+        if st['i'] == WARMUP:
+            st['t0'], st['c0'] = time.perf_counter(), time.process_time()
+        if st['i'] >= WARMUP + n:
+            st['wall'] = time.perf_counter() - st['t0']
+            st['cpu'] = time.process_time() - st['c0']
+            st['done'] = True
+            return
+        ping.publish(st['i'] * 1e-3, (1.0,))
+    subscribe(enode, bus, JointState, PING, None, lambda ns, v: echo.publish(ns * 1e-9, v),
+              qos)
+    subscribe(pnode, bus, JointState, PONG, None, on_pong, qos)
+    ping.publish(0.0, (1.0,))
+    HotLoop([pnode, enode], [], intra=bus).spin(until=lambda: st['done'])
+    return {'n': n, 'wall': st['wall'], 'cpu': st['cpu'], 'echo_n': n}
+
+
 def child(role, durability, n, executor):
     import rclpy
     from eha_common.hot_loop import HotLoop
@@ -168,6 +210,8 @@ def child(role, durability, n, executor):
             HotLoop([node], [ping.sub], timers=[(ping.resend_due, ping.resend)]).spin(
                 until=lambda: ping.done)
             out.update(ping.result)
+        elif executor == 'intra':
+            out.update(_intra_round_trips(qos, n))
         else:   # 'local': both nodes in this process, one context
             pnode = rclpy.create_node('bench_ping')
             enode = rclpy.create_node('bench_echo')

@@ -50,7 +50,8 @@ def _read(path):
     from mcap.reader import make_reader
     with open(next(path.glob('*.mcap')), 'rb') as f:
         reader = make_reader(f)
-        return [(ch.topic, bytes(m.data)) for _, ch, m in reader.iter_messages(log_time_order=False)]
+        return [(ch.topic, bytes(m.data))
+                for _, ch, m in reader.iter_messages(log_time_order=False)]
 
 
 def test_the_child_writes_what_the_writers_publish_in_order(tmp_path, run_key):
