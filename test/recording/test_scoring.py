@@ -237,3 +237,25 @@ def test_signed_samples_decode_like_the_readers(tmp_path):
             ref = np.asarray(r)
             for j, col in enumerate(('t',) + T.FIELDS[tp]):
                 assert np.array_equal(series[tp][col], ref[:, j]), (reader, tp, col)
+
+
+def test_plot_envelope_keeps_every_extreme_and_the_ends():
+    """The figures draw the min/max envelope of long series (eha_analysis.plots.envelope)."""
+    import numpy as np
+
+    from eha_analysis.plots import ENVELOPE, envelope
+    rng = np.random.default_rng(3)
+    t = np.arange(30000) * 1e-3
+    y = np.sin(t) + 0.01 * rng.standard_normal(t.size)
+    y[12345] = 7.0                     # a one-sample spike
+    y[20001] = -9.0
+    te, ye = envelope(t, y)
+    assert len(te) <= 2 * ENVELOPE + 2 and np.all(np.diff(te) > 0)
+    assert te[0] == t[0] and te[-1] == t[-1]
+    assert ye.max() == 7.0 and ye.min() == -9.0 and 12.345 in te
+    edges = np.linspace(0, t.size, ENVELOPE + 1).astype(int)
+    for a, b in zip(edges[:-1], edges[1:], strict=True):     # every slice's extremes kept
+        inside = (te >= t[a]) & (te <= t[b - 1])
+        assert ye[inside].max() == y[a:b].max() and ye[inside].min() == y[a:b].min()
+    short_t, short_y = envelope(t[:100], y[:100])
+    assert np.array_equal(short_y, y[:100])

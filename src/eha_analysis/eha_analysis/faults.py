@@ -215,6 +215,7 @@ def write_fault_report(runs, out_dir):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
+    from eha_analysis.plots import envelope
     from eha_analysis.scoring import join
     from eha_common import topics as T
     for s, data in runs:
@@ -224,7 +225,8 @@ def write_fault_report(runs, out_dir):
         ia, (z_d,) = join(truth, ref, 'z_d')
         t = truth['t'][ia]
         fig, ax = plt.subplots(figsize=(8, 3.2))
-        ax.plot(t, (truth['z_true'][ia] - z_d) * 1e3, lw=0.8, label='e (true position)')
+        ax.plot(*envelope(t, (truth['z_true'][ia] - z_d) * 1e3), lw=0.8,
+                label='e (true position)')
         fs = s.get('faults') or {}
         if fs.get('t_fault') is not None:
             ax.axvline(fs['t_fault'], color='k', ls='--', lw=0.9, label='fault onset')

@@ -34,6 +34,29 @@ def _order(runs):
     return sorted(runs, key=lambda r: (_index(r[0]['controller'], names), r[0]['label']))
 
 
+#: a line keeps at most this many (min, max) pairs: about two per pixel column of the figures
+#: (8 in at 110 dpi), so every extreme stays visible and drawing 30000-sample runs is cheap
+ENVELOPE = 1000
+
+
+def envelope(t, y, pairs=ENVELOPE):
+    """(t, y) thinned to the minimum and maximum of each of ``pairs`` equal slices, in time
+    order (what an oscilloscope draws); short series unchanged."""
+    t, y = np.asarray(t), np.asarray(y)
+    n = len(y)
+    if n <= 4 * pairs:
+        return t, y
+    edges = np.linspace(0, n, pairs + 1).astype(int)
+    lo = np.array([a + np.argmin(y[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+    hi = np.array([a + np.argmax(y[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+    idx = np.unique(np.concatenate((lo, hi, [0, n - 1])))
+    return t[idx], y[idx]
+
+
+def _line(ax, t, y, **kwargs):
+    return ax.plot(*envelope(t, y), **kwargs)
+
+
 def _mark_fault(ax, t_fault):
     if t_fault is not None:
         ax.axvline(t_fault, color='k', ls='--', lw=0.9, label='fault onset')
@@ -66,11 +89,11 @@ def fig_response(runs, title, path):
     for score, data in runs:
         st, ref = data.series.get(node_io.STATE), data.series.get(node_io.REFERENCE)
         if ref is not None and not ref_done:
-            ax.plot(ref['t'], ref['z_d'] * 1e3, color='k', lw=2.2, alpha=0.35,
+            _line(ax, ref['t'], ref['z_d'] * 1e3, color='k', lw=2.2, alpha=0.35,
                     label='reference $z_d$')
             ref_done = True
         if st is not None:
-            ax.plot(st['t'], st['z'] * 1e3, color=_color(score), lw=1.0, label=_label(score))
+            _line(ax, st['t'], st['z'] * 1e3, color=_color(score), lw=1.0, label=_label(score))
     _mark_fault(ax, _fault(runs))
     ax.set(xlabel='time t [s]', ylabel='position z [mm]', title=f'{title}: reference and response')
     ax.grid(alpha=0.3)
@@ -86,7 +109,7 @@ def fig_error(runs, title, path):
         st, ref = data.series.get(node_io.STATE), data.series.get(node_io.REFERENCE)
         if st is not None and ref is not None:
             ia, (z_d,) = join(st, ref, 'z_d')
-            ax.plot(st['t'][ia], (st['z'][ia] - z_d) * 1e3, color=_color(score), lw=0.9,
+            _line(ax, st['t'][ia], (st['z'][ia] - z_d) * 1e3, color=_color(score), lw=0.9,
                     label=f'$e_1$ {_label(score)}')
         _mark_fault(ax, t_fault)
         ax.set(xlabel='time t [s]', title=_label(score))
@@ -104,17 +127,17 @@ def fig_observers(runs, title, path):
     for score, data in runs:
         truth = data.series.get(node_io.TRUTH)
         if truth is not None and not truth_done:
-            a1.plot(truth['t'], truth['sigma1'], color='k', lw=2.0, alpha=0.35,
+            _line(a1, truth['t'], truth['sigma1'], color='k', lw=2.0, alpha=0.35,
                     label=r'true $\sigma_1$')
-            a2.plot(truth['t'], truth['sigma2'], color='k', lw=2.0, alpha=0.35,
+            _line(a2, truth['t'], truth['sigma2'], color='k', lw=2.0, alpha=0.35,
                     label=r'true $\sigma_2$')
             truth_done = True
         s1, s2 = data.series.get(node_io.SIGMA1), data.series.get(node_io.SIGMA2)
         if s1 is not None and np.any(s1['sigma1_hat'] != 0):
-            a1.plot(s1['t'], s1['sigma1_hat'], color=_color(score), lw=0.9,
+            _line(a1, s1['t'], s1['sigma1_hat'], color=_color(score), lw=0.9,
                     label=rf'$\hat\sigma_1$ {_label(score)}')
         if s2 is not None and np.any(s2['sigma2_hat'] != 0):
-            a2.plot(s2['t'], s2['sigma2_hat'], color=_color(score), lw=0.9,
+            _line(a2, s2['t'], s2['sigma2_hat'], color=_color(score), lw=0.9,
                     label=rf'$\hat\sigma_2$ {_label(score)}')
     for ax in (a1, a2):
         _mark_fault(ax, t_fault)
@@ -133,8 +156,8 @@ def fig_weights(runs, title, path):
         cmd = data.series.get(node_io.COMMAND)
         if cmd is None:
             continue
-        a1.plot(cmd['t'], cmd['wa_norm'], color=_color(score), lw=1.0, label=_label(score))
-        a2.plot(cmd['t'], cmd['wc_norm'], color=_color(score), lw=1.0, label=_label(score))
+        _line(a1, cmd['t'], cmd['wa_norm'], color=_color(score), lw=1.0, label=_label(score))
+        _line(a2, cmd['t'], cmd['wc_norm'], color=_color(score), lw=1.0, label=_label(score))
     for ax in (a1, a2):
         _mark_fault(ax, t_fault)
         ax.grid(alpha=0.3)
