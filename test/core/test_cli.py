@@ -133,3 +133,18 @@ def test_compare_notes_faults_after_the_end():
     assert len(notes) == len(faulted) and all(any(n in x for x in notes) for n in faulted)
     assert fault_after_end(registry.CASE_NAMES, 30.0) == []
     assert fault_after_end(registry.CASE_NAMES, None) == []
+
+
+def test_compare_runs_side_by_side_in_lockstep_only():
+    from argparse import Namespace
+
+    from eha_bringup.commands import UsageError
+    from eha_bringup.commands.compare import run_jobs
+    cpus = os.cpu_count() or 1
+    assert run_jobs(Namespace(jobs=None, mode='lockstep'), 18) == min(2 * cpus, 18)
+    assert run_jobs(Namespace(jobs=None, mode='lockstep'), 1) == 1
+    assert run_jobs(Namespace(jobs=None, mode='realtime'), 18) == 1
+    assert run_jobs(Namespace(jobs=3, mode='realtime'), 18) == 3   # asked for: as asked
+    assert run_jobs(Namespace(jobs=5, mode='lockstep'), 2) == 2
+    with pytest.raises(UsageError):
+        run_jobs(Namespace(jobs=0, mode='lockstep'), 18)

@@ -49,7 +49,7 @@ def add_arguments(parser):
     add_system_arguments(parser)
     add_profile_arguments(parser)
     parser.add_argument('--jobs', type=int, metavar='N',
-                        help='runs at once (default: lockstep one per CPU, real time 1)')
+                        help='runs at once (default: lockstep two per CPU, real time 1)')
     parser.add_argument('--bags', nargs='+', metavar='BAG',
                         help='do not run: build the report from these recorded bags')
 
@@ -100,15 +100,17 @@ def fault_runs(args):
 
 
 def run_jobs(args, n_runs):
-    """How many runs go at once: --jobs, else (lockstep) one per CPU, at most the runs;
-    real time: one (runs side by side would compete for the cores the periods need)."""
+    """How many runs go at once: --jobs, else (lockstep) two per CPU, at most the runs (a
+    run's start-up, shutdown and scoring leave its cores idle part of the time: on 2 cores the
+    18 runs took 110 s two at a time, 91 s three, 86 s four); real time: one (runs side by
+    side would compete for the cores the periods need)."""
     if args.jobs is not None:
         if args.jobs < 1:
             raise UsageError(f'--jobs must be >= 1, got {args.jobs}')
         return min(args.jobs, max(n_runs, 1))
     if args.mode == 'realtime':
         return 1
-    return max(1, min(os.cpu_count() or 1, n_runs))
+    return max(1, min(2 * (os.cpu_count() or 1), n_runs))
 
 
 def _one(job):
