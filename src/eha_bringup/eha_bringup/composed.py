@@ -1,14 +1,16 @@
 """``eha_system``: the composed layout, every block of the table (and optionally the
 recorder) as separate rclpy nodes in one process, spun by one hot loop.
 
-The nodes still exchange every signal over the same topics with the same QoS as in the
-``processes`` layout (Fast DDS delivers inside the participant, about 15 times cheaper than
-between processes), so ``ros2 topic echo``, a recorder in another process or a replacement
+The nodes exchange every signal over the same topics with the same QoS as in the
+``processes`` layout; between the nodes of this process the samples go in-process
+(eha_common.intra, as rclcpp's intra-process communication), and over DDS to every reader in
+another process, so ``ros2 topic echo``, a recorder in another process or a replacement
 node in another process all still see and can take part (``--exclude force_loop`` leaves
-the force loop to another process). Parameters come from the process's ``--ros-args`` like
+the force loop to another process; ``--no-intra`` sends everything through DDS). The
+recorder's bag is written by a child process (eha_analysis.bag_process). Parameters come from the process's ``--ros-args`` like
 a component container's: ``--params-file`` sections by node name, ``-p`` for all nodes.
 
-    ros2 run eha_bringup eha_system [--record] [--exclude BLOCK ...] --ros-args
+    ros2 run eha_bringup eha_system [--record] [--exclude BLOCK ...] [--no-intra] --ros-args
         --params-file plant.yaml --params-file gains.yaml --params-file scenario.yaml
 
 Exits when the plant's run is over (the recorder, if any, drains and finalises its bag

@@ -7,7 +7,10 @@ about 8 messages per millisecond) and, after each batch, publishes on
 ``/eha/recorder/progress`` the last step it holds on every sampled topic; in lockstep the
 plant never runs more than ``qos.RECORDER_WINDOW`` steps ahead of it, so no writer history
 can overflow, however long the recorder stalls. In the composed layout the same node lives in
-the system's process and the hot loop calls its drain on the same schedule.
+the system's process, the hot loop calls its drain on the same schedule, the samples of that
+process reach it in-process (eha_common.intra) and its bag is written by a child process
+(eha_analysis.bag_process: encoding, signing and writing on the second core); what it
+acknowledges is what that child holds.
 
 Parameters: ``bag_path`` (a new or empty directory, e.g. one the bringup claimed; relative
 paths go under ``bags/``; a file or a non-empty directory is refused, exit 2, one line;

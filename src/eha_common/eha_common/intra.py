@@ -16,8 +16,9 @@ their samples directly, the way rclcpp's intra-process communication
 
 Delivery is first in, first out: a callback that publishes only queues, and the hot loop
 (eha_common.hot_loop) drains the queue between its waits, so the chain never recurses.
-Measured (bench/bench_nodes.py): a delivery inside one process through DDS costs about
-13 us of the one thread (publish, wait, take, decode); through this queue about 1 us.
+Measured (``python bench/bench_delivery.py --only d,f``): a round trip (two deliveries)
+between two nodes of one process costs 19-36 us of its thread through DDS (publish, wait,
+take), 2.4 us through this queue.
 
 No ROS imports: the shells pass their rclpy publishers in (:class:`Writer`).
 """

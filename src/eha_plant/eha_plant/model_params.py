@@ -80,9 +80,10 @@ PLANT_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + (
               '/eha/recorder/progress, and wait for it at the end (set when recording).',
               read_only=True),
     ParamSpec('lockstep.max_speed', 0.0, 'Lockstep: at most this many times real time (the '
-              'plant holds sample k until k Ts / max_speed wall seconds after step 0, like a '
-              'simulator\'s real-time factor; 0: as fast as the nodes go). The samples are '
-              'the same at any speed.', min=0.0, max=1e6, read_only=True),
+              'plant holds each sample until its time at that speed, like a simulator\'s '
+              'real-time factor; 0: as fast as the nodes go). The samples are the same at any '
+              'speed; a change applies from the next sample.', min=0.0,
+              max=1e6),
     ParamSpec('lockstep.command_timeout', 5.0, 'Lockstep: wall-clock seconds to wait for the '
               'command of a step before stopping with an error.', min=0.01, max=3600.0),
     ParamSpec('startup.settle', 0.5, 'Wall-clock seconds to wait after the graph is complete, '

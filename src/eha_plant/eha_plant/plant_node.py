@@ -73,7 +73,8 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self.guard_init([T.COMMAND])
         self.wait_recorder = self.lockstep and p['lockstep.wait_for_recorder']
         self.acked = -1            # last step the recorder holds on every sampled topic
-        self.waiting = None        # 'recorder' while held back by it
+        self.waiting = None        # 'recorder' while held back by it, 'pace' by max_speed
+        self._pace_anchor = None   # (step, wall time) the lockstep.max_speed schedule runs from
 
         profile = qos.control_qos(p['mode'])
         self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t,
@@ -108,6 +109,8 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
 
     # -- parameters ----------------------------------------------------------------------
     def _on_params(self, values):
+        if values['lockstep.max_speed'] != self.params['lockstep.max_speed']:
+            self._pace_anchor = (self.k, time.monotonic())   # the new speed from here on
         self.params = values
         self.core.apply(values)
 
@@ -191,6 +194,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self._startup_timer.cancel()
         self.get_logger().info('all nodes present: starting')
         self.stats.start(time.monotonic())
+        self._pace_anchor = (0, self.stats.t_start)
         self._publish_sample()
         if self.lockstep:
             self._last_progress = time.monotonic()
@@ -202,9 +206,10 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
     def _pace_time(self):
         """Lockstep with ``lockstep.max_speed``: when sample k may go out (None: at once)."""
         speed = self.params['lockstep.max_speed']
-        if not self.lockstep or speed <= 0.0:
+        if not self.lockstep or speed <= 0.0 or self._pace_anchor is None:
             return None
-        return self.stats.t_start + self.k * self.ts / speed
+        k0, t0 = self._pace_anchor
+        return t0 + (self.k - k0) * self.ts / speed
 
     def _paced(self):
         """The hot loop's timer: sample k's time has come."""
@@ -334,8 +339,6 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         """(due, fire, period): the real-time tick; lockstep (sample-driven): the pace of
         ``lockstep.max_speed``."""
         if self.lockstep:
-            if self.params['lockstep.max_speed'] <= 0.0:
-                return ()
             return ((lambda: self._pace_time() if self.waiting == 'pace' else None,
                      self._paced, self.ts),)
         return ((self.realtime_deadline, self.realtime_tick, self.ts),)
