@@ -242,7 +242,6 @@ def test_signed_samples_decode_like_the_readers(tmp_path):
 def test_plot_envelope_keeps_every_extreme_and_the_ends():
     """The figures draw the min/max envelope of long series (eha_analysis.plots.envelope)."""
     import numpy as np
-
     from eha_analysis.plots import ENVELOPE, envelope
     rng = np.random.default_rng(3)
     t = np.arange(30000) * 1e-3

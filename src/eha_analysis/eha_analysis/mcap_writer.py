@@ -47,6 +47,11 @@ def _id_map(items):
     return _U32.pack(10 * len(items)) + b''.join(struct.pack('<HQ', k, v) for k, v in items)
 
 
+def _widen(lo, hi, t, empty):
+    """A [lo, hi] time range widened to t (or [t, t] if it holds nothing yet)."""
+    return (t, t) if empty else (min(lo, t), max(hi, t))
+
+
 class McapWriter:
     """Chunked, uncompressed MCAP to a binary ``stream`` (an open file): ``start``,
     ``register_schema``, ``register_channel``, ``add_message(s)``, ``flush`` (close the
@@ -110,21 +115,13 @@ class McapWriter:
         counts = self._counts
         pack = _MSG.pack
         seq = first_sequence
+        if not items:
+            return
+        # one log time for the batch: the file's and the chunk's time ranges widen once
+        self._first, self._last = _widen(self._first, self._last, log_time,
+                                         not self._message_count)
+        self._start, self._end = _widen(self._start, self._end, log_time, not self._n)
         for cid, data in items:
-            if not self._n:
-                self._start = self._end = log_time
-            else:
-                if log_time < self._start:
-                    self._start = log_time
-                if log_time > self._end:
-                    self._end = log_time
-            if not self._message_count:
-                self._first = self._last = log_time
-            else:
-                if log_time < self._first:
-                    self._first = log_time
-                if log_time > self._last:
-                    self._last = log_time
             entry = index.get(cid)
             if entry is None:
                 entry = index[cid] = []
@@ -141,6 +138,7 @@ class McapWriter:
             if self._size > self._chunk_size:
                 self._finalize_chunk()
                 parts, index = self._parts, self._index
+                self._start = self._end = log_time     # the next chunk's first message
 
     def _finalize_chunk(self):
         if not self._n:

@@ -7,8 +7,9 @@ The nodes exchange every signal over the same topics with the same QoS as in the
 another process, so ``ros2 topic echo``, a recorder in another process or a replacement
 node in another process all still see and can take part (``--exclude force_loop`` leaves
 the force loop to another process; ``--no-intra`` sends everything through DDS). The
-recorder's bag is written by a child process (eha_analysis.bag_process). Parameters come from the process's ``--ros-args`` like
-a component container's: ``--params-file`` sections by node name, ``-p`` for all nodes.
+recorder's bag is written by a child process (eha_analysis.bag_process). Parameters come
+from the process's ``--ros-args`` like a component container's: ``--params-file`` sections by
+node name, ``-p`` for all nodes.
 
     ros2 run eha_bringup eha_system [--record] [--exclude BLOCK ...] [--no-intra] --ros-args
         --params-file plant.yaml --params-file gains.yaml --params-file scenario.yaml
