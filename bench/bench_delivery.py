@@ -163,13 +163,14 @@ def _intra_round_trips(qos, n):
     from eha_common import topics as T
     pnode = rclpy.create_node('bench_ping')
     enode = rclpy.create_node('bench_echo')
-    bus = IntraProcess([PING, PONG])
 
-    def encoder(t, values):
-        return T.encode_vector(T.SIGMA1, t, values)
-    ping = Writer(pnode.create_publisher(JointState, PING, qos), PING, encoder, bus,
+    # the topics of two real one-value samples (the DDS topics PING/PONG carry the same
+    # payload in the other settings)
+    ping_t, pong_t = T.SIGMA1, T.SIGMA2
+    bus = IntraProcess([ping_t, pong_t])
+    ping = Writer(pnode.create_publisher(JointState, ping_t, qos), ping_t, None, bus,
                   'bench_ping')
-    echo = Writer(enode.create_publisher(JointState, PONG, qos), PONG, encoder, bus,
+    echo = Writer(enode.create_publisher(JointState, pong_t, qos), pong_t, None, bus,
                   'bench_echo')
     st = {'i': 0, 'done': False}
 
@@ -183,9 +184,9 @@ def _intra_round_trips(qos, n):
             st['done'] = True
             return
         ping.publish(st['i'] * 1e-3, (1.0,))
-    subscribe(enode, bus, JointState, PING, None, lambda ns, v: echo.publish(ns * 1e-9, v),
+    subscribe(enode, bus, JointState, ping_t, None, lambda ns, v: echo.publish(ns * 1e-9, v),
               qos)
-    subscribe(pnode, bus, JointState, PONG, None, on_pong, qos)
+    subscribe(pnode, bus, JointState, pong_t, None, on_pong, qos)
     ping.publish(0.0, (1.0,))
     HotLoop([pnode, enode], [], intra=bus).spin(until=lambda: st['done'])
     return {'n': n, 'wall': st['wall'], 'cpu': st['cpu'], 'echo_n': n}

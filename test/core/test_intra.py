@@ -26,20 +26,25 @@ class FakeDDS:
         self.sent.append(data)
 
 
-def _encode(topic):
+@pytest.fixture
+def encodes(monkeypatch):
+    """The stamps of every sample a Writer serializes."""
+    import eha_common.intra as intra
     calls = []
+    real = intra.T.encode_at
 
-    def encode(t, values):
-        calls.append(t)
-        return node_io.encode_vector(topic, t, values)
-    return encode, calls
+    def counting(topic, ns, values, key=None):
+        calls.append(ns)
+        return real(topic, ns, values, key)
+    monkeypatch.setattr(intra.T, 'encode_at', counting)
+    return calls
 
 
 def test_deliveries_run_in_priority_then_arrival_order_and_never_recurse():
     bus = IntraProcess([node_io.STATE, node_io.COMMAND])
     log = []
     depth = {'now': 0, 'max': 0}
-    cmd = Writer(FakeDDS(), node_io.COMMAND, _encode(node_io.COMMAND)[0], bus, 'force_loop')
+    cmd = Writer(FakeDDS(), node_io.COMMAND, None, bus, 'force_loop')
 
     def reader(name, publish=False):
         def callback(ns, values):
@@ -54,7 +59,7 @@ def test_deliveries_run_in_priority_then_arrival_order_and_never_recurse():
     bus.add_reader(node_io.STATE, reader('monitor'), 'monitor', priority=40)
     bus.add_reader(node_io.STATE, reader('force_loop', publish=True), 'force_loop', priority=60)
     bus.add_reader(node_io.COMMAND, reader('plant'), 'plant', priority=60)
-    state = Writer(FakeDDS(), node_io.STATE, _encode(node_io.STATE)[0], bus, 'plant')
+    state = Writer(FakeDDS(), node_io.STATE, None, bus, 'plant')
     state.publish(0.002, (0.1, 0.2, 0.3))
     assert bus.queue
     assert bus.drain(time.monotonic() + 1.0) == 4
@@ -72,7 +77,7 @@ def test_drain_stops_at_its_deadline_and_resumes_in_order():
     bus = IntraProcess([node_io.SIGMA1])
     seen = []
     bus.add_reader(node_io.SIGMA1, lambda ns, v: seen.append(ns), 'r')
-    w = Writer(FakeDDS(), node_io.SIGMA1, _encode(node_io.SIGMA1)[0], bus, 'w')
+    w = Writer(FakeDDS(), node_io.SIGMA1, None, bus, 'w')
     for k in range(100):
         w.publish(k * 1e-3, (float(k),))
     first = bus.drain(time.monotonic() - 1.0)        # already past: one slice only
@@ -81,16 +86,15 @@ def test_drain_stops_at_its_deadline_and_resumes_in_order():
     assert seen == [k * 1_000_000 for k in range(100)]
 
 
-def test_writer_encodes_only_for_dds_readers_and_sinks_get_the_values():
+def test_writer_encodes_only_for_dds_readers_and_sinks_get_the_values(encodes):
     bus = IntraProcess([node_io.SIGMA2, node_io.ALARM])
     dds = FakeDDS(readers=0)
-    encode, calls = _encode(node_io.SIGMA2)
-    w = Writer(dds, node_io.SIGMA2, encode, bus, 'matched_observer')
+    w = Writer(dds, node_io.SIGMA2, None, bus, 'matched_observer')
     bus.add_reader(node_io.SIGMA2, lambda ns, v: None, 'force_loop')
     got = []
     bus.add_sink(node_io.SIGMA2, lambda ns, v: got.append((ns, v)), 'recorder')
     w.publish(0.002, (6.0,))
-    assert not calls and not dds.sent          # nobody outside: no CDR at all
+    assert not encodes and not dds.sent        # nobody outside: no CDR at all
     assert got == [(2_000_000, (6.0,))]        # the recorder's sink, during the publication
     assert not bus.queue or bus.drain(time.monotonic() + 1) == 1
     # a reader in another process: published over DDS once the count is refreshed (the
@@ -98,13 +102,14 @@ def test_writer_encodes_only_for_dds_readers_and_sinks_get_the_values():
     dds.readers = 1
     assert w.get_subscription_count() == 1 + 2  # DDS + the two in-process readers
     w.publish(0.003, (7.0,))
-    assert len(calls) == 1 and node_io.decode_vector(node_io.SIGMA2, dds.sent[-1])[1] == (7.0,)
+    assert encodes == [3_000_000]
+    assert node_io.decode_vector(node_io.SIGMA2, dds.sent[-1]) == (3_000_000, (7.0,))
 
 
 def test_writer_refreshes_the_dds_count_at_its_period():
     bus = IntraProcess([node_io.SIGMA1])
     dds = FakeDDS(readers=0)
-    w = Writer(dds, node_io.SIGMA1, _encode(node_io.SIGMA1)[0], bus, 'w')
+    w = Writer(dds, node_io.SIGMA1, None, bus, 'w')
     for k in range(1000):
         w.publish(k * 1e-3, (1.0,))
     assert dds.asked < 100          # not once per publication
@@ -116,11 +121,11 @@ def test_writer_refreshes_the_dds_count_at_its_period():
 
 def test_without_intra_every_sample_goes_over_dds():
     dds = FakeDDS()
-    w = Writer(dds, node_io.SIGMA1, _encode(node_io.SIGMA1)[0], None, 'w')
+    w = Writer(dds, node_io.SIGMA1, None, None, 'w')
     w.publish(0.001, (1.0,))
     assert len(dds.sent) == 1
     other = IntraProcess([node_io.STATE])          # a bus that does not hold this topic
-    w2 = Writer(dds, node_io.SIGMA1, _encode(node_io.SIGMA1)[0], other, 'w')
+    w2 = Writer(dds, node_io.SIGMA1, None, other, 'w')
     assert w2.intra is None
     w2.publish(0.002, (2.0,))
     assert len(dds.sent) == 2

@@ -121,10 +121,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         self._sampled = [self.writer.connections[t] for t in topics if t in T.SAMPLED_TOPICS]
         self._progress = Writer(self.create_publisher(JointState, T.RECORDER_PROGRESS,
                                                       qos.control_qos(p['mode'])),
-                                T.RECORDER_PROGRESS,
-                                lambda t, values: T.encode_vector(T.RECORDER_PROGRESS, t,
-                                                                  values, self.key),
-                                intra, self.get_name())
+                                T.RECORDER_PROGRESS, self.key, intra, self.get_name())
         self._acked = 0
         #: in the composed layout's process (set by eha_system): small batches every period
         self.shares_process = False

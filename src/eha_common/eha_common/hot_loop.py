@@ -77,6 +77,15 @@ class HotLoop:
         handler()
         return True
 
+    def _wait(self, timeout_ns):
+        """Wait at most ``timeout_ns`` for the hot subscriptions; -> the ready ones."""
+        ws = self._ws
+        ws.clear_entities()
+        for sub in self.subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(timeout_ns)
+        return ws.get_ready_entities('subscription')
+
     def _spin_once(self, next_hk):
         now = time.monotonic()
         wake = next_hk
@@ -89,24 +98,12 @@ class HotLoop:
             # the composed layout's in-process deliveries first; the DDS readers (topics
             # written in other processes) are polled at least once a millisecond meanwhile
             intra.drain(min(wake, now + self.poll_period))
-            ready = ()
-            if self.subs:
-                ws = self._ws
-                ws.clear_entities()
-                for sub in self.subs:
-                    ws.add_subscription(sub.handle)
-                ws.wait(0)
-                ready = ws.get_ready_entities('subscription')
+            ready = self._wait(0) if self.subs else ()
         elif not self.subs:  # e.g. the recorder alone: only its timers and housekeeping
             time.sleep(max(0.0, wake - now))
             ready = ()
         else:
-            ws = self._ws
-            ws.clear_entities()
-            for sub in self.subs:
-                ws.add_subscription(sub.handle)
-            ws.wait(int(max(0.0, wake - now) * 1e9))
-            ready = ws.get_ready_entities('subscription')
+            ready = self._wait(int(max(0.0, wake - now) * 1e9))
         if ready:
             for pointer in ready:
                 sub = self._by_pointer.get(pointer)

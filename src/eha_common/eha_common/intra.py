@@ -27,6 +27,8 @@ import math
 import time
 from collections import deque
 
+from eha_common import topics as T
+
 
 class IntraProcess:
     """The in-process readers and the delivery queue of one process.
@@ -110,18 +112,18 @@ class IntraProcess:
 
 
 class Writer:
-    """The publisher of one sampled topic: raw CDR over DDS (``dds``: an rclpy publisher)
-    and, with ``intra``, the in-process readers. ``encode(t, values) -> bytes``."""
+    """The publisher of one sampled topic: raw CDR over DDS (``dds``: an rclpy publisher),
+    signed with ``key`` (eha_common.topics), and, with ``intra``, the in-process readers."""
 
     #: in-process: how often [s] the count of DDS readers (other processes) is refreshed
     #: (asking costs about 1 us, a tenth of a step's publishing); the start barrier asks
     #: itself, so a reader it waits for gets every sample from step 0
     refresh_period = 5e-3
 
-    def __init__(self, dds, topic, encode, intra=None, node_name=''):
+    def __init__(self, dds, topic, key=None, intra=None, node_name=''):
         self.dds = dds
         self.topic = topic
-        self.encode = encode
+        self.key = key
         self.intra = intra if intra is not None and topic in intra else None
         if self.intra is not None:
             self.intra.add_writer(topic, node_name)
@@ -133,6 +135,10 @@ class Writer:
         n = self._dds_readers = self.dds.get_subscription_count()
         self._refresh_at = time.monotonic() + self.refresh_period
         return n + (len(self.intra.readers(self.topic)) if self.intra is not None else 0)
+
+    def encode(self, t, values):
+        """The serialized, signed sample stamped t [s]."""
+        return T.encode_at(self.topic, int(round(t * 1e9)), values, self.key)
 
     def publish(self, t, values):
         """Publish the sample stamped t [s] with ``values`` (a sequence of floats)."""

@@ -69,9 +69,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.exit_code = 0
         self.done = False
         profile = qos.control_qos(p['mode'])
-        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t,
-                                lambda t_, values, topic=t: T.encode_vector(topic, t_, values,
-                                                                            self.key),
+        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t, self.key,
                                 intra, self.get_name())
                       for t in b.outputs}
         extra = p['startup.extra_subscribers']

@@ -158,16 +158,12 @@ def split_ns(t):
 
 def encode_state(t, z, v, f, key=None):
     """Serialized /eha/state sample (bytes for Publisher.publish), signed with ``key``."""
-    return _encode(key, STATE, _STATE_ENCODER, *split_ns(t), (float(z),), (float(v),),
-                   (float(f),))
+    return encode_at(STATE, int(round(t * 1e9)), (z, v, f), key)
 
 
 def encode_vector(topic, t, values, key=None):
     """Serialized stamped named vector for ``topic``, signed with ``key``."""
-    names = LAYOUTS[topic]
-    if len(values) != len(names):
-        raise BadMessage(f'{topic} takes {len(names)} values, got {len(values)}')
-    return _encode(key, topic, _ENCODERS[topic], *split_ns(t), tuple(map(float, values)))
+    return encode_at(topic, int(round(t * 1e9)), values, key)
 
 
 def encode_at(topic, ns, values, key=None):

@@ -77,8 +77,8 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self._pace_anchor = None   # (step, wall time) the lockstep.max_speed schedule runs from
 
         profile = qos.control_qos(p['mode'])
-        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t,
-                                self._encoder(t), intra, self.get_name())
+        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t, self.key,
+                                intra, self.get_name())
                       for t in BLOCK.outputs}
         self.clock_pub = (self.create_publisher(Clock, T.CLOCK, qos.CLOCK_QOS)
                           if self.lockstep and p['publish_clock'] else None)
@@ -113,11 +113,6 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
             self._pace_anchor = (self.k, time.monotonic())   # the new speed from here on
         self.params = values
         self.core.apply(values)
-
-    def _encoder(self, topic):
-        if topic == T.STATE:
-            return lambda t, values: T.encode_state(t, *values, key=self.key)
-        return lambda t, values: T.encode_vector(topic, t, values, self.key)
 
     # -- start-up: wait until every block of the control chain is there ------------------
     def _writer_count(self, topic):
