@@ -334,23 +334,26 @@ def test_eha_run_command_records_and_prints_the_scores(tmp_path):
         assert len(res.stderr.strip().splitlines()) == 1 and 'Traceback' not in res.stderr
 
 
-def test_composed_with_a_block_in_another_process(tmp_path, monkeypatch):
-    """eha_system --exclude force_loop, and the force loop in a process of its own (as
-    ``ros2 run eha_controller force_loop_node`` starts it): the composed process delivers
-    in-process (eha_common.intra) and still publishes over DDS what the outside force loop
-    reads, and reads its command over DDS; the bag equals the in-process engine's run."""
+def test_composed_with_a_block_and_the_recorder_in_other_processes(tmp_path, monkeypatch):
+    """eha_system --exclude force_loop, the force loop in a process of its own (as
+    ``ros2 run eha_controller force_loop_node`` starts it) and the recorder in a third: the
+    composed process delivers in-process (eha_common.intra) and still publishes over DDS
+    what the outside force loop and recorder read, and reads the command over DDS; the bag
+    equals the in-process engine's run."""
     from eha_bringup import system
     force_loop = blocks.block('force_loop')
 
     def processes(layout, record):
         assert layout == 'composed' and record
-        return [('eha_bringup', 'eha_system', None, ['--record', '--exclude', 'force_loop']),
+        return [(blocks.RECORDER.package, blocks.RECORDER.executable, 'recorder', []),
+                ('eha_bringup', 'eha_system', None, ['--exclude', 'force_loop']),
                 (force_loop.package, force_loop.executable, force_loop.name, [])]
     monkeypatch.setattr(system, 'processes', processes)
     sysm, codes = run_system('proposed', 'vfs', 'case2', duration=DURATION,
                              bag_path=tmp_path / 'bag', log_dir=tmp_path / 'logs',
                              plant_overrides={'fault.t0': FAULT_T0})
-    assert set(codes) == {'plant', 'force_loop'} and all(c == 0 for c in codes.values()), codes
+    assert set(codes) == {'plant', 'force_loop', 'recorder'}, codes
+    assert all(c == 0 for c in codes.values()), codes
     data = load_bag(sysm.bag_path)
     ref = _engine('proposed')
     for topic in node_io.SAMPLED_TOPICS:
