@@ -12,6 +12,7 @@ is next due, or None (the real-time plant's tick, the in-process recorder's drai
 (:class:`eha_common.intra.IntraProcess`), run before each wait.
 """
 
+import math
 import time
 
 import rclpy
@@ -88,16 +89,18 @@ class HotLoop:
 
     def _spin_once(self, next_hk):
         now = time.monotonic()
-        wake = next_hk
+        timer = math.inf                # the next timer due
         for due, _ in self.timers:
             d = due()
-            if d is not None and d < wake:
-                wake = d
+            if d is not None and d < timer:
+                timer = d
+        wake = min(timer, next_hk)
         intra = self.intra
         if intra is not None and intra.queue:
-            # the composed layout's in-process deliveries first; the DDS readers (topics
-            # written in other processes) are polled at least once a millisecond meanwhile
-            intra.drain(min(wake, now + self.poll_period))
+            # the composed layout's in-process deliveries first, until a timer is due; the
+            # DDS readers (topics written in other processes) are polled at least once a
+            # millisecond meanwhile; housekeeping waits for the queue (see below)
+            intra.drain(min(timer, now + self.poll_period))
             ready = self._wait(0) if self.subs else ()
         elif not self.subs:  # e.g. the recorder alone: only its timers and housekeeping
             time.sleep(max(0.0, wake - now))
