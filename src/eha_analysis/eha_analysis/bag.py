@@ -265,11 +265,11 @@ class BagWriter:
 
     def write_batch(self, items, log_time_ns):
         """Append (connection, raw message) pairs received at ``log_time_ns`` (clamped to be
-        non-decreasing), in order."""
+        non-decreasing), in order; -> how many."""
         if self._error is not None:
             raise self._error
         if not items:
-            return
+            return 0
         if log_time_ns < self._last_log:
             log_time_ns = self._last_log
         self._last_log = log_time_ns
@@ -286,6 +286,7 @@ class BagWriter:
         self.count += len(pairs)
         self._last_data = pairs[-1][1]
         self._dirty = True
+        return len(pairs)
 
     def maybe_flush(self):
         if self._dirty and time.monotonic() - self._last_flush >= self.flush_period:

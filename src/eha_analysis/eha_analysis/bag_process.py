@@ -12,8 +12,8 @@ number of messages it holds per topic, which is what the recorder acknowledges t
 (so lockstep stays lossless by construction: the plant never runs more than the recorder
 window ahead of what the child holds).
 
-Same interface as the BagWriter it wraps (``connections``, ``write_batch``, ``counts``,
-``count``, ``maybe_flush``, ``close``, ``error``), plus :meth:`BagProcess.add_sample` for an
+Same interface as the BagWriter it wraps (``connections``, ``write``, ``write_batch``,
+``counts``, ``maybe_flush``, ``close``, ``error``), plus :meth:`BagProcess.add_sample` for an
 in-process sample. Crash tolerance is the BagWriter's; in addition, if the parent dies
 (SIGKILL), the child sees the end of its input and closes the bag, which is then finalized.
 A write error in the child (disk full) becomes one :class:`~eha_analysis.bag.BagError` in
@@ -81,7 +81,7 @@ class BagProcess:
         self._error = None
         self._closed = False
         self._counts = [0] * len(self.topics)
-        self.count = 0
+        self._last_log = 0              # the log time of the last batch sent [ns]
         self._inbox = b''
         self._reset()
         _send(self._proc.stdin, ('open', str(path), types, offered, float(flush_period),
@@ -109,33 +109,31 @@ class BagProcess:
 
     def write_batch(self, items, log_time_ns):
         """Raw (connection, CDR bytes) pairs, then send everything pending as one batch
-        received at ``log_time_ns``."""
+        received at ``log_time_ns``; -> the number of messages sent (in-process included)."""
         for conn, data in items:
             self._order.append(-1 - conn.id)
             self._raw.append(data)
-        self.send(log_time_ns)
+        return self.send(log_time_ns)
 
     def write(self, connection, log_time_ns, data):
         """One raw message (and what is pending), as BagWriter.write."""
         self.write_batch(((connection, data),), log_time_ns)
 
-    def pending(self):
-        return len(self._order)
-
     def send(self, log_time_ns):
-        """Hand what is pending to the child (one frame)."""
+        """Hand what is pending to the child (one frame); -> the number of messages."""
         self._check()
-        if not self._order:
-            return
-        batch = ('batch', int(log_time_ns), self._order.tobytes(), self._ns.tobytes(),
-                 self._values.tobytes(), self._raw)
         n = len(self._order)
+        if not n:
+            return 0
+        self._last_log = int(log_time_ns)
+        batch = ('batch', self._last_log, self._order.tobytes(), self._ns.tobytes(),
+                 self._values.tobytes(), self._raw)
         self._reset()
         try:
             _send(self._proc.stdin, batch)
         except (BrokenPipeError, OSError) as exc:
             self._fail(f'{self.path}: the bag writer process stopped ({exc})')
-        self.count += n
+        return n
 
     # -- replies ---------------------------------------------------------------------------
     def _wait_reply(self, timeout):
@@ -165,10 +163,16 @@ class BagProcess:
                 break
             reply = pickle.loads(self._inbox[_LEN.size:_LEN.size + n])
             self._inbox = self._inbox[_LEN.size + n:]
-            if reply[0] == 'held':
-                self._counts = list(reply[1])
-            elif reply[0] == 'error':
-                self._fail(reply[1])
+            self._take(reply)
+
+    def _take(self, reply):
+        """One reply of the child: its counts ('held', 'closed') or its error; True once the
+        bag is closed."""
+        if reply[0] in ('held', 'closed'):
+            self._counts = list(reply[1])
+        elif reply[0] == 'error':
+            self._fail(reply[1])
+        return reply[0] == 'closed'
 
     def _fail(self, text):
         if self._error is None:
@@ -200,7 +204,7 @@ class BagProcess:
             return
         try:
             if self._error is None:
-                self.send(time.time_ns() if not self._ns else self._ns[-1])
+                self.send(self._last_log)     # normally nothing: the recorder drained
                 os.set_blocking(self._proc.stdout.fileno(), True)
                 _send(self._proc.stdin, ('close',))
                 end = time.monotonic() + timeout
@@ -209,12 +213,7 @@ class BagProcess:
                     if reply is None:
                         self._fail(f'{self.path}: the bag writer process ended before '
                                    f'closing the bag')
-                    if reply[0] == 'held':
-                        self._counts = list(reply[1])
-                    elif reply[0] == 'error':
-                        self._fail(reply[1])
-                    elif reply[0] == 'closed':
-                        self._counts = list(reply[1])
+                    if self._take(reply):
                         break
         except (BrokenPipeError, OSError) as exc:
             if self._error is None:

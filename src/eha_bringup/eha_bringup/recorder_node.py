@@ -140,9 +140,8 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             return 0
         now = self._now_ns()
         end = time.monotonic() + budget if budget is not None else None
+        n = 0
         try:
-            # in-process samples waiting in the bag writer process's hand-over (composed)
-            n = self.writer.pending() if isinstance(self.writer, BagProcess) else 0
             items = []
             for sub, conn in self._subs:
                 handle = sub.handle
@@ -153,8 +152,8 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                         break
                     if self._authentic(conn.topic, taken[0]):
                         items.append((conn, taken[0]))
-            self.writer.write_batch(items, now)   # BagProcess: with the in-process samples
-            n += len(items)
+            # BagProcess: with the in-process samples handed over since the last batch
+            n = self.writer.write_batch(items, now)
             self.writer.maybe_flush()
             self.received += n
             self._acknowledge()

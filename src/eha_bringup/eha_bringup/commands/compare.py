@@ -115,7 +115,7 @@ def run_jobs(args, n_runs):
 
 def _one(job):
     """One run and its score, in a worker process: (name, failures, score, data)."""
-    i, n, name, ctl, traj, case, mode, layout, duration, bags_dir, overrides = job
+    i, n, name, ctl, traj, case, mode, layout, duration, bags_dir, overrides, progress = job
     from eha_analysis.bag import BagError
     from eha_analysis.scoring import score_bag
 
@@ -124,7 +124,7 @@ def _one(job):
     try:
         outcome = run_scenario(ctl, traj, case, mode=mode, layout=layout, duration=duration,
                                record=True, bag_name=name, bags_dir=bags_dir,
-                               progress=_PROGRESS, overrides=overrides)
+                               progress=progress, overrides=overrides)
     except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
         return name, [(name, str(exc))], None, None
     if outcome.returncode == 130:
@@ -146,10 +146,6 @@ def _one(job):
     return name, failures, score, data
 
 
-#: the progress display of a run (only when the runs go one at a time)
-_PROGRESS = True
-
-
 def _ignore_sigint():
     """A worker between runs ignores SIGINT (the parent ends the pool); run_scenario handles
     it during a run and restores this afterwards."""
@@ -160,7 +156,6 @@ def _ignore_sigint():
 def _run_all(jobs, workers):
     """The results of ``jobs`` in their order; None if interrupted (SIGINT reaches the
     workers' runs too: each stops its nodes and keeps its bag)."""
-    global _PROGRESS
     if workers <= 1:
         results = []
         for job in jobs:
@@ -171,7 +166,6 @@ def _run_all(jobs, workers):
         return results
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
-    _PROGRESS = False
     # fork: the workers inherit the imported modules (no second start-up of the venv)
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork'),
                              initializer=_ignore_sigint) as pool:
@@ -208,11 +202,12 @@ def run(args):
         bags_dir = out / 'bags'
         combos = [(c, t, k) for k in runs_of for t in args.trajectories
                   for c in args.controllers]
+        workers = run_jobs(args, len(combos))
+        # the progress display of a run only when the runs go one at a time
         jobs = [(i, len(combos), f'{ctl}_{traj}_{label}', ctl, traj, case, args.mode,
                  args.layout, args.duration, str(bags_dir),
-                 with_profile(overrides, args, ctl) or None)
+                 with_profile(overrides, args, ctl) or None, workers <= 1)
                 for i, (ctl, traj, (label, case, overrides)) in enumerate(combos, 1)]
-        workers = run_jobs(args, len(jobs))
         t0 = time.monotonic()
         results = _run_all(jobs, workers)
         if results is None:
