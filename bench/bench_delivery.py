@@ -8,6 +8,9 @@ setting after a warm-up (discovery and matching are not timed):
   (a) two processes, Fast DDS's default publication mode;
   (b) two processes, RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS;
   (c) two processes, synchronous, transient-local instead of volatile;
+  (g) as (b), both processes SCHED_BATCH and pinned to one CPU;
+  (h) as (b), SCHED_BATCH, each process pinned to a CPU of its own (what the processes
+      layout does in lockstep, eha_bringup.scheduling, for a delivery between its halves);
   (d) two nodes in one process (one context), synchronous;
   (e) the same, RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS;
   (d') as (d), spun by rclpy.experimental.EventsExecutor (spin_until_future_complete)
@@ -37,17 +40,25 @@ WARMUP = 500
 RESEND = 0.05          # warm-up: resend a ping not answered within this [s]
 
 SETTINGS = (
-    # key, description, processes, publication mode (None: default), durability, executor
-    ('a', 'two processes, default publication', 2, None, 'volatile', 'hotloop'),
-    ('b', 'two processes, synchronous', 2, 'SYNCHRONOUS', 'volatile', 'hotloop'),
+    # key, description, processes, publication mode (None: default), durability, executor,
+    # placement (None: the OS's; 'one': both processes SCHED_BATCH on one CPU; 'two': each
+    # SCHED_BATCH on a CPU of its own: eha_bringup.scheduling)
+    ('a', 'two processes, default publication', 2, None, 'volatile', 'hotloop', None),
+    ('b', 'two processes, synchronous', 2, 'SYNCHRONOUS', 'volatile', 'hotloop', None),
     ('c', 'two processes, synchronous, transient-local', 2, 'SYNCHRONOUS', 'transient_local',
-     'hotloop'),
-    ('d', 'one process (two nodes), synchronous', 1, 'SYNCHRONOUS', 'volatile', 'hotloop'),
-    ('e', 'one process (two nodes), asynchronous', 1, 'ASYNCHRONOUS', 'volatile', 'hotloop'),
+     'hotloop', None),
+    ('g', 'two processes, synchronous, SCHED_BATCH, both pinned to one CPU', 2, 'SYNCHRONOUS',
+     'volatile', 'hotloop', 'one'),
+    ('h', 'two processes, synchronous, SCHED_BATCH, pinned to one CPU each', 2,
+     'SYNCHRONOUS', 'volatile', 'hotloop', 'two'),
+    ('d', 'one process (two nodes), synchronous', 1, 'SYNCHRONOUS', 'volatile', 'hotloop',
+     None),
+    ('e', 'one process (two nodes), asynchronous', 1, 'ASYNCHRONOUS', 'volatile', 'hotloop',
+     None),
     ("d'", 'one process (two nodes), synchronous, EventsExecutor', 1, 'SYNCHRONOUS',
-     'volatile', 'events'),
+     'volatile', 'events', None),
     ('f', 'one process (two nodes), in-process delivery (eha_common.intra, the composed '
-     'layout)', 1, 'SYNCHRONOUS', 'volatile', 'intra'),
+     'layout)', 1, 'SYNCHRONOUS', 'volatile', 'intra', None),
 )
 
 
@@ -259,8 +270,18 @@ def result_of(stdout):
     return None
 
 
+def placement(kind, role):
+    """The eha_bringup.scheduling.Sched of one process of a setting (None: the OS's)."""
+    from eha_bringup.scheduling import Sched
+    cpus = sorted(os.sched_getaffinity(0))
+    if kind is None or len(cpus) < 2:
+        return None
+    return Sched(batch=True, cpus=(cpus[0],) if kind == 'one' or role == 'echo'
+                 else (cpus[1],))
+
+
 def run_setting(setting, n, domain, timeout):
-    key, desc, nproc, mode, durability, executor = setting
+    key, desc, nproc, mode, durability, executor, kind = setting
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env.pop('ROS_LOCALHOST_ONLY', None)
     env.pop('RMW_FASTRTPS_PUBLICATION_MODE', None)
@@ -273,8 +294,10 @@ def run_setting(setting, n, domain, timeout):
     texts = {}
     try:
         for role in roles:
+            sched = placement(kind, role)
             procs[role] = subprocess.Popen(base + ['--role', role], env=env, text=True,
-                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                           preexec_fn=sched.apply if sched else None)
         main = procs['ping' if nproc == 2 else 'local']
         texts[main] = main.communicate(timeout=timeout)[0]
         if nproc == 2:

@@ -14,8 +14,13 @@ publishes on /diagnostics): ``plant.log`` in the processes layout, ``system.log`
 composed one. The machine state (nproc, load average, CPU model) is printed first, a
 markdown table for the README last.
 
+Each process is scheduled as ``eha run`` does (``--sched auto``, eha_bringup.scheduling:
+SCHED_FIFO in real time, SCHED_BATCH and pinned to one half of the CPUs in lockstep with the
+processes layout); ``--sched normal`` measures the same rows with the OS defaults.
+
 Run: ./eha --help >/dev/null && source tools/env.sh && python bench/bench_nodes.py
      [--duration S] [--only layout=composed] [--only mode=realtime,recorder=on]
+     [--sched normal]
 """
 
 import argparse
@@ -26,7 +31,10 @@ import time
 from pathlib import Path
 
 from eha_analysis.bag import message_counts, missing_samples
-from eha_bringup.bringup import run_scenario
+from eha_bringup.bringup import SYSTEM, run_scenario
+
+from eha_bringup import scheduling
+from eha_common import blocks
 
 LAYOUTS = ('composed', 'processes')
 MODES = ('lockstep', 'realtime')
@@ -117,10 +125,23 @@ def fmt(x, spec='.0f'):
     return 'n/a' if x != x else format(x, spec)   # NaN -> n/a
 
 
-def run_row(layout, mode, rec, duration, out):
+def describe_sched(mode, layout, sched):
+    """How each process of the row is scheduled (eha_bringup.scheduling), one line."""
+    specs = (SYSTEM,) if layout == 'composed' else (*blocks.BLOCKS, blocks.RECORDER)
+    plan = scheduling.plan(mode, layout, specs, sched)
+    groups = {}
+    for spec in specs:
+        s = plan.get(spec.name)
+        groups.setdefault(s.describe() if s else 'normal', []).append(spec.name)
+    return '; '.join(f'{k}: {", ".join(v)}' for k, v in groups.items())
+
+
+def run_row(layout, mode, rec, duration, out, sched='auto'):
     name = f'{layout}_{mode}_rec-{rec}'
+    print(f'{layout} {mode} recorder {rec}: {describe_sched(mode, layout, sched)}', flush=True)
     o = run_scenario('proposed', 'vfs', 'case1', mode=mode, layout=layout, duration=duration,
-                     record=(rec == 'on'), bags_dir=out, bag_name=name, progress=False)
+                     record=(rec == 'on'), bags_dir=out, bag_name=name, progress=False,
+                     sched=sched)
     tm = timing(o, layout)
     steps = int(num(tm, 'steps')) if tm.get('steps') else 0
     row = {'layout': layout, 'mode': mode, 'recorder': rec, 'outcome': o, 'timing': tm,
@@ -195,6 +216,8 @@ def main():
     ap.add_argument('--duration', type=float, default=30.0, help='sim time per run [s]')
     ap.add_argument('--only', action='append', metavar='KEY=VALUE[,KEY=VALUE]',
                     help='keep only these rows (layout, mode, recorder; repeatable)')
+    ap.add_argument('--sched', choices=scheduling.CHOICES, default='auto',
+                    help='scheduling of the processes (as eha run --sched; default auto)')
     ap.add_argument('--executor', choices=('hot', 'events'),
                     help='how each process spins its nodes (EHA_EXECUTOR; default: hot)')
     args = ap.parse_args()
@@ -204,7 +227,7 @@ def main():
     out = tempfile.mkdtemp(prefix='eha-bench-')
     machine = print_machine('machine')
     print(f'proposed vfs case1, {args.duration:g} s of sim time per run, executor '
-          f'{os.environ.get("EHA_EXECUTOR", "hot")} (bags in {out})',
+          f'{os.environ.get("EHA_EXECUTOR", "hot")}, scheduling {args.sched} (bags in {out})',
           flush=True)
     rows = []
     t0 = time.monotonic()
@@ -214,7 +237,7 @@ def main():
                 sel = {'layout': layout, 'mode': mode, 'recorder': rec}
                 if any(sel[k] not in v for k, v in keep.items()):
                     continue
-                rows.append(run_row(layout, mode, rec, args.duration, out))
+                rows.append(run_row(layout, mode, rec, args.duration, out, args.sched))
     print_machine(f'machine at the end ({time.monotonic() - t0:.0f} s)')
     print()
     print(table(rows, args.duration, machine))

@@ -2,6 +2,7 @@
 the composed eha_system): contract, determinism, agreement with the in-process engine for
 every controller, fault service, live parameters, watchdogs, clean shutdown."""
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -278,6 +279,44 @@ def test_killed_controller_stops_the_lockstep_plant_with_an_error(make_system):
     sysm.stop(code)
     assert not _stale_new_shm(shm_before), 'the killed node\'s shared-memory files remain'
 
+
+
+def _sched_of(pid):
+    """{thread id: (policy, allowed CPUs)} of every thread of a process."""
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        with contextlib.suppress(OSError):
+            out[int(tid)] = (os.sched_getscheduler(int(tid)),
+                             frozenset(os.sched_getaffinity(int(tid))))
+    return out
+
+
+@pytest.mark.parametrize('sched', ['auto', 'normal'])
+def test_lockstep_processes_run_as_scheduled_down_to_their_dds_threads(make_system, sched):
+    """eha_bringup.scheduling's plan reaches every process and every thread it starts
+    (Fast DDS's included): auto, SCHED_BATCH pinned by cpu_group; normal, the defaults."""
+    sysm = make_system('proposed', 'vfs', 'case1', duration=30.0, layout='processes',
+                       sched=sched, plant_overrides={'lockstep.max_speed': 1.0})
+    plant = sysm.procs['plant']
+    end = time.monotonic() + 60
+    while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
+        time.sleep(0.2)
+    assert 'progress' in Path(plant.log_path).read_text(), 'the run did not start'
+    mine = (os.sched_getscheduler(0), frozenset(os.sched_getaffinity(0)))
+    for name, proc in sysm.procs.items():
+        plan = sysm.scheduling.get(name)
+        if sched == 'normal':
+            assert plan is None
+            want = mine
+        else:
+            want = (os.SCHED_BATCH, frozenset(plan.cpus) if plan.cpus else mine[1])
+        threads = _sched_of(proc.popen.pid)
+        assert len(threads) > 3, (name, threads)          # the DDS threads have started
+        assert set(threads.values()) == {want}, (name, threads, want)
+    if sched == 'auto' and len(mine[1]) >= 2:
+        cpus = {n: _sched_of(p.popen.pid)[p.popen.pid][1] for n, p in sysm.procs.items()}
+        assert cpus['plant'] == cpus['force_loop'] == cpus['position_loop']
+        assert not cpus['plant'] & cpus['matched_observer']
 
 
 def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system, probe,

@@ -14,12 +14,11 @@
   process publishes synchronously (``RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS``: about 40 %
   less CPU per delivery); in lockstep with a recorder the plant waits for the recorder's
   acknowledgements (lossless by construction);
-- in real-time mode runs the critical path (plant, force loop) at SCHED_FIFO priority 60,
-  the other blocks at 50 (the recorder stays normal) where the OS permits it (root or
-  CAP_SYS_NICE; otherwise normal scheduling), as ros2_control does for its control loop:
-  with six processes on two cores this is what keeps the 1 kHz period. Lockstep runs flat
-  out and stays at normal scheduling, so that no block starves another (``priorities``
-  overrides both);
+- schedules every process as :mod:`eha_bringup.scheduling` derives from the block table: in
+  real time the critical path (plant, force loop) at SCHED_FIFO priority 60, the other
+  blocks below it, where the OS permits it, as ros2_control does for its control loop; in
+  lockstep with the processes layout SCHED_BATCH, each process pinned to one half of the
+  CPUs (about twice the speed on two cores); ``sched='normal'`` leaves the OS defaults;
 - claims the bag directory first, atomically (``os.mkdir``): of two runs with the same bag
   name the loser stops at once, before it starts anything, and never touches the winner's
   files; a bag name that would leave the bags directory, or a bags directory that cannot be
@@ -53,7 +52,7 @@ from pathlib import Path
 
 import yaml
 
-from eha_bringup import system
+from eha_bringup import scheduling, system
 from eha_common import blocks
 from eha_common import topics as node_io
 
@@ -289,21 +288,6 @@ def node_command(spec, *, param_files, args=()):
     return cmd
 
 
-def _fifo(priority):
-    """preexec_fn: SCHED_FIFO at ``priority`` > 0, or nice ``priority`` < 0, for the child
-    (inherited by every thread it creates, DDS threads included); silently normal
-    scheduling where not permitted."""
-    def apply():
-        try:
-            if priority > 0:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            else:
-                os.nice(priority)
-        except (PermissionError, OSError):
-            pass
-    return apply
-
-
 SHM_DIR = Path('/dev/shm')
 
 
@@ -339,14 +323,14 @@ def remove_stale_shm(before):
 
 
 class _Proc:
-    def __init__(self, spec, cmd, env, log_path, on_line=None, priority=0):
+    def __init__(self, spec, cmd, env, log_path, on_line=None, sched=None):
         self.spec = spec
         self.log_path = log_path
         self._log = open(log_path, 'w')  # noqa: SIM115 - closed in wait()
         self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                       start_new_session=True, text=True, bufsize=1,
-                                      preexec_fn=_fifo(priority) if priority else None)
+                                      preexec_fn=sched.apply if sched else None)
         self._reader = threading.Thread(target=self._pump, args=(on_line,), daemon=True)
         self._reader.start()
 
@@ -428,13 +412,12 @@ class System:
 
     def __init__(self, controller, trajectory, case, *, mode='lockstep', layout='composed',
                  duration=None, bag_path=None, overrides=None, domain_id=None, log_dir=None,
-                 plant_overrides=None, on_plant_line=None, priorities=None, on_line=None):
+                 plant_overrides=None, on_plant_line=None, sched='auto', on_line=None):
         if layout not in ('composed', 'processes'):
             raise ValueError(f'unknown layout {layout!r} (composed or processes)')
-        if priorities is None:
-            priorities = ({b.name: b.priority for b in (*blocks.BLOCKS, blocks.RECORDER, SYSTEM)}
-                          if mode == 'realtime' else {})
-        self.priorities = dict(priorities)
+        #: {process name: scheduling.Sched} (eha_bringup.scheduling)
+        self.scheduling = scheduling.plan(mode, layout, (*blocks.BLOCKS, blocks.RECORDER, SYSTEM),
+                                          sched)
         self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode
         self.layout = layout
         self.bag_path = Path(bag_path).resolve() if bag_path is not None else None
@@ -522,7 +505,7 @@ class System:
             proc = _Proc(spec, node_command(spec, param_files=self.param_files, args=args),
                          env, self.log_dir / log,
                          on_line=self._line_handler(key, spec.name),
-                         priority=self.priorities.get(spec.name, 0))
+                         sched=self.scheduling.get(spec.name))
             if key == 'recorder':
                 self.recorder = proc
             else:
@@ -623,7 +606,7 @@ class System:
 
 def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='composed',
                  duration=None, record=True, bag_name=None, bags_dir='bags', overrides=None,
-                 progress=True, domain_id=None, out=sys.stderr, priorities=None,
+                 progress=True, domain_id=None, out=sys.stderr, sched='auto',
                  echo_period=1.0):
     """Run one scenario through the ROS 2 nodes; see the module docstring.
 
@@ -674,7 +657,7 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='compo
         sysm = System(controller, trajectory, case, mode=mode, layout=layout,
                       duration=duration, bag_path=bag_path, overrides=overrides,
                       domain_id=domain_id, log_dir=tempfile.mkdtemp(prefix=f'eha-{name}-'),
-                      on_plant_line=on_plant_line, on_line=on_line, priorities=priorities)
+                      on_plant_line=on_plant_line, on_line=on_line, sched=sched)
     except BaseException:
         if bag_path is not None:
             release_bag_dir(bag_path, created)

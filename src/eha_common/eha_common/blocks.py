@@ -44,6 +44,9 @@ class Block:
     params: str               # 'module:ROWS' -> tuple of eha_common.params.ParamSpec
     sim_time: bool = True     # lockstep: follows /clock (the plant publishes it)
     priority: int = 50        # realtime: SCHED_FIFO priority where permitted
+    #: lockstep, processes layout: the half of the CPUs the process is pinned to (0: the
+    #: plant and the loops that feed its command; 1: the rest; eha_bringup.scheduling)
+    cpu_group: int = 1
 
     def param_specs(self):
         return tuple(load(self.params))
@@ -61,7 +64,8 @@ BLOCKS = (
     Block('plant', 'eha_plant', 'plant_node', 'eha_plant.block:PlantCore',
           inputs=(Input('command', topics.COMMAND, lag=0),),
           outputs=(topics.STATE, topics.TRUTH),
-          params='eha_plant.model_params:PLANT_PARAMS', sim_time=False, priority=60),
+          params='eha_plant.model_params:PLANT_PARAMS', sim_time=False, priority=60,
+          cpu_group=0),
     Block('mismatched_observer', 'eha_observers', 'mismatched_observer_node',
           'eha_observers.blocks:MismatchedObserverCore',
           inputs=(STATE_INPUT, Input('desired', topics.DESIRED_FORCE)),
@@ -76,13 +80,13 @@ BLOCKS = (
           'eha_controller.blocks:PositionLoopCore',
           inputs=(STATE_INPUT, Input('sigma1', topics.SIGMA1)),
           outputs=(topics.REFERENCE, topics.DESIRED_FORCE),
-          params='eha_controller.blocks:POSITION_LOOP_PARAMS'),
+          params='eha_controller.blocks:POSITION_LOOP_PARAMS', cpu_group=0),
     Block('force_loop', 'eha_controller', 'force_loop_node',
           'eha_controller.blocks:ForceLoopCore',
           inputs=(STATE_INPUT, Input('desired', topics.DESIRED_FORCE),
                   Input('sigma2', topics.SIGMA2)),
           outputs=(topics.COMMAND,),
-          params='eha_controller.blocks:FORCE_LOOP_PARAMS', priority=60),
+          params='eha_controller.blocks:FORCE_LOOP_PARAMS', priority=60, cpu_group=0),
     # reads only (docs/faults.md): no other block reads its output
     Block('fault_monitor', 'eha_observers', 'fault_monitor_node',
           'eha_observers.monitor:FaultMonitorCore',

@@ -115,7 +115,8 @@ def run_jobs(args, n_runs):
 
 def _one(job):
     """One run and its score, in a worker process: (name, failures, score, data)."""
-    i, n, name, ctl, traj, case, mode, layout, duration, bags_dir, overrides, progress = job
+    i, n, name, ctl, traj, case, mode, layout, sched, duration, bags_dir, overrides, progress = \
+        job
     from eha_analysis.bag import BagError
     from eha_analysis.scoring import score_bag
 
@@ -124,7 +125,7 @@ def _one(job):
     try:
         outcome = run_scenario(ctl, traj, case, mode=mode, layout=layout, duration=duration,
                                record=True, bag_name=name, bags_dir=bags_dir,
-                               progress=progress, overrides=overrides)
+                               progress=progress, overrides=overrides, sched=sched)
     except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
         return name, [(name, str(exc))], None, None
     if outcome.returncode == 130:
@@ -205,7 +206,7 @@ def run(args):
         workers = run_jobs(args, len(combos))
         # the progress display of a run only when the runs go one at a time
         jobs = [(i, len(combos), f'{ctl}_{traj}_{label}', ctl, traj, case, args.mode,
-                 args.layout, args.duration, str(bags_dir),
+                 args.layout, args.sched, args.duration, str(bags_dir),
                  with_profile(overrides, args, ctl) or None, workers <= 1)
                 for i, (ctl, traj, (label, case, overrides)) in enumerate(combos, 1)]
         t0 = time.monotonic()

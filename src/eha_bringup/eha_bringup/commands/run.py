@@ -27,11 +27,16 @@ def add_scenario_arguments(p):
 
 
 def add_system_arguments(p):
-    """--mode and --layout (eha run, eha compare)."""
+    """--mode, --layout and --sched (eha run, eha compare)."""
+    from eha_bringup.scheduling import CHOICES
     p.add_argument('--mode', default='lockstep', choices=registry.MODES)
     p.add_argument('--layout', default='composed', choices=registry.LAYOUTS,
                    help='composed: every node in one process (default, cheapest delivery); '
                         'processes: one process per node')
+    p.add_argument('--sched', default='auto', choices=CHOICES,
+                   help='auto (default): real time at SCHED_FIFO where permitted; lockstep '
+                        'with the processes layout at SCHED_BATCH, each process pinned to '
+                        'one half of the CPUs; normal: the OS defaults')
 
 
 def add_arguments(p):
@@ -172,7 +177,8 @@ def run(args):
                                layout=args.layout,
                                duration=args.duration, record=not args.no_record,
                                bag_name=args.bag, bags_dir=args.bags_dir, overrides=overrides,
-                               progress=not args.quiet, domain_id=args.domain_id)
+                               progress=not args.quiet, domain_id=args.domain_id,
+                               sched=args.sched)
     except (FileExistsError, FileNotFoundError, RuntimeError) as exc:
         raise UsageError(str(exc)) from None
     print(f'{args.controller} {args.trajectory} {args.case} ({args.mode}, {args.layout}): '
