@@ -476,6 +476,8 @@ class System:
         env = dict(os.environ)
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        # with the LOCALHOST range rmw_fastrtps sets its own transports (shared memory plus
+        # UDPv4), so this matters only for another range that a user sets
         env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
         env.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
         # the run key every process signs its samples with (eha_common.topics); yours if
