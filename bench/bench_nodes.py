@@ -31,10 +31,9 @@ import time
 from pathlib import Path
 
 from eha_analysis.bag import message_counts, missing_samples
-from eha_bringup.bringup import SYSTEM, run_scenario
+from eha_bringup.bringup import PROCESS_SPECS, SYSTEM, run_scenario
 
-from eha_bringup import scheduling
-from eha_common import blocks
+from eha_bringup import scheduling, system
 
 LAYOUTS = ('composed', 'processes')
 MODES = ('lockstep', 'realtime')
@@ -125,20 +124,21 @@ def fmt(x, spec='.0f'):
     return 'n/a' if x != x else format(x, spec)   # NaN -> n/a
 
 
-def describe_sched(mode, layout, sched):
-    """How each process of the row is scheduled (eha_bringup.scheduling), one line."""
-    specs = (SYSTEM,) if layout == 'composed' else (*blocks.BLOCKS, blocks.RECORDER)
-    plan = scheduling.plan(mode, layout, specs, sched)
+def describe_sched(mode, layout, rec, sched):
+    """How each process of the row is scheduled (what the bringup's System applies), one
+    line."""
+    plan = scheduling.plan(mode, layout, PROCESS_SPECS, sched)
     groups = {}
-    for spec in specs:
-        s = plan.get(spec.name)
-        groups.setdefault(s.describe() if s else 'normal', []).append(spec.name)
+    for _package, _exe, name, _args in system.processes(layout, rec == 'on'):
+        name = name or SYSTEM.name
+        s = plan.get(name)
+        groups.setdefault(s.describe() if s else 'normal', []).append(name)
     return '; '.join(f'{k}: {", ".join(v)}' for k, v in groups.items())
 
 
 def run_row(layout, mode, rec, duration, out, sched='auto'):
     name = f'{layout}_{mode}_rec-{rec}'
-    print(f'{layout} {mode} recorder {rec}: {describe_sched(mode, layout, sched)}', flush=True)
+    print(f'{layout} {mode} recorder {rec}: {describe_sched(mode, layout, rec, sched)}', flush=True)
     o = run_scenario('proposed', 'vfs', 'case1', mode=mode, layout=layout, duration=duration,
                      record=(rec == 'on'), bags_dir=out, bag_name=name, progress=False,
                      sched=sched)

@@ -6,12 +6,11 @@ import subprocess
 import sys
 
 import pytest
-from eha_bringup.bringup import SYSTEM
+from eha_bringup.bringup import PROCESS_SPECS as SPECS
 
 from eha_bringup import scheduling
 from eha_common import blocks
 
-SPECS = (*blocks.BLOCKS, blocks.RECORDER, SYSTEM)
 CHAIN = {'plant', 'position_loop', 'force_loop'}
 
 

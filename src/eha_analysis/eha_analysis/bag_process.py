@@ -234,17 +234,6 @@ class BagProcess:
 
 # ------------------------------------------------------------------------------- the child
 
-def _encoders(topics, key):
-    """topic -> (n values, encode(ns, values) -> bytes) for the sampled topics."""
-    out = {}
-    for topic in topics:
-        if topic not in T.FIELDS:
-            continue
-        out[topic] = (len(T.FIELDS[topic]),
-                      lambda ns, v, _t=topic: T.encode_at(_t, ns, v, key))
-    return out
-
-
 def child(stdin, stdout):
     """Serve one bag: open, batches, close (or the end of the input: close)."""
     msg = _recv(stdin)
@@ -261,9 +250,7 @@ def child(stdin, stdout):
     order_topics = list(topics)
     conns = [writer.connections[t] for t in order_topics]
     key = T.run_key(os.environ.get(T.KEY_ENV, ''))
-    enc = _encoders(order_topics, key)
-    sizes = [enc[t][0] if t in enc else 0 for t in order_topics]
-    coders = [enc[t][1] if t in enc else None for t in order_topics]
+    sizes = [len(T.FIELDS.get(t, ())) for t in order_topics]   # values of a sampled topic
 
     def held():
         counts = writer.counts()
@@ -284,7 +271,8 @@ def child(stdin, stdout):
             for idx in order:
                 if idx >= 0:
                     n = sizes[idx]
-                    items.append((conns[idx], coders[idx](ns[i], tuple(values[j:j + n]))))
+                    items.append((conns[idx], T.encode_at(order_topics[idx], ns[i],
+                                                          tuple(values[j:j + n]), key)))
                     i += 1
                     j += n
                 else:

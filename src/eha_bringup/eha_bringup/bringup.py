@@ -59,6 +59,8 @@ from eha_common import topics as node_io
 #: the composed layout's process
 SYSTEM = blocks.Block('system', 'eha_bringup', 'eha_system', '', (), (), '', sim_time=False,
                       priority=60)
+#: every process a run may start (the blocks, the recorder, the composed layout's process)
+PROCESS_SPECS = (*blocks.BLOCKS, blocks.RECORDER, SYSTEM)
 
 LOCK_DIR = Path(tempfile.gettempdir()) / 'eha-domain-locks'
 _PROGRESS = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s.*\(([0-9.]+)x real time\)')
@@ -416,8 +418,7 @@ class System:
         if layout not in ('composed', 'processes'):
             raise ValueError(f'unknown layout {layout!r} (composed or processes)')
         #: {process name: scheduling.Sched} (eha_bringup.scheduling)
-        self.scheduling = scheduling.plan(mode, layout, (*blocks.BLOCKS, blocks.RECORDER, SYSTEM),
-                                          sched)
+        self.scheduling = scheduling.plan(mode, layout, PROCESS_SPECS, sched)
         self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode
         self.layout = layout
         self.bag_path = Path(bag_path).resolve() if bag_path is not None else None
