@@ -25,6 +25,28 @@ def _start_intruder(sysm, topic):
                             start_new_session=True)
 
 
+def _composed_without(monkeypatch, name):
+    """Real time that holds 1 kHz here: the composed layout (with its recorder), and the block
+    ``name`` in a process of its own, as ``ros2 run`` starts it, so that it can die alone and
+    its readers and writers meet it over DDS. (The processes layout does not hold 1 kHz on
+    this 2-core machine, with a recorder least of all: README, Performance.)"""
+    from eha_bringup import system
+    from eha_common import blocks
+    block = blocks.block(name)
+
+    def processes(layout, record):
+        assert layout == 'composed'
+        return [('eha_bringup', 'eha_system', None,
+                 (['--record'] if record else []) + ['--exclude', name]),
+                (block.package, block.executable, block.name, [])]
+    monkeypatch.setattr(system, 'processes', processes)
+
+
+def _lines_of(log, node):
+    """The lines of a composed process's log that ``node`` wrote."""
+    return '\n'.join(line for line in log.splitlines() if f'[{node}]' in line)
+
+
 def _logs(sysm):
     return '\n'.join(p.read_text() for p in Path(sysm.log_dir).glob('*.log'))
 
@@ -65,18 +87,24 @@ def test_foreign_writer_is_refused_reported_and_fails_the_run(tmp_path, layout, 
 
 
 def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp_path,
-                                                                            make_system):
+                                                                            make_system,
+                                                                            monkeypatch):
+    _composed_without(monkeypatch, 'position_loop')
     sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=30.0,
-                       layout='processes', bag_path=tmp_path / 'bag')
-    plant = sysm.procs['plant']
+                       layout='composed', bag_path=tmp_path / 'bag')
+    plant = sysm.procs['plant']               # the composed process
+
+    def sim_time():                           # of the plant's last progress line [s]
+        t = re.findall(r'progress: t = ([0-9.]+) s', Path(plant.log_path).read_text())
+        return float(t[-1]) if t else 0.0
     end = time.monotonic() + 60
-    while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
+    while sim_time() < 1.0 and time.monotonic() < end:   # well past the start-up
         time.sleep(0.05)
     os.kill(sysm.procs['position_loop'].popen.pid, signal.SIGKILL)
     time.sleep(1.5)                      # the real-time plant and force loop go on
     assert plant.alive()
     sysm.stop()
-    force_log = (Path(sysm.log_dir) / 'force_loop.log').read_text()
+    force_log = _lines_of((Path(sysm.log_dir) / 'system.log').read_text(), 'force_loop')
     assert 'is stale' in force_log and 'safe output' in force_log, force_log[-2000:]
     # the kill's warning: the input was found stale when it was realtime.stale_periods old
     # (one more on a loaded machine, where the real-time force loop may skip a state), and
@@ -103,16 +131,19 @@ def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp
 
 
 def test_realtime_far_future_stamps_are_refused_and_the_chain_goes_on(make_system, probe,
-                                                                      spin_until):
+                                                                      spin_until, monkeypatch):
     """One command stamped t = 100000 s with u = 10 V and one state stamped t = 100000 s,
-    both signed with the run key (a writer that holds it): neither is used."""
+    both signed with the run key (a writer that holds it): neither is used. The force loop
+    runs in a process of its own, so that the plant reads the command, and the force loop the
+    state, over DDS, where the probe's samples arrive."""
     from sensor_msgs.msg import JointState
 
     from eha_common import qos
     from eha_common import topics as T
+    _composed_without(monkeypatch, 'force_loop')
     sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=8.0,
-                       layout='processes')
-    plant = sysm.procs['plant']
+                       layout='composed')
+    plant = sysm.procs['plant']               # the composed process
     end = time.monotonic() + 60
     while 'progress' not in Path(plant.log_path).read_text() and time.monotonic() < end:
         time.sleep(0.1)
@@ -121,13 +152,14 @@ def test_realtime_far_future_stamps_are_refused_and_the_chain_goes_on(make_syste
     cmd = node.create_publisher(JointState, T.COMMAND, qos.REALTIME_CONTROL_QOS)
     state = node.create_publisher(JointState, T.STATE, qos.REALTIME_CONTROL_QOS)
     from eha_common import blocks
+    # over DDS: every reader of the command (the force loop, its writer, is outside); of the
+    # state, the force loop only (the composed nodes read it in-process)
     assert spin_until(node, lambda: cmd.get_subscription_count() >= len(
-        blocks.readers_of(T.COMMAND)) and state.get_subscription_count() >= len(
-        blocks.readers_of(T.STATE)), 20)
+        blocks.readers_of(T.COMMAND)) and state.get_subscription_count() >= 1, 20)
     cmd.publish(T.encode_vector(T.COMMAND, 100000.0, (10.0, 0.0, 0.0, 0.0), key))
     state.publish(T.encode_state(100000.0, 1e300, 0.0, 0.0, key=key))
     assert plant.wait(60) in (0, 3)       # 3: the probe is a foreign writer (reported)
-    log = Path(plant.log_path).read_text()
+    log = _lines_of(Path(plant.log_path).read_text(), 'plant')
     assert 'command stamped for step 100000000' in log and 'refused' in log, log[-2000:]
     assert 'steps=8000' in log, log[-1500:]            # the chain went on to the end
     force_log = (Path(sysm.log_dir) / 'force_loop.log').read_text()
