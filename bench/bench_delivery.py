@@ -16,7 +16,11 @@ setting after a warm-up (discovery and matching are not timed):
   (d') as (d), spun by rclpy.experimental.EventsExecutor (spin_until_future_complete)
        instead of HotLoop;
   (f) as (d), delivered in-process (eha_common.intra: the composed layout's path; the
-      samples still go to DDS when a reader in another process is matched, none here).
+      samples still go to DDS when a reader in another process is matched, none here);
+  (p) the operating system's floor, no ROS: two processes exchanging one byte over a pair of
+      pipes, SCHED_BATCH, both pinned to one CPU (the placement of (g));
+  (q) the same, pinned to one CPU each (the placement of (h)): the cost of waking a process
+      on the other CPU, which every delivery between the processes layout's halves pays.
 
 Per setting: wall time per round trip (the pinger's perf_counter over the n round trips) and
 CPU per round trip of each process (time.process_time over the same window; the echo's from
@@ -59,6 +63,10 @@ SETTINGS = (
      'volatile', 'events', None),
     ('f', 'one process (two nodes), in-process delivery (eha_common.intra, the composed '
      'layout)', 1, 'SYNCHRONOUS', 'volatile', 'intra', None),
+    ('p', 'no ROS: two processes, a pipe, SCHED_BATCH, both pinned to one CPU', 2, None,
+     'volatile', 'pipe', 'one'),
+    ('q', 'no ROS: two processes, a pipe, SCHED_BATCH, pinned to one CPU each', 2, None,
+     'volatile', 'pipe', 'two'),
 )
 
 
@@ -203,6 +211,36 @@ def _intra_round_trips(qos, n):
     return {'n': n, 'wall': st['wall'], 'cpu': st['cpu'], 'echo_n': n}
 
 
+def _pipe_child(role, n, fds):
+    """(p), (q): one byte over a pair of pipes; warm-up b'w', timed b'x', stop b'q'."""
+    rd, wr = (int(f) for f in fds.split(','))
+    out = {'role': role}
+    if role == 'echo':
+        c0, count = None, 0
+        while True:
+            b = os.read(rd, 1)
+            if b in (b'q', b''):
+                break
+            if b == b'x':
+                if c0 is None:
+                    c0 = time.process_time()
+                count += 1
+            os.write(wr, b)
+        out.update(n=count, cpu=time.process_time() - c0 if c0 is not None else float('nan'))
+    else:
+        for _ in range(WARMUP):
+            os.write(wr, b'w')
+            os.read(rd, 1)
+        w0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(n):
+            os.write(wr, b'x')
+            os.read(rd, 1)
+        out.update(n=n, wall=time.perf_counter() - w0, cpu=time.process_time() - c0)
+        os.write(wr, b'q')
+    print('RESULT ' + json.dumps(out), flush=True)
+    return 0
+
+
 def child(role, durability, n, executor):
     import rclpy
     from eha_common.hot_loop import HotLoop
@@ -292,12 +330,21 @@ def run_setting(setting, n, domain, timeout):
     roles = ['echo', 'ping'] if nproc == 2 else ['local']
     procs = {}
     texts = {}
+    # (p), (q): ping -> echo and echo -> ping pipes, each child keeps its two ends
+    pipes = (os.pipe(), os.pipe()) if executor == 'pipe' else None
+    fds = {'ping': (pipes[1][0], pipes[0][1]), 'echo': (pipes[0][0], pipes[1][1])} \
+        if pipes else {}
     try:
         for role in roles:
             sched = placement(kind, role)
-            procs[role] = subprocess.Popen(base + ['--role', role], env=env, text=True,
+            extra = ['--fds', ','.join(map(str, fds[role]))] if role in fds else []
+            procs[role] = subprocess.Popen(base + ['--role', role] + extra, env=env, text=True,
                                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                           pass_fds=fds.get(role, ()),
                                            preexec_fn=sched.apply if sched else None)
+        for end in (e for pair in (pipes or ()) for e in pair):
+            os.close(end)
+        pipes = None
         main = procs['ping' if nproc == 2 else 'local']
         texts[main] = main.communicate(timeout=timeout)[0]
         if nproc == 2:
@@ -305,6 +352,8 @@ def run_setting(setting, n, domain, timeout):
     except subprocess.TimeoutExpired:
         pass
     finally:
+        for end in (e for pair in (pipes or ()) for e in pair):
+            os.close(end)
         for p in procs.values():
             if p.poll() is None:
                 p.kill()
@@ -329,7 +378,10 @@ def main():
     ap.add_argument('--role', default='local', help=argparse.SUPPRESS)
     ap.add_argument('--durability', default='volatile', help=argparse.SUPPRESS)
     ap.add_argument('--executor', default='hotloop', help=argparse.SUPPRESS)
+    ap.add_argument('--fds', default='', help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child and args.executor == 'pipe':
+        return _pipe_child(args.role, args.n, args.fds)
     if args.child:
         return child(args.role, args.durability, args.n, args.executor)
 
