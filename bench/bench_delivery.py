@@ -335,16 +335,18 @@ def run_setting(setting, n, domain, timeout):
     fds = {'ping': (pipes[1][0], pipes[0][1]), 'echo': (pipes[0][0], pipes[1][1])} \
         if pipes else {}
     try:
-        for role in roles:
-            sched = placement(kind, role)
-            extra = ['--fds', ','.join(map(str, fds[role]))] if role in fds else []
-            procs[role] = subprocess.Popen(base + ['--role', role] + extra, env=env, text=True,
-                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                           pass_fds=fds.get(role, ()),
-                                           preexec_fn=sched.apply if sched else None)
-        for end in (e for pair in (pipes or ()) for e in pair):
-            os.close(end)
-        pipes = None
+        try:
+            for role in roles:
+                sched = placement(kind, role)
+                extra = ['--fds', ','.join(map(str, fds[role]))] if role in fds else []
+                procs[role] = subprocess.Popen(base + ['--role', role] + extra, env=env,
+                                               text=True, stdout=subprocess.PIPE,
+                                               stderr=subprocess.STDOUT,
+                                               pass_fds=fds.get(role, ()),
+                                               preexec_fn=sched.apply if sched else None)
+        finally:   # the children hold their ends now (or did not start): close ours
+            for end in (e for pair in (pipes or ()) for e in pair):
+                os.close(end)
         main = procs['ping' if nproc == 2 else 'local']
         texts[main] = main.communicate(timeout=timeout)[0]
         if nproc == 2:
@@ -352,8 +354,6 @@ def run_setting(setting, n, domain, timeout):
     except subprocess.TimeoutExpired:
         pass
     finally:
-        for end in (e for pair in (pipes or ()) for e in pair):
-            os.close(end)
         for p in procs.values():
             if p.poll() is None:
                 p.kill()
