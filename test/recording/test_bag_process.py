@@ -121,7 +121,11 @@ def test_a_killed_parent_leaves_a_finalised_bag(tmp_path):
         assert len(bagmod.load_bag(path).series[node_io.STATE]['z']) == 300
 
 
-def test_refusals_and_write_errors_reach_the_parent(tmp_path):
+@pytest.mark.parametrize('collect', [True, False], ids=['replies-collected', 'send-only'])
+def test_refusals_and_write_errors_reach_the_parent(tmp_path, collect):
+    """A full disk is reported as such whether the parent reads the child's replies between
+    batches or only sends, so that it learns of the error by the pipe breaking under its
+    next send, after the child sent the error and ended."""
     busy = tmp_path / 'busy'
     busy.mkdir()
     (busy / 'x').write_text('')
@@ -142,7 +146,8 @@ def test_refusals_and_write_errors_reach_the_parent(tmp_path):
                 w.add_sample(node_io.STATE, k * 1_000_000, (1.0, 2.0, 3.0))
                 if k % 100 == 99:
                     w.send(k)
-                    w.counts()
+                    if collect:
+                        w.counts()
                     time.sleep(0.001)
         w.close()       # no second error
         assert w.error is not None

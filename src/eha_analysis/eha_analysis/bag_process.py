@@ -132,7 +132,7 @@ class BagProcess:
         try:
             _send(self._proc.stdin, batch)
         except (BrokenPipeError, OSError) as exc:
-            self._fail(f'{self.path}: the bag writer process stopped ({exc})')
+            self._stopped(exc)
         return n
 
     # -- replies ---------------------------------------------------------------------------
@@ -145,14 +145,14 @@ class BagProcess:
         return None
 
     def _poll(self):
-        """Read the child's replies so far (non-blocking)."""
+        """Read the child's replies so far (non-blocking). Replies read before the end of
+        its output are taken first: an error it sent before ending is the error."""
+        ended = False
         try:
             while True:
                 chunk = os.read(self._proc.stdout.fileno(), 65536)
                 if not chunk:
-                    if self._error is None and not self._closed:
-                        self._fail(f'{self.path}: the bag writer process ended unexpectedly '
-                                   f'(exit code {self._proc.poll()})')
+                    ended = True
                     break
                 self._inbox += chunk
         except BlockingIOError:
@@ -164,6 +164,25 @@ class BagProcess:
             reply = pickle.loads(self._inbox[_LEN.size:_LEN.size + n])
             self._inbox = self._inbox[_LEN.size + n:]
             self._take(reply)
+        if ended and self._error is None and not self._closed:
+            self._fail(f'{self.path}: the bag writer process ended unexpectedly '
+                       f'(exit code {self._proc.poll()})')
+
+    def _stopped(self, exc, timeout=5.0):
+        """The pipe to the child broke (``exc``): the child ended. The cause is the error
+        it sent before ending (disk full), if it sent one, read here to the end of its
+        output; else the broken pipe itself. Always raises."""
+        if self._error is None:
+            try:
+                self._proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                pass
+            os.set_blocking(self._proc.stdout.fileno(), False)
+            try:
+                self._poll()
+            except OSError:
+                pass
+        self._fail(f'{self.path}: the bag writer process stopped ({exc})')
 
     def _take(self, reply):
         """One reply of the child: its counts ('held', 'closed') or its error; True once the
@@ -216,9 +235,10 @@ class BagProcess:
                     if self._take(reply):
                         break
         except (BrokenPipeError, OSError) as exc:
-            if self._error is None:
-                self._error = BagError(f'{self.path}: the bag writer process stopped ({exc})')
-            raise self._error from None
+            try:
+                self._stopped(exc)
+            except BagError:
+                raise self._error from None
         finally:
             self._closed = True
             try:
