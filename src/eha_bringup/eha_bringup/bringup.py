@@ -337,11 +337,12 @@ class _Proc:
         self._reader.start()
 
     def _pump(self, on_line):
-        for line in self.popen.stdout:
-            self._log.write(line)
-            self._log.flush()
-            if on_line is not None:
-                on_line(line)
+        with self.popen.stdout:         # closed at its end (the process's output ended)
+            for line in self.popen.stdout:
+                self._log.write(line)
+                self._log.flush()
+                if on_line is not None:
+                    on_line(line)
 
     def alive(self):
         return self.popen.poll() is None
