@@ -235,10 +235,7 @@ class BagProcess:
                     if self._take(reply):
                         break
         except (BrokenPipeError, OSError) as exc:
-            try:
-                self._stopped(exc)
-            except BagError:
-                raise self._error from None
+            self._stopped(exc)
         finally:
             self._closed = True
             try:
