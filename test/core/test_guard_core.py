@@ -41,6 +41,30 @@ def test_signed_state_and_a_tag_bound_to_its_topic():
         T.decode_vector(T.SIGMA2, s1, KEY)
 
 
+#: sha256 (first 16 bytes) of each topic's signed sample below, as the codec wrote it before
+#: it was fused into one call per message (issue #8): bags recorded before and after agree
+KNOWN_SAMPLES = {
+    T.STATE: '65a435701c550fc5582706d08d8a01e6',
+    T.REFERENCE: '1c7b6ed7df82e5b98ddd416b8b100ad6',
+    T.TRUTH: '50f6cca6a6aee6019f30dc72e9b1b0b5',
+    T.SIGMA1: 'f395ebd206221896bce55f357ba64b61',
+    T.SIGMA2: 'e56e7086f36e8475e3b6803ef5f65302',
+    T.DESIRED_FORCE: 'c3c0180a07f045e825bae216d486ebe6',
+    T.COMMAND: 'b7ad5f3f128c0651a21cb3a9d29d25c0',
+    T.ALARM: 'ac362dbb678a5e1d30b2d14f13a7c4b6',
+}
+
+
+@pytest.mark.parametrize('topic', T.SAMPLED_TOPICS)
+def test_signed_samples_are_byte_for_byte_the_known_ones(topic):
+    import hashlib
+    values = tuple(0.5 * i - 1.0 for i in range(len(T.FIELDS[topic])))
+    data = T.encode_at(topic, 3_000_001_000, values, KEY)
+    assert hashlib.sha256(data).hexdigest()[:32] == KNOWN_SAMPLES[topic]
+    assert T.codec(topic).decode(data, KEY) == (3_000_001_000, values)
+    assert T.verify(topic, data, KEY)
+
+
 def test_run_key_parsing():
     assert T.run_key('') is None
     assert T.run_key('00' * 16) == bytes(16)

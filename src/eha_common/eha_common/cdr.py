@@ -12,9 +12,9 @@ padding bytes, which rclpy leaves uninitialised, may differ). Only
 import struct
 from operator import itemgetter
 
-_ENCAP = b'\x00\x01\x00\x00'    # CDR_LE, options 0
+ENCAP = b'\x00\x01\x00\x00'    # CDR_LE, options 0
 _U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
+STAMP = struct.Struct('<iI')
 
 
 def _pad(n, a):
@@ -81,7 +81,7 @@ class Encoder:
         n_p, n_v, n_e = self._sizes
         if len(position) != n_p or len(velocity) != n_v or len(effort) != n_e:
             raise ValueError('sizes do not match the encoder')
-        return (_STAMP.pack(sec, nanosec),
+        return (STAMP.pack(sec, nanosec),
                 self._tail.pack(n_p, *position, n_v, *velocity, n_e, *effort))
 
     def assemble(self, stamp, tag, tail):
@@ -89,7 +89,7 @@ class Encoder:
         tag = self._blank if tag is None else tag
         if len(tag) != self.tag_len:
             raise ValueError(f'tag must be {self.tag_len} bytes')
-        return b''.join((_ENCAP, stamp, self._head, tag, self._rest, tail))
+        return b''.join((ENCAP, stamp, self._head, tag, self._rest, tail))
 
     def signed_part(self, data):
         """The bytes a tag authenticates: the stamp and the values (not the tag itself)."""
@@ -109,7 +109,7 @@ class Encoder:
         tail = self._tail.unpack_from(data, self._end)
         if self._counts(tail) != self._sizes:
             return None
-        sec, nanosec = _STAMP.unpack_from(data, 4)
+        sec, nanosec = STAMP.unpack_from(data, 4)
         return sec, nanosec, self._values(tail)
 
 
@@ -122,7 +122,7 @@ def decode(data):
         if bytes(data[:2]) != b'\x00\x01':
             raise ValueError('not little-endian CDR')
         body = memoryview(data)[4:]
-        sec, nanosec = _STAMP.unpack_from(body, 0)
+        sec, nanosec = STAMP.unpack_from(body, 0)
         off = 8
         (n,) = _U32.unpack_from(body, off)
         off += 4 + n

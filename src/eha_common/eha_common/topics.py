@@ -11,6 +11,7 @@ uses for joint-less quantities).
 import hashlib
 import hmac
 import math
+import struct
 
 from eha_common import cdr, registry
 
@@ -88,7 +89,7 @@ KEY_ENV = 'EHA_RUN_KEY'
 # -- raw (serialized) messages: what the nodes actually exchange (see eha_plant.cdr) --------
 _ENCODERS = {topic: cdr.Encoder(list(names), len(names), tag_len=TAG_LEN)
              for topic, names in LAYOUTS.items()}
-_STATE_ENCODER = _ENCODERS[STATE] = cdr.Encoder([JOINT], 1, 1, 1, tag_len=TAG_LEN)
+_ENCODERS[STATE] = cdr.Encoder([JOINT], 1, 1, 1, tag_len=TAG_LEN)
 BLANK_TAG = '0' * TAG_LEN
 
 
@@ -117,38 +118,97 @@ def run_key(text):
     return key
 
 
-_MACS = {}
+class _Codec:
+    """The signed fixed layout of one topic, encoded and decoded in one call each: every
+    node runs these for every sample it takes and publishes, so the checks, the MAC and the
+    packing are one function each, not a chain of helpers (measured: on two cores shared by
+    seven processes the node code runs several times slower than warm, per call made).
+
+    The tag is MAC(topic, stamp, tail): a keyed BLAKE2b state that has absorbed the topic
+    name (set up once per key) is copied and fed the stamp and the bytes after the names."""
+
+    def __init__(self, topic, enc):
+        self.topic = topic
+        self._enc = enc
+        self._bases = {}
+        self._size, self._head, self._rest = enc.size, enc._head, enc._rest
+        self._tag_at, self._rest_at, self._end = enc._tag_at, enc._rest_at, enc._end
+        self._unpack_tail = enc._tail.unpack_from
+        self._pack_tail = enc._tail.pack
+        self._counts, self._sizes, self._values = enc._counts, enc._sizes, enc._values
+        n_p, n_v, n_e = enc._sizes
+        self._n = n_p + n_v + n_e
+        if (n_v, n_e) == (0, 0):
+            self._tail_of = lambda v, _p=self._pack_tail, _n=n_p: _p(_n, *v, 0, 0)
+        else:                      # /eha/state: one position, velocity and effort
+            self._tail_of = lambda v, _p=self._pack_tail: _p(1, v[0], 1, v[1], 1, v[2])
+
+    def _base(self, key):
+        base = self._bases.get(key)
+        if base is None:
+            base = self._bases[key] = hashlib.blake2b(self.topic.encode(), key=key,
+                                                      digest_size=8)
+        return base
+
+    def encode(self, ns, values, key):
+        """The sample stamped ``ns`` [ns] with ``values`` (FIELDS order), signed with
+        ``key`` (None: the blank tag)."""
+        if len(values) != self._n:
+            raise BadMessage(f'{self.topic} takes {self._n} values, got {len(values)}')
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+        stamp = cdr.STAMP.pack(sec, nsec)
+        try:
+            tail = self._tail_of(values)
+        except (struct.error, TypeError) as exc:
+            raise BadMessage(f'{self.topic}: {exc}') from None
+        if key is None:
+            tag = self._enc._blank
+        else:
+            mac = self._base(key).copy()
+            mac.update(stamp)
+            mac.update(tail)
+            tag = mac.hexdigest().encode()
+        return b''.join((cdr.ENCAP, stamp, self._head, tag, self._rest, tail))
+
+    def decode(self, data, key):
+        """(stamp [ns], values) of a sample in this exact layout, checked (the tag with
+        ``key``, finiteness); None for another layout (ForeignSample with a key)."""
+        if (len(data) != self._size or data[:2] != b'\x00\x01'
+                or data[12:16] != self._head or data[self._rest_at:self._end] != self._rest):
+            hit = None
+        else:
+            tail = self._unpack_tail(data, self._end)
+            hit = tail if self._counts(tail) == self._sizes else None
+        if hit is None:
+            if key is not None:
+                raise ForeignSample(f'unsigned sample on {self.topic}: refused')
+            return None
+        if key is not None:
+            mac = self._base(key).copy()
+            mac.update(data[4:12])
+            mac.update(data[self._end:])
+            if not hmac.compare_digest(data[self._tag_at:self._rest_at],
+                                       mac.hexdigest().encode()):
+                raise ForeignSample(f'sample on {self.topic} not signed with this run\'s '
+                                    f'key: refused')
+        values = self._values(hit)
+        if not all(map(math.isfinite, values)):
+            raise BadMessage(f'non-finite value on {self.topic}')
+        sec, nsec = cdr.STAMP.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nsec, values
+
+    def verify(self, data, key):
+        """True if ``data`` is in this layout and signed with ``key``."""
+        if (len(data) != self._size or data[12:16] != self._head
+                or data[self._rest_at:self._end] != self._rest):
+            return False
+        mac = self._base(key).copy()
+        mac.update(data[4:12])
+        mac.update(data[self._end:])
+        return hmac.compare_digest(data[self._tag_at:self._rest_at], mac.hexdigest().encode())
 
 
-def _mac(key, topic):
-    """A copy of the keyed BLAKE2b state that has absorbed the topic name (the keyed set-up
-    is done once per topic and key, not once per sample)."""
-    base = _MACS.get((key, topic))
-    if base is None:
-        base = _MACS[key, topic] = hashlib.blake2b(topic.encode(), key=key, digest_size=8)
-    return base.copy()
-
-
-def _tag(key, topic, enc, data):
-    mac = _mac(key, topic)
-    mac.update(enc.signed_part(data))
-    return mac.hexdigest().encode()
-
-
-def _encode(key, topic, enc, sec, nsec, *values):
-    """The message, signed: tag = MAC(topic, stamp, tail), as _tag computes it from data."""
-    stamp, tail = enc.parts(sec, nsec, *values)
-    if key is None:
-        return enc.assemble(stamp, None, tail)
-    mac = _mac(key, topic)
-    mac.update(stamp)
-    mac.update(tail)
-    return enc.assemble(stamp, mac.hexdigest().encode(), tail)
-
-
-def _check(key, topic, enc, data):
-    if key is not None and not hmac.compare_digest(enc.tag_of(data), _tag(key, topic, enc, data)):
-        raise ForeignSample(f'sample on {topic} not signed with this run\'s key: refused')
+_CODECS = {topic: _Codec(topic, enc) for topic, enc in _ENCODERS.items()}
 
 
 def split_ns(t):
@@ -158,7 +218,7 @@ def split_ns(t):
 
 def encode_state(t, z, v, f, key=None):
     """Serialized /eha/state sample (bytes for Publisher.publish), signed with ``key``."""
-    return encode_at(STATE, int(round(t * 1e9)), (z, v, f), key)
+    return _CODECS[STATE].encode(int(round(t * 1e9)), (z, v, f), key)
 
 
 def encode_vector(topic, t, values, key=None):
@@ -169,32 +229,20 @@ def encode_vector(topic, t, values, key=None):
 def encode_at(topic, ns, values, key=None):
     """The sample of ``topic`` (``/eha/state`` included) stamped ``ns`` [ns] with ``values``
     in FIELDS[topic] order, serialized and signed: what its writer publishes."""
-    sec, nsec = divmod(int(ns), 1_000_000_000)
-    if topic == STATE:
-        z, v, f = values
-        return _encode(key, STATE, _STATE_ENCODER, sec, nsec, (float(z),), (float(v),),
-                       (float(f),))
-    if len(values) != len(LAYOUTS[topic]):
-        raise BadMessage(f'{topic} takes {len(LAYOUTS[topic])} values, got {len(values)}')
-    return _encode(key, topic, _ENCODERS[topic], sec, nsec, tuple(map(float, values)))
+    return _CODECS[topic].encode(ns, values, key)
+
+
+def codec(topic):
+    """The signed fixed layout of ``topic``: ``encode(ns, values, key)`` and
+    ``decode(data, key)`` as :func:`encode_at` and :func:`decode_vector` (the nodes' hot
+    path calls it directly)."""
+    return _CODECS[topic]
 
 
 def _finite(ns, values, topic):
     if not all(map(math.isfinite, values)):
         raise BadMessage(f'non-finite value on {topic}')
     return ns, tuple(values)
-
-
-def _decode(topic, data, key):
-    """The fixed-layout (signed) path of both decoders: (ns, values), or None when the data
-    is not in our exact layout (then: refused with a key, the generic decoder without)."""
-    hit = fixed_layout(topic, data)
-    if hit is None:
-        if key is not None:
-            raise ForeignSample(f'unsigned sample on {topic}: refused')
-        return None
-    _check(key, topic, _ENCODERS[topic], data)
-    return _finite(*hit, topic)
 
 
 def _generic(data):
@@ -207,7 +255,7 @@ def _generic(data):
 def decode_state(data, key=None):
     """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage (ForeignSample
     when ``key`` is given and the sample is not signed with it)."""
-    out = _decode(STATE, data, key)
+    out = _CODECS[STATE].decode(data, key)
     if out is not None:
         return out
     sec, nsec, names, pos, vel, eff = _generic(data)
@@ -219,7 +267,7 @@ def decode_state(data, key=None):
 def decode_vector(topic, data, key=None):
     """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage
     (ForeignSample when ``key`` is given and the sample is not signed with it)."""
-    out = _decode(topic, data, key)
+    out = _CODECS[topic].decode(data, key)
     if out is not None:
         return out
     sec, nsec, names, pos, _, _ = _generic(data)
@@ -231,14 +279,6 @@ def decode_vector(topic, data, key=None):
 
 def verify(topic, data, key):
     """True if a raw sample of ``topic`` is signed with ``key`` (always True without a key)."""
-    if key is None:
+    if key is None or topic not in _CODECS:
         return True
-    enc = _ENCODERS.get(topic)
-    if enc is None:
-        return True
-    # the tag covers the stamp and every byte after the names (counts and values); the bytes
-    # between (frame_id length, names) must be ours exactly
-    if (len(data) != enc.size or data[12:16] != enc._head
-            or data[enc._rest_at:enc._end] != enc._rest):
-        return False
-    return hmac.compare_digest(enc.tag_of(data), _tag(key, topic, enc, data))
+    return _CODECS[topic].verify(data, key)
