@@ -50,12 +50,19 @@ class HotLoop:
             self.executor.add_node(node)
         self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, context.handle)
         self._by_pointer = {}
+        self._handles = ()
+        #: lockstep: a ready reader is drained (its backlog in one wake-up); real time: one
+        #: message per reader and wake-up, so that a timer (the plant's tick) is never late
+        self.drain_ready = not realtime
         self._served = time.monotonic()
 
     def spin(self, until=lambda: False):
         context = self.context
         next_hk = time.monotonic()
-        self._by_pointer = {sub.handle.pointer: sub for sub in self.subs}
+        # what each wait and take needs, looked up once (the wait set is rebuilt per wait)
+        self._handles = tuple(sub.handle for sub in self.subs)
+        self._by_pointer = {sub.handle.pointer: (sub.handle, sub.msg_type, sub.raw, sub.callback)
+                            for sub in self.subs}
         try:
             while rclpy.ok(context=context) and not until():
                 try:
@@ -82,8 +89,8 @@ class HotLoop:
         """Wait at most ``timeout_ns`` for the hot subscriptions; -> the ready ones."""
         ws = self._ws
         ws.clear_entities()
-        for sub in self.subs:
-            ws.add_subscription(sub.handle)
+        for handle in self._handles:
+            ws.add_subscription(handle)
         ws.wait(timeout_ns)
         return ws.get_ready_entities('subscription')
 
@@ -108,14 +115,20 @@ class HotLoop:
         else:
             ready = self._wait(int(max(0.0, wake - now) * 1e9))
         if ready:
+            entries, drain = self._by_pointer, self.drain_ready
             for pointer in ready:
-                sub = self._by_pointer.get(pointer)
-                if sub is None:
+                entry = entries.get(pointer)
+                if entry is None:
                     continue
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is not None:
-                    sub.callback(taken[0])
+                handle, msg_type, raw, callback = entry
+                while True:
+                    with handle:
+                        taken = handle.take_message(msg_type, raw)
+                    if taken is None:
+                        break
+                    callback(taken[0])
+                    if not drain:
+                        break
         now = time.monotonic()
         for due, fire in self.timers:
             d = due()
