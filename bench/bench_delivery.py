@@ -39,6 +39,8 @@ import subprocess
 import sys
 import time
 
+from children import reap, result_of
+
 PING, PONG = '/bench/ping', '/bench/pong'
 WARMUP = 500
 RESEND = 0.05          # warm-up: resend a ping not answered within this [s]
@@ -301,13 +303,6 @@ def child(role, durability, n, executor):
 
 # ------------------------------------------------------------------------------ parent
 
-def result_of(stdout):
-    for line in (stdout or '').splitlines():
-        if line.startswith('RESULT '):
-            return json.loads(line[7:])
-    return None
-
-
 def placement(kind, role):
     """The eha_bringup.scheduling.Sched of one process of a setting (None: the OS's)."""
     from eha_bringup.scheduling import Sched
@@ -347,24 +342,17 @@ def run_setting(setting, n, domain, timeout):
         finally:   # the children hold their ends now (or did not start): close ours
             for end in (e for pair in (pipes or ()) for e in pair):
                 os.close(end)
-        main = procs['ping' if nproc == 2 else 'local']
-        texts[main] = main.communicate(timeout=timeout)[0]
+        main = 'ping' if nproc == 2 else 'local'
+        texts[main] = procs[main].communicate(timeout=timeout)[0]
         if nproc == 2:
-            texts[procs['echo']] = procs['echo'].communicate(timeout=10)[0]
+            texts['echo'] = procs['echo'].communicate(timeout=10)[0]
     except subprocess.TimeoutExpired:
         pass
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-            if p not in texts:
-                try:
-                    texts[p] = p.communicate(timeout=5)[0]
-                except Exception:  # noqa: BLE001
-                    texts[p] = ''
-    res = {role: result_of(texts.get(p)) for role, p in procs.items()}
+        reap(procs, texts)
+    res = {role: result_of(texts.get(role)) for role in procs}
     codes = {role: p.returncode for role, p in procs.items()}
-    tails = {role: '\n'.join((texts.get(p) or '').splitlines()[-10:]) for role, p in procs.items()}
+    tails = {role: '\n'.join((texts.get(role) or '').splitlines()[-10:]) for role in procs}
     return res, codes, tails
 
 

@@ -34,6 +34,8 @@ import subprocess
 import sys
 import time
 
+from children import reap, result_of
+
 TS = 1e-3
 START_TIMEOUT = 60.0
 
@@ -246,20 +248,11 @@ def run_once(steps, recorder, codec, domain, timeout):
             except subprocess.TimeoutExpired:
                 break
     finally:
-        for name, p in procs.items():
-            if p.poll() is None:
-                p.kill()
-            if name not in texts:
-                try:
-                    texts[name] = p.communicate(timeout=5)[0]
-                except Exception:  # noqa: BLE001
-                    texts[name] = ''
+        reap(procs, texts)
     results = {}
     for name, text in texts.items():
-        for line in (text or '').splitlines():
-            if line.startswith('RESULT '):
-                results[name] = json.loads(line[7:])
-        if 'cpu' not in results.get(name, {}):
+        results[name] = result_of(text) or {}
+        if 'cpu' not in results[name]:
             tail = '\n'.join((text or '').splitlines()[-8:])
             results[name] = {'failed': f'exit {procs[name].returncode}', 'tail': tail}
     return results
