@@ -20,12 +20,18 @@ processes layout); ``--sched normal`` measures the same rows with the OS default
 
 Run: ./eha --help >/dev/null && source tools/env.sh && python bench/bench_nodes.py
      [--duration S] [--only layout=composed] [--only mode=realtime,recorder=on]
-     [--sched normal]
+     [--sched normal] [--no-limits]
+
+After the rows (the whole matrix; ``--limits`` with ``--only``), the same run prints the
+limits beside them: the one-delivery micro-benchmark (bench_delivery.py, the settings of the
+README) and the processes layout's no-work skeleton (bench_skeleton.py).
 """
 
 import argparse
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -220,6 +226,11 @@ def main():
                     help='scheduling of the processes (as eha run --sched; default auto)')
     ap.add_argument('--executor', choices=('hot', 'events'),
                     help='how each process spins its nodes (EHA_EXECUTOR; default: hot)')
+    ap.add_argument('--limits', action=argparse.BooleanOptionalAction, default=None,
+                    help='after the rows, in the same run: the one-delivery micro-benchmark '
+                         '(bench_delivery.py) and the processes layout\'s no-work skeleton '
+                         '(bench_skeleton.py), so that the limit is visible beside the rows '
+                         '(default: on for the whole matrix, off with --only)')
     args = ap.parse_args()
     if args.executor:
         os.environ['EHA_EXECUTOR'] = args.executor
@@ -241,6 +252,21 @@ def main():
     print_machine(f'machine at the end ({time.monotonic() - t0:.0f} s)')
     print()
     print(table(rows, args.duration, machine))
+    if args.limits if args.limits is not None else not keep:
+        limits()
+
+
+#: the limits printed after the rows: (script, arguments)
+LIMITS = (('bench_delivery.py', ['--only', 'b,g,h,d,f,q', '--n', '2000']),
+          ('bench_skeleton.py', ['--recorder', 'both', '--steps', '15000']))
+
+
+def limits():
+    """Run the limit benchmarks one after the other and print their output."""
+    here = Path(__file__).resolve().parent
+    for script, extra in LIMITS:
+        print(f'\n# python bench/{script} {" ".join(extra)}', flush=True)
+        subprocess.run([sys.executable, str(here / script), *extra], check=False)
 
 
 if __name__ == '__main__':
