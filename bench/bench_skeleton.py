@@ -86,14 +86,14 @@ def child(name, steps, recorder, codec):
             data = T.encode_at(topic, 0, zeros)
             return lambda _k: pub.publish(data)
         enc = T.codec(topic)
-        return lambda k: pub.publish(enc.encode(k * 1_000_000, zeros, key))
+        return lambda k: pub.publish(enc.pack(k * 1_000_000, zeros, key))
 
     def check(topic):
         """-> check(data): nothing, or decode and verify as a block does."""
         if key is None:
             return lambda _data: None
         dec = T.codec(topic)
-        return lambda data: dec.decode(data, key)
+        return lambda data: dec.unpack(data, key)
 
     timers = []
     if name == 'recorder':

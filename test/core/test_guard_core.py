@@ -61,7 +61,7 @@ def test_signed_samples_are_byte_for_byte_the_known_ones(topic):
     values = tuple(0.5 * i - 1.0 for i in range(len(T.FIELDS[topic])))
     data = T.encode_at(topic, 3_000_001_000, values, KEY)
     assert hashlib.sha256(data).hexdigest()[:32] == KNOWN_SAMPLES[topic]
-    assert T.codec(topic).decode(data, KEY) == (3_000_001_000, values)
+    assert T.codec(topic).unpack(data, KEY) == (3_000_001_000, values)
     assert T.verify(topic, data, KEY)
 
 

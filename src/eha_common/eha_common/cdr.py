@@ -27,10 +27,13 @@ def _string(s):
 
 
 class Encoder:
-    """Encoder for JointState messages with fixed names and sizes (a precomputed layout).
+    """The precomputed layout of JointState messages with fixed names and sizes: ``decode``
+    here; encoding, which signs each message, in :mod:`eha_common.topics` (a subclass).
 
     ``tag_len``: ``header.frame_id`` carries a per-message tag of exactly that many ASCII
     bytes (the sample's authentication code, :mod:`eha_common.topics`); 0: an empty frame_id.
+    A message is ``ENCAP``, the stamp (``STAMP``), ``_head`` (the frame_id's length), the tag,
+    ``_rest`` (its NUL, padding and the names) and the tail (``_tail``: counts and values).
     """
 
     def __init__(self, names, n_position, n_velocity=0, n_effort=0, tag_len=0):
@@ -71,32 +74,6 @@ class Encoder:
         self._values = (itemgetter(*values) if len(values) > 1
                         else (lambda t, i=values[0]: (t[i],)) if values else (lambda t: ()))
         self._blank = b'0' * self.tag_len
-
-    def encode(self, sec, nanosec, position=(), velocity=(), effort=(), tag=None):
-        stamp, tail = self.parts(sec, nanosec, position, velocity, effort)
-        return self.assemble(stamp, tag, tail)
-
-    def parts(self, sec, nanosec, position=(), velocity=(), effort=()):
-        """(stamp, tail): the two byte strings a tag authenticates (see signed_part)."""
-        n_p, n_v, n_e = self._sizes
-        if len(position) != n_p or len(velocity) != n_v or len(effort) != n_e:
-            raise ValueError('sizes do not match the encoder')
-        return (STAMP.pack(sec, nanosec),
-                self._tail.pack(n_p, *position, n_v, *velocity, n_e, *effort))
-
-    def assemble(self, stamp, tag, tail):
-        """The message from its parts and its tag (None: the blank tag)."""
-        tag = self._blank if tag is None else tag
-        if len(tag) != self.tag_len:
-            raise ValueError(f'tag must be {self.tag_len} bytes')
-        return b''.join((ENCAP, stamp, self._head, tag, self._rest, tail))
-
-    def signed_part(self, data):
-        """The bytes a tag authenticates: the stamp and the values (not the tag itself)."""
-        return data[4:12] + data[self._end:]
-
-    def tag_of(self, data):
-        return data[self._tag_at:self._rest_at]
 
     def decode(self, data):
         """(sec, nanosec, values) of a message laid out exactly as this encoder writes it

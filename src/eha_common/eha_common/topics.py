@@ -87,9 +87,6 @@ KEY_ENV = 'EHA_RUN_KEY'
 
 
 # -- raw (serialized) messages: what the nodes actually exchange (see eha_plant.cdr) --------
-_ENCODERS = {topic: cdr.Encoder(list(names), len(names), tag_len=TAG_LEN)
-             for topic, names in LAYOUTS.items()}
-_ENCODERS[STATE] = cdr.Encoder([JOINT], 1, 1, 1, tag_len=TAG_LEN)
 BLANK_TAG = '0' * TAG_LEN
 
 
@@ -97,7 +94,7 @@ def fixed_layout(topic, data):
     """(stamp [ns], values) of a sample in our exact signed layout (what the nodes publish),
     or None for any other encoding of the same message (the caller decodes it generically).
     Checks the layout only, neither the tag nor finiteness (bags: eha_analysis.bag)."""
-    enc = _ENCODERS.get(topic)
+    enc = _CODECS.get(topic)
     hit = enc.decode(data) if enc is not None else None
     if hit is None:
         return None
@@ -118,7 +115,7 @@ def run_key(text):
     return key
 
 
-class _Codec:
+class _Codec(cdr.Encoder):
     """The signed fixed layout of one topic, encoded and decoded in one call each: every
     node runs these for every sample it takes and publishes, so the checks, the MAC and the
     packing are one function each, not a chain of helpers (measured: on two cores shared by
@@ -127,21 +124,16 @@ class _Codec:
     The tag is MAC(topic, stamp, tail): a keyed BLAKE2b state that has absorbed the topic
     name (set up once per key) is copied and fed the stamp and the bytes after the names."""
 
-    def __init__(self, topic, enc):
+    def __init__(self, topic, names, n_position, n_velocity=0, n_effort=0):
+        super().__init__(names, n_position, n_velocity, n_effort, tag_len=TAG_LEN)
         self.topic = topic
-        self._enc = enc
         self._bases = {}
-        self._size, self._head, self._rest = enc.size, enc._head, enc._rest
-        self._tag_at, self._rest_at, self._end = enc._tag_at, enc._rest_at, enc._end
-        self._unpack_tail = enc._tail.unpack_from
-        self._pack_tail = enc._tail.pack
-        self._counts, self._sizes, self._values = enc._counts, enc._sizes, enc._values
-        n_p, n_v, n_e = enc._sizes
-        self._n = n_p + n_v + n_e
-        if (n_v, n_e) == (0, 0):
-            self._tail_of = lambda v, _p=self._pack_tail, _n=n_p: _p(_n, *v, 0, 0)
+        self._n = n_position + n_velocity + n_effort
+        pack = self._tail.pack
+        if (n_velocity, n_effort) == (0, 0):
+            self._tail_of = lambda v: pack(n_position, *v, 0, 0)
         else:                      # /eha/state: one position, velocity and effort
-            self._tail_of = lambda v, _p=self._pack_tail: _p(1, v[0], 1, v[1], 1, v[2])
+            self._tail_of = lambda v: pack(1, v[0], 1, v[1], 1, v[2])
 
     def _base(self, key):
         base = self._bases.get(key)
@@ -150,19 +142,18 @@ class _Codec:
                                                       digest_size=8)
         return base
 
-    def encode(self, ns, values, key):
+    def pack(self, ns, values, key):
         """The sample stamped ``ns`` [ns] with ``values`` (FIELDS order), signed with
         ``key`` (None: the blank tag)."""
         if len(values) != self._n:
             raise BadMessage(f'{self.topic} takes {self._n} values, got {len(values)}')
-        sec, nsec = divmod(int(ns), 1_000_000_000)
-        stamp = cdr.STAMP.pack(sec, nsec)
+        stamp = cdr.STAMP.pack(*divmod(int(ns), 1_000_000_000))
         try:
             tail = self._tail_of(values)
         except (struct.error, TypeError) as exc:
             raise BadMessage(f'{self.topic}: {exc}') from None
         if key is None:
-            tag = self._enc._blank
+            tag = self._blank
         else:
             mac = self._base(key).copy()
             mac.update(stamp)
@@ -170,45 +161,43 @@ class _Codec:
             tag = mac.hexdigest().encode()
         return b''.join((cdr.ENCAP, stamp, self._head, tag, self._rest, tail))
 
-    def decode(self, data, key):
+    def unpack(self, data, key):
         """(stamp [ns], values) of a sample in this exact layout, checked (the tag with
         ``key``, finiteness); None for another layout (ForeignSample with a key)."""
-        if (len(data) != self._size or data[:2] != b'\x00\x01'
+        if (len(data) != self.size or data[:2] != b'\x00\x01'
                 or data[12:16] != self._head or data[self._rest_at:self._end] != self._rest):
-            hit = None
+            tail = None
         else:
-            tail = self._unpack_tail(data, self._end)
-            hit = tail if self._counts(tail) == self._sizes else None
-        if hit is None:
+            tail = self._tail.unpack_from(data, self._end)
+            if self._counts(tail) != self._sizes:
+                tail = None
+        if tail is None:
             if key is not None:
                 raise ForeignSample(f'unsigned sample on {self.topic}: refused')
             return None
-        if key is not None:
-            mac = self._base(key).copy()
-            mac.update(data[4:12])
-            mac.update(data[self._end:])
-            if not hmac.compare_digest(data[self._tag_at:self._rest_at],
-                                       mac.hexdigest().encode()):
-                raise ForeignSample(f'sample on {self.topic} not signed with this run\'s '
-                                    f'key: refused')
-        values = self._values(hit)
+        if key is not None and not self._signed(data, key):
+            raise ForeignSample(f'sample on {self.topic} not signed with this run\'s key: '
+                                f'refused')
+        values = self._values(tail)
         if not all(map(math.isfinite, values)):
             raise BadMessage(f'non-finite value on {self.topic}')
         sec, nsec = cdr.STAMP.unpack_from(data, 4)
         return sec * 1_000_000_000 + nsec, values
 
-    def verify(self, data, key):
-        """True if ``data`` is in this layout and signed with ``key``."""
-        if (len(data) != self._size or data[12:16] != self._head
-                or data[self._rest_at:self._end] != self._rest):
-            return False
+    def _signed(self, data, key):
         mac = self._base(key).copy()
         mac.update(data[4:12])
         mac.update(data[self._end:])
         return hmac.compare_digest(data[self._tag_at:self._rest_at], mac.hexdigest().encode())
 
+    def verify(self, data, key):
+        """True if ``data`` is in this layout and signed with ``key``."""
+        return (len(data) == self.size and data[12:16] == self._head
+                and data[self._rest_at:self._end] == self._rest and self._signed(data, key))
 
-_CODECS = {topic: _Codec(topic, enc) for topic, enc in _ENCODERS.items()}
+
+_CODECS = {topic: _Codec(topic, list(names), len(names)) for topic, names in LAYOUTS.items()}
+_CODECS[STATE] = _Codec(STATE, [JOINT], 1, 1, 1)
 
 
 def split_ns(t):
@@ -218,7 +207,7 @@ def split_ns(t):
 
 def encode_state(t, z, v, f, key=None):
     """Serialized /eha/state sample (bytes for Publisher.publish), signed with ``key``."""
-    return _CODECS[STATE].encode(int(round(t * 1e9)), (z, v, f), key)
+    return _CODECS[STATE].pack(int(round(t * 1e9)), (z, v, f), key)
 
 
 def encode_vector(topic, t, values, key=None):
@@ -229,13 +218,13 @@ def encode_vector(topic, t, values, key=None):
 def encode_at(topic, ns, values, key=None):
     """The sample of ``topic`` (``/eha/state`` included) stamped ``ns`` [ns] with ``values``
     in FIELDS[topic] order, serialized and signed: what its writer publishes."""
-    return _CODECS[topic].encode(ns, values, key)
+    return _CODECS[topic].pack(ns, values, key)
 
 
 def codec(topic):
-    """The signed fixed layout of ``topic``: ``encode(ns, values, key)`` and
-    ``decode(data, key)`` as :func:`encode_at` and :func:`decode_vector` (the nodes' hot
-    path calls it directly)."""
+    """The signed fixed layout of ``topic``: ``pack(ns, values, key)`` as :func:`encode_at`,
+    ``unpack(data, key)`` as the fixed-layout half of :func:`decode_vector` (None for any
+    other layout), ``verify(data, key)``."""
     return _CODECS[topic]
 
 
@@ -255,7 +244,7 @@ def _generic(data):
 def decode_state(data, key=None):
     """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage (ForeignSample
     when ``key`` is given and the sample is not signed with it)."""
-    out = _CODECS[STATE].decode(data, key)
+    out = _CODECS[STATE].unpack(data, key)
     if out is not None:
         return out
     sec, nsec, names, pos, vel, eff = _generic(data)
@@ -267,7 +256,7 @@ def decode_state(data, key=None):
 def decode_vector(topic, data, key=None):
     """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage
     (ForeignSample when ``key`` is given and the sample is not signed with it)."""
-    out = _CODECS[topic].decode(data, key)
+    out = _CODECS[topic].unpack(data, key)
     if out is not None:
         return out
     sec, nsec, names, pos, _, _ = _generic(data)
