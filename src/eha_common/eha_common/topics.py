@@ -164,24 +164,17 @@ class _Codec(cdr.Encoder):
     def unpack(self, data, key):
         """(stamp [ns], values) of a sample in this exact layout, checked (the tag with
         ``key``, finiteness); None for another layout (ForeignSample with a key)."""
-        if (len(data) != self.size or data[:2] != b'\x00\x01'
-                or data[12:16] != self._head or data[self._rest_at:self._end] != self._rest):
-            tail = None
-        else:
-            tail = self._tail.unpack_from(data, self._end)
-            if self._counts(tail) != self._sizes:
-                tail = None
-        if tail is None:
+        hit = self.decode(data)
+        if hit is None:
             if key is not None:
                 raise ForeignSample(f'unsigned sample on {self.topic}: refused')
             return None
         if key is not None and not self._signed(data, key):
             raise ForeignSample(f'sample on {self.topic} not signed with this run\'s key: '
                                 f'refused')
-        values = self._values(tail)
+        sec, nsec, values = hit
         if not all(map(math.isfinite, values)):
             raise BadMessage(f'non-finite value on {self.topic}')
-        sec, nsec = cdr.STAMP.unpack_from(data, 4)
         return sec * 1_000_000_000 + nsec, values
 
     def _signed(self, data, key):
