@@ -35,8 +35,11 @@ import sys
 import time
 
 from children import reap, result_of
+from eha_common.params import COMMON_PARAMS
 
-TS = 1e-3
+#: the control period Ts [s] of a run with the default parameters (the stamps are k Ts)
+TS = next(p.default for p in COMMON_PARAMS if p.name == 'control_period')
+TS_NS = round(TS * 1e9)
 START_TIMEOUT = 60.0
 
 
@@ -86,7 +89,7 @@ def child(name, steps, recorder, codec):
             data = T.encode_at(topic, 0, zeros)
             return lambda _k: pub.publish(data)
         enc = T.codec(topic)
-        return lambda k: pub.publish(enc.pack(k * 1_000_000, zeros, key))
+        return lambda k: pub.publish(enc.pack(k * TS_NS, zeros, key))
 
     def check(topic):
         """-> check(data): nothing, or decode and verify as a block does."""
@@ -96,6 +99,11 @@ def child(name, steps, recorder, codec):
         return lambda data: dec.unpack(data, key)
 
     timers = []
+    if name != 'recorder':          # a block of the chain: its writers and their readers
+        profile = qos.CONTROL_QOS
+        pubs = {t: node.create_publisher(JointState, t, profile) for t in spec.outputs}
+        samples = [writer(pubs[t], t) for t in spec.outputs]
+        expected = {t: len(blocks.readers_of(t)) + recorder for t in spec.outputs}
     if name == 'recorder':
         topics = (*T.SAMPLED_TOPICS, T.CLOCK)
         counts = [0] * len(topics)
@@ -131,16 +139,13 @@ def child(name, steps, recorder, codec):
             held = min(counts[:n_sampled])
             if held > nxt['acked']:
                 nxt['acked'] = held
-                progress.publish(T.encode_at(T.RECORDER_PROGRESS, (held - 1) * 1_000_000,
+                progress.publish(T.encode_at(T.RECORDER_PROGRESS, (held - 1) * TS_NS,
                                              (float(held),)))
             if held >= steps and not st['done']:
                 stop_clock()
         timers.append((lambda: nxt['t'], drain))
         hot = []
     elif spec is blocks.PLANT:
-        profile = qos.CONTROL_QOS
-        pubs = {t: node.create_publisher(JointState, t, profile) for t in spec.outputs}
-        samples = [writer(pubs[t], t) for t in spec.outputs]
         command = check(T.COMMAND)
         clock_pub = node.create_publisher(Clock, T.CLOCK, qos.CLOCK_QOS)
         clock_msg = Clock()
@@ -167,21 +172,17 @@ def child(name, steps, recorder, codec):
 
         def on_progress(data):
             ns, _ = T.decode_vector(T.RECORDER_PROGRESS, data)
-            window['acked'] = max(window['acked'], round(ns / 1_000_000))
+            window['acked'] = max(window['acked'], round(ns / TS_NS))
             if window['waiting']:
                 publish_sample()
         hot = [node.create_subscription(JointState, T.COMMAND, on_command, profile, raw=True)]
         if recorder:
             hot.append(node.create_subscription(JointState, T.RECORDER_PROGRESS, on_progress,
                                                 profile, raw=True))
-        _barrier(pubs, {t: len(blocks.readers_of(t)) + recorder for t in spec.outputs})
+        _barrier(pubs, expected)
         start_clock()
         publish_sample()
     else:
-        profile = qos.CONTROL_QOS
-        pubs = {t: node.create_publisher(JointState, t, profile) for t in spec.outputs}
-        samples = [writer(pubs[t], t) for t in spec.outputs]
-        expected = {t: len(blocks.readers_of(t)) + recorder for t in spec.outputs}
         counts = {i.topic: 0 for i in spec.inputs}
         lagged = [i.topic for i in spec.inputs if i.lag == 1]
 
