@@ -40,6 +40,7 @@ import sys
 import time
 
 from children import reap, result_of
+from machine import print_load, print_state
 
 PING, PONG = '/bench/ping', '/bench/pong'
 WARMUP = 500
@@ -373,11 +374,7 @@ def main():
     if args.child:
         return child(args.role, args.durability, args.n, args.executor)
 
-    model = next((ln.split(':', 1)[1].strip() for ln in open('/proc/cpuinfo')
-                  if ln.startswith('model name')), '?')
-    load = os.getloadavg()
-    print(f'machine: nproc={os.cpu_count()}, load average (1/5/15 min) {load[0]:.2f} '
-          f'{load[1]:.2f} {load[2]:.2f}, CPU: {model}, {os.environ.get("RMW_IMPLEMENTATION")}')
+    print_state(extra=os.environ.get('RMW_IMPLEMENTATION') or '')
     print(f'{args.n} timed round trips per setting after {WARMUP} warm-up ones; raw JointState '
           f'sigma1 payload, reliable keep-last 100', flush=True)
     keys = {k.strip() for k in args.only.split(',') if k.strip()}
@@ -406,8 +403,7 @@ def main():
             print(f'({key}) {desc} [domain {domain}]: FAILED, exit codes {codes}')
             for role, t in tails.items():
                 print(f'  --- {role} (last lines)\n{t}')
-    load = os.getloadavg()
-    print(f'load average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}')
+    print_load()
     print()
     print('| setting | round trip [us] | CPU/round trip, pinger (or the process) [us] | '
           'CPU/round trip, echo [us] | |')

@@ -29,7 +29,6 @@ README) and the processes layout's no-work skeleton (bench_skeleton.py).
 
 import argparse
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -38,34 +37,13 @@ from pathlib import Path
 
 from eha_analysis.bag import message_counts, missing_samples
 from eha_bringup.bringup import PROCESS_SPECS, SYSTEM, run_scenario
+from machine import print_state
 
 from eha_bringup import scheduling, system
 
 LAYOUTS = ('composed', 'processes')
 MODES = ('lockstep', 'realtime')
 RECORDERS = ('off', 'on')
-
-
-def machine_state():
-    model = ''
-    try:
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                model = line.split(':', 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg()
-    return {'nproc': os.cpu_count(), 'load': load, 'cpu': model or platform.processor(),
-            'kernel': platform.release()}
-
-
-def print_machine(label):
-    m = machine_state()
-    print(f'{label}: nproc={m["nproc"]}, load average (1/5/15 min) '
-          f'{m["load"][0]:.2f} {m["load"][1]:.2f} {m["load"][2]:.2f}, CPU: {m["cpu"]}, '
-          f'kernel {m["kernel"]}', flush=True)
-    return m
 
 
 def timing(outcome, layout):
@@ -236,7 +214,7 @@ def main():
         os.environ['EHA_EXECUTOR'] = args.executor
     keep = parse_only(args.only)
     out = tempfile.mkdtemp(prefix='eha-bench-')
-    machine = print_machine('machine')
+    machine = print_state('machine')
     print(f'proposed vfs case1, {args.duration:g} s of sim time per run, executor '
           f'{os.environ.get("EHA_EXECUTOR", "hot")}, scheduling {args.sched} (bags in {out})',
           flush=True)
@@ -249,7 +227,7 @@ def main():
                 if any(sel[k] not in v for k, v in keep.items()):
                     continue
                 rows.append(run_row(layout, mode, rec, args.duration, out, args.sched))
-    print_machine(f'machine at the end ({time.monotonic() - t0:.0f} s)')
+    print_state(f'machine at the end ({time.monotonic() - t0:.0f} s)')
     print()
     print(table(rows, args.duration, machine))
     if args.limits if args.limits is not None else not keep:

@@ -36,6 +36,7 @@ import time
 
 from children import reap, result_of
 from eha_common.params import COMMON_PARAMS
+from machine import print_load, print_state
 
 #: the control period Ts [s] of a run with the default parameters (the stamps are k Ts)
 TS = next(p.default for p in COMMON_PARAMS if p.name == 'control_period')
@@ -272,11 +273,7 @@ def main():
     if args.child:
         return child(args.child, args.steps, args.recorder == 'on', args.work == 'codec')
 
-    model = next((ln.split(':', 1)[1].strip() for ln in open('/proc/cpuinfo')
-                  if ln.startswith('model name')), '?')
-    load = os.getloadavg()
-    print(f'machine: nproc={os.cpu_count()}, load average (1/5/15 min) {load[0]:.2f} '
-          f'{load[1]:.2f} {load[2]:.2f}, CPU: {model}')
+    print_state()
     print(f'skeleton of the processes layout, lockstep, {args.steps} steps per run', flush=True)
     rows = []
     recorders = {'off': (False,), 'on': (True,), 'both': (False, True)}[args.recorder]
@@ -303,8 +300,7 @@ def main():
                 detail = ', '.join(f'{n} {c:.0f}' for n, c in per.items())
                 print(f'{label}: {speed:.2f}x real time, CPU per step {total:.0f} us '
                       f'({detail})', flush=True)
-    load = os.getloadavg()
-    print(f'load average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}')
+    print_load()
     print()
     print('| skeleton row | speed | CPU per step, all processes [us] |')
     print('|---|---:|---:|')
