@@ -33,6 +33,9 @@ class HotLoop:
     guard_time = 4e-4
     #: ...unless none was served for this long
     max_delay = 0.5
+    #: how often [s] the loop asks whether the context is still up (rclpy.ok takes a lock;
+    #: a shut-down context also makes the next wait fail, which ends the loop at once)
+    ok_period = 0.01
 
     def __init__(self, nodes, subscriptions, housekeeping=0.1, timers=(), intra=None,
                  realtime=False):
@@ -63,10 +66,16 @@ class HotLoop:
         self._handles = tuple(sub.handle for sub in self.subs)
         self._by_pointer = {sub.handle.pointer: (sub.handle, sub.msg_type, sub.raw, sub.callback)
                             for sub in self.subs}
+        ok_at = 0.0
         try:
-            while rclpy.ok(context=context) and not until():
+            while not until():
+                now = time.monotonic()
+                if now >= ok_at:
+                    if not rclpy.ok(context=context):
+                        break
+                    ok_at = now + self.ok_period
                 try:
-                    next_hk = self._spin_once(next_hk)
+                    next_hk = self._spin_once(next_hk, now)
                 except (_rclpy.RCLError, ExternalShutdownException):
                     if rclpy.ok(context=context):
                         raise
@@ -94,8 +103,7 @@ class HotLoop:
         ws.wait(timeout_ns)
         return ws.get_ready_entities('subscription')
 
-    def _spin_once(self, next_hk):
-        now = time.monotonic()
+    def _spin_once(self, next_hk, now):
         timer = math.inf                # the next timer due
         for due, _ in self.timers:
             d = due()
@@ -122,8 +130,8 @@ class HotLoop:
                     continue
                 handle, msg_type, raw, callback = entry
                 while True:
-                    with handle:
-                        taken = handle.take_message(msg_type, raw)
+                    # (no ``with handle``: only this thread destroys the nodes, after spin)
+                    taken = handle.take_message(msg_type, raw)
                     if taken is None:
                         break
                     callback(taken[0])
