@@ -5,7 +5,11 @@ each callback, a few hundred microseconds per message here; at 1 kHz with severa
 node that alone exceeds the period. :class:`HotLoop` waits on the control-chain
 subscriptions of one or several nodes (several: the composed layout, every block in one
 process), takes their messages and calls the same callbacks, and lets a regular executor
-serve everything else (parameters, services, timers) every ``housekeeping`` seconds.
+serve everything else (parameters, services, timers) every ``housekeeping`` seconds (0.25:
+a pass costs a few hundred microseconds of rclpy's Python and evicts the chain's caches; the
+processes layout in lockstep with the recorder ran 2 % faster than at 0.1 s, six ABBA pairs of
+``bench_nodes.py --duration 15 --only layout=processes,mode=lockstep,recorder=on``; a node's
+timers, the guard's 0.2 s check and the plant's watchdog among them, fire at most this often).
 ``timers`` are (due, fire) pairs: ``due()`` returns the monotonic time at which ``fire()``
 is next due, or None (the real-time plant's tick, the in-process recorder's drain).
 ``intra`` (the composed layout): the process's in-process deliveries
@@ -37,7 +41,7 @@ class HotLoop:
     #: a shut-down context also makes the next wait fail, which ends the loop at once)
     ok_period = 0.01
 
-    def __init__(self, nodes, subscriptions, housekeeping=0.1, timers=(), intra=None,
+    def __init__(self, nodes, subscriptions, housekeeping=0.25, timers=(), intra=None,
                  realtime=False):
         self.nodes = list(nodes)
         self.intra = intra
