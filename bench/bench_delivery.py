@@ -11,6 +11,8 @@ setting after a warm-up (discovery and matching are not timed):
   (g) as (b), both processes SCHED_BATCH and pinned to one CPU;
   (h) as (b), SCHED_BATCH, each process pinned to a CPU of its own (what the processes
       layout does in lockstep, eha_bringup.scheduling, for a delivery between its halves);
+  (i), (j) as (g), (h), with what ``eha run`` sets (eha_bringup.system.dds_environment:
+      synchronous publication and the project's Fast DDS profile, config/fastdds.xml);
   (d) two nodes in one process (one context), synchronous;
   (e) the same, RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS;
   (d') as (d), spun by rclpy.experimental.EventsExecutor (spin_until_future_complete)
@@ -47,9 +49,10 @@ WARMUP = 500
 RESEND = 0.05          # warm-up: resend a ping not answered within this [s]
 
 SETTINGS = (
-    # key, description, processes, publication mode (None: default), durability, executor,
-    # placement (None: the OS's; 'one': both processes SCHED_BATCH on one CPU; 'two': each
-    # SCHED_BATCH on a CPU of its own: eha_bringup.scheduling)
+    # key, description, processes, publication mode (None: default; 'eha': what eha run
+    # sets, eha_bringup.system.dds_environment), durability, executor, placement (None: the
+    # OS's; 'one': both processes SCHED_BATCH on one CPU; 'two': each SCHED_BATCH on a CPU
+    # of its own: eha_bringup.scheduling)
     ('a', 'two processes, default publication', 2, None, 'volatile', 'hotloop', None),
     ('b', 'two processes, synchronous', 2, 'SYNCHRONOUS', 'volatile', 'hotloop', None),
     ('c', 'two processes, synchronous, transient-local', 2, 'SYNCHRONOUS', 'transient_local',
@@ -58,6 +61,10 @@ SETTINGS = (
      'volatile', 'hotloop', 'one'),
     ('h', 'two processes, synchronous, SCHED_BATCH, pinned to one CPU each', 2,
      'SYNCHRONOUS', 'volatile', 'hotloop', 'two'),
+    ('i', 'as (g), with the Fast DDS profile of eha run', 2, 'eha', 'volatile', 'hotloop',
+     'one'),
+    ('j', 'as (h), with the Fast DDS profile of eha run', 2, 'eha', 'volatile', 'hotloop',
+     'two'),
     ('d', 'one process (two nodes), synchronous', 1, 'SYNCHRONOUS', 'volatile', 'hotloop',
      None),
     ('e', 'one process (two nodes), asynchronous', 1, 'ASYNCHRONOUS', 'volatile', 'hotloop',
@@ -319,7 +326,11 @@ def run_setting(setting, n, domain, timeout):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env.pop('ROS_LOCALHOST_ONLY', None)
     env.pop('RMW_FASTRTPS_PUBLICATION_MODE', None)
-    if mode:
+    env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    if mode == 'eha':
+        from eha_bringup.system import dds_environment
+        env.update(dds_environment())
+    elif mode:
         env['RMW_FASTRTPS_PUBLICATION_MODE'] = mode
     base = [sys.executable, os.path.abspath(__file__), '--child', '--durability', durability,
             '--n', str(n), '--executor', executor]

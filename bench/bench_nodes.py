@@ -235,7 +235,7 @@ def main():
 
 
 #: the limits printed after the rows: (script, arguments)
-LIMITS = (('bench_delivery.py', ['--only', 'b,g,h,d,f,q', '--n', '2000']),
+LIMITS = (('bench_delivery.py', ['--only', 'b,g,h,i,j,d,f,q', '--n', '2000']),
           ('bench_skeleton.py', ['--recorder', 'both', '--steps', '15000']))
 
 

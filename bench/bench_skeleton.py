@@ -229,8 +229,11 @@ def run_once(steps, recorder, codec, domain, timeout):
     from eha_common import blocks
     specs = list(blocks.BLOCKS) + ([blocks.RECORDER] if recorder else [])
     plan = scheduling.plan('lockstep', 'processes', specs)
+    from eha_bringup.system import dds_environment
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               RMW_FASTRTPS_PUBLICATION_MODE='SYNCHRONOUS', EHA_RUN_KEY=os.urandom(16).hex())
+               EHA_RUN_KEY=os.urandom(16).hex())
+    for name, value in dds_environment().items():   # as the bringup: yours wins
+        env.setdefault(name, value)
     env.pop('ROS_LOCALHOST_ONLY', None)
     procs = {}
     texts = {}

@@ -11,9 +11,9 @@
   never share it; overridable) and keeps discovery on localhost;
 - starts the recorder first (when recording), then the nodes, each with the common and the
   scenario's parameter files from ``eha_bringup/config`` plus an overrides file; every
-  process publishes synchronously (``RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS``: about 40 %
-  less CPU per delivery); in lockstep with a recorder the plant waits for the recorder's
-  acknowledgements (lossless by construction);
+  process publishes synchronously with the project's Fast DDS profile
+  (:func:`eha_bringup.system.dds_environment`); in lockstep with a recorder the plant waits
+  for the recorder's acknowledgements (lossless by construction);
 - schedules every process as :mod:`eha_bringup.scheduling` derives from the block table: in
   real time the critical path (plant, force loop) at SCHED_FIFO priority 60, the other
   blocks below it, where the OS permits it, as ros2_control does for its control loop; in
@@ -481,7 +481,8 @@ class System:
         # with the LOCALHOST range rmw_fastrtps sets its own transports (shared memory plus
         # UDPv4), so this matters only for another range that a user sets
         env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
-        env.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
+        for name, value in system.dds_environment().items():
+            env.setdefault(name, value)
         # the run key every process signs its samples with (eha_common.topics); yours if
         # EHA_RUN_KEY is set (so you can add a replacement node), else a new one per run
         env[node_io.KEY_ENV] = self.run_key

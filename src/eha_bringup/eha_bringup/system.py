@@ -274,6 +274,19 @@ def config_dir():
         return Path(__file__).resolve().parents[1] / 'config'
 
 
+#: the Fast DDS profile of every process of a run, in config_dir() (see the file)
+DDS_PROFILE = 'fastdds.xml'
+
+
+def dds_environment():
+    """{variable: value}: what every process of a run gets from the bringup and the launch
+    file (each one only where you have not set it), and what to export for ``ros2 run``:
+    synchronous publication (about 40 % less CPU per delivery, ``bench/bench_delivery.py``
+    rows (a), (b)) and the project's Fast DDS profile (``config/fastdds.xml``)."""
+    return {'RMW_FASTRTPS_PUBLICATION_MODE': 'SYNCHRONOUS',
+            'FASTRTPS_DEFAULT_PROFILES_FILE': str(Path(config_dir()) / DDS_PROFILE)}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--write', action='store_true', help='write the files into src config/')

@@ -72,7 +72,9 @@ def _actions(context):
 
 def generate_launch_description():
     return LaunchDescription([
-        SetEnvironmentVariable('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS'),
+        # synchronous publication and the project's Fast DDS profile, unless you set your own
+        *[SetEnvironmentVariable(name, os.environ.get(name, value))
+          for name, value in system.dds_environment().items()],
         # one run key per launch: every sample is signed, unsigned samples are refused
         SetEnvironmentVariable(KEY_ENV, os.environ.get(KEY_ENV) or secrets.token_hex(16)),
         *[DeclareLaunchArgument(name, default_value=default, description=text)
