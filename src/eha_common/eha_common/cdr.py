@@ -75,13 +75,19 @@ class Encoder:
                         else (lambda t, i=values[0]: (t[i],)) if values else (lambda t: ()))
         self._blank = b'0' * self.tag_len
 
+    def framed(self, data):
+        """True if ``data`` has this layout's size, little-endian encapsulation, frame_id
+        length, names and padding (the bytes a tag does not cover; the counts and values are
+        checked by ``decode``)."""
+        return (len(data) == self.size and data[:2] == b'\x00\x01'
+                and data[12:16] == self._head and data[self._rest_at:self._end] == self._rest)
+
     def decode(self, data):
         """(sec, nanosec, values) of a message laid out exactly as this encoder writes it
         (values: position, velocity and effort in order), or None for anything else (other
         names, sizes, tag length, padding or trailing bytes): the caller falls back to
         :func:`decode`."""
-        if (len(data) != self.size or data[:2] != b'\x00\x01'
-                or data[12:16] != self._head or data[self._rest_at:self._end] != self._rest):
+        if not self.framed(data):
             return None
         tail = self._tail.unpack_from(data, self._end)
         if self._counts(tail) != self._sizes:

@@ -184,9 +184,9 @@ class _Codec(cdr.Encoder):
         return hmac.compare_digest(data[self._tag_at:self._rest_at], mac.hexdigest().encode())
 
     def verify(self, data, key):
-        """True if ``data`` is in this layout and signed with ``key``."""
-        return (len(data) == self.size and data[12:16] == self._head
-                and data[self._rest_at:self._end] == self._rest and self._signed(data, key))
+        """True if ``data`` is in this layout and signed with ``key`` (the tag covers the
+        stamp, counts and values; ``framed`` checks the rest, as ``decode`` does)."""
+        return self.framed(data) and self._signed(data, key)
 
 
 _CODECS = {topic: _Codec(topic, list(names), len(names)) for topic, names in LAYOUTS.items()}
