@@ -415,11 +415,16 @@ class System:
 
     def __init__(self, controller, trajectory, case, *, mode='lockstep', layout='composed',
                  duration=None, bag_path=None, overrides=None, domain_id=None, log_dir=None,
-                 plant_overrides=None, on_plant_line=None, sched='auto', on_line=None):
+                 plant_overrides=None, on_plant_line=None, sched='auto', on_line=None,
+                 spool=True):
         if layout not in ('composed', 'processes'):
             raise ValueError(f'unknown layout {layout!r} (composed or processes)')
+        #: recording with the processes layout: every node spools what it publishes and the
+        #: recorder merges the files (eha_common.spool; lossless by construction in both
+        #: modes, and eight fewer deliveries between processes per step)
+        self.spool = spool and layout == 'processes' and bag_path is not None
         #: {process name: scheduling.Sched} (eha_bringup.scheduling)
-        self.scheduling = scheduling.plan(mode, layout, PROCESS_SPECS, sched)
+        self.scheduling = scheduling.plan(mode, layout, PROCESS_SPECS, sched, spool=self.spool)
         self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode
         self.layout = layout
         self.bag_path = Path(bag_path).resolve() if bag_path is not None else None
@@ -437,12 +442,14 @@ class System:
         self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix='eha-run-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         recording = self.bag_path is not None
+        self.spool_dir = self.log_dir / 'spool' if self.spool else None
         self._plant_overrides = dict(plant_overrides or {})
         sections = system.run_overrides(controller, mode, duration=self.duration,
                                         record=recording, bag_path=self.bag_path,
                                         run_info=self.run_info() if recording else None,
                                         overrides=self.overrides,
-                                        plant_overrides=self._plant_overrides)
+                                        plant_overrides=self._plant_overrides,
+                                        spool_dir=self.spool_dir)
         over_file = self.log_dir / 'overrides.yaml'
         over_file.write_text(yaml.safe_dump(system.to_yaml(sections)))
         self.param_files.append(over_file)
@@ -569,7 +576,10 @@ class System:
                 next(iter(_stop([plant]).values()))
         codes.update(_stop([p for n, p in self.procs.items() if n != 'plant']))
         if self.recorder is not None:
-            codes.update(_stop([self.recorder], timeout=60.0))
+            # a spooling recorder may lag (it runs on what the chain leaves): it merges the
+            # rest once the nodes have closed their files
+            codes.update(_stop([self.recorder],
+                               timeout=60.0 + (self.duration if self.spool else 0.0)))
         if self.lease is not None:
             self.lease.release()
         remove_stale_shm(getattr(self, '_shm_before', set()))

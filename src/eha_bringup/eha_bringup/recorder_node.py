@@ -37,6 +37,8 @@ from eha_common.intra import Writer
 from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
 from eha_common.ros_params import NamedUndeclared, declare
 from eha_common.sampled_node import run
+from eha_common.spool import INDEX as SPOOL_INDEX
+from eha_common.spool import SpoolMerge
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -85,6 +87,11 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             raise BagError(f'run_info must be a JSON object: {exc}') from None
         self.path = resolve_bag_path(p['bag_path'] or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))
         profiles = {t: qos.RECORDER_QOS for t in topics}
+        # processes layout with spools (record.spool_dir): the nodes record what they
+        # publish themselves and this node merges their files (eha_common.spool); it
+        # subscribes only to the topics no spool holds (/diagnostics)
+        self.merge = (SpoolMerge(p['record.spool_dir'])
+                      if p['record.spool_dir'] and intra is None else None)
         # composed layout: the bag is written by a child process (the second core), which
         # encodes the in-process samples itself; alone: in this process
         make = BagProcess if intra is not None else BagWriter
@@ -100,6 +107,8 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         self._subs = []
         for topic in topics:
             conn = self.writer.connections[topic]
+            if self.merge is not None and topic in SPOOL_INDEX:
+                continue
             if intra is not None and topic in intra:
                 # in-process samples go to the bag writer as published (no tag check: only
                 # this process's writers deliver them)
@@ -154,6 +163,8 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                         items.append((conn, taken[0]))
             # BagProcess: with the in-process samples handed over since the last batch
             n = self.writer.write_batch(items, now)
+            if self.merge is not None:
+                n += self._write_spooled(self.merge.poll())
             self.writer.maybe_flush()
             self.received += n
             self._acknowledge()
@@ -169,6 +180,25 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             self._acked = held
             k = held - 1
             self._progress.publish(k * self.ts_ns / 1e9, (float(held),))
+
+    def _write_spooled(self, records):
+        """Write merged spool records (topic, log ns, CDR), one call per log time."""
+        conns = self.writer.connections
+        write = self.writer.write_batch
+        n, i, end = 0, 0, len(records)
+        while i < end:
+            ns = records[i][1]
+            j = i
+            group = []
+            while j < end and records[j][1] == ns:
+                topic, _, data = records[j]
+                conn = conns.get(topic)
+                if conn is not None and self._authentic(topic, data):
+                    group.append((conn, data))
+                j += 1
+            n += write(group, ns)
+            i = j
+        return n
 
     def _authentic(self, topic, data):
         if self.key is None or T.verify(topic, data, self.key):
@@ -213,8 +243,19 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             time.sleep(0.02)
 
     def finish(self):
-        """Drain until quiet, then finalise the bag."""
+        """Drain until quiet (with spools: merge what the nodes' files still hold; the
+        bringup stops the recorder last, once every node has closed its file), then
+        finalise the bag."""
         self.settle()
+        if self.merge is not None and self.error is None:
+            try:
+                self.received += self._write_spooled(self.merge.rest())
+            except BagError as exc:
+                self._failed(exc)
+            self.merge.close()
+            if self.error is None:
+                for path in self.merge.files():
+                    path.unlink(missing_ok=True)
         try:
             self.writer.close()
         except BagError as exc:

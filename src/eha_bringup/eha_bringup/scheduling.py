@@ -37,9 +37,16 @@ class Sched:
     priority: int = 0
     batch: bool = False
     cpus: tuple = None
+    #: added to the process's nice value (the spooling recorder: 19)
+    nice: int = 0
 
     def apply(self):
         """Apply to the calling process (a ``preexec_fn``); a refused setting is skipped."""
+        if self.nice:
+            try:
+                os.nice(self.nice)
+            except OSError:
+                pass
         if self.cpus:
             try:
                 os.sched_setaffinity(0, self.cpus)
@@ -56,6 +63,8 @@ class Sched:
     def describe(self):
         policy = (f'SCHED_FIFO {self.priority}' if self.priority > 0
                   else 'SCHED_BATCH' if self.batch else 'normal')
+        if self.nice:
+            policy += f' nice +{self.nice}'
         where = f' on CPU {",".join(map(str, self.cpus))}' if self.cpus else ''
         return policy + where
 
@@ -69,18 +78,34 @@ def cpu_groups(cpus):
     return tuple(cpus[:half]), tuple(cpus[half:])
 
 
-def plan(mode, layout, specs, sched='auto', cpus=None):
+#: the recorder that merges the nodes' spools (eha_common.spool) needs no deadline: it may
+#: lag and catches up at the end, so it runs on what the chain leaves (SCHED_BATCH, nice
+#: +19, unpinned), in both modes
+SPOOL_RECORDER = Sched(batch=True, nice=19)
+
+
+def plan(mode, layout, specs, sched='auto', cpus=None, spool=False):
     """{process name: Sched} for a run; ``specs``: the :class:`eha_common.blocks.Block` of
     each process it may start (the blocks, the recorder, the composed layout's process).
-    ``cpus``: the CPUs the run may use (default: this process's affinity)."""
+    ``cpus``: the CPUs the run may use (default: this process's affinity). ``spool``: the
+    recorder merges the nodes' spool files (processes layout, recording): SPOOL_RECORDER."""
     if sched not in CHOICES:
         raise ValueError(f'unknown scheduling {sched!r} (choose from {", ".join(CHOICES)})')
     if sched == 'normal':
         return {}
+    out = _plan(mode, layout, specs, cpus)
+    if spool:
+        out['recorder'] = SPOOL_RECORDER
+    return out
+
+
+def _plan(mode, layout, specs, cpus):
+    groups = cpu_groups(os.sched_getaffinity(0) if cpus is None else cpus)
     if mode == 'realtime':
-        return {b.name: Sched(priority=b.priority) for b in specs}
+        pin = os.environ.get('EHA_RT_PIN') == '1' and layout == 'processes' and groups
+        return {b.name: Sched(priority=b.priority,
+                              cpus=groups[b.cpu_group] if pin else None) for b in specs}
     if layout != 'processes':
         return {}
-    groups = cpu_groups(os.sched_getaffinity(0) if cpus is None else cpus)
     return {b.name: Sched(batch=True, cpus=groups[b.cpu_group] if groups else None)
             for b in specs}

@@ -78,14 +78,17 @@ def run_sections(controller, mode='lockstep'):
 
 
 def run_overrides(controller, mode, *, duration, record, bag_path=None, run_info=None,
-                  overrides=None, plant_overrides=None):
+                  overrides=None, plant_overrides=None, spool_dir=None):
     """The sections a run adds to the committed files: timing mode and controller for every
     node, the start barrier's extra reader (the recorder), use_sim_time in lockstep, the
     plant's duration and its waiting for the recorder, the recorder's bag and run labels.
 
     ``overrides``: {name: value} for every node (``/**``); an entry whose value is a dict
     is a whole section {name: value} for the node it names (``/**`` or a block), e.g. the
-    sections of :func:`profile_sections` or :func:`gain_file_sections`."""
+    sections of :func:`profile_sections` or :func:`gain_file_sections`.
+
+    ``spool_dir`` (recording, processes layout): every node spools what it publishes there
+    and the recorder merges the files (eha_common.spool): no node waits for the recorder."""
     overrides = dict(overrides or {})
     nested = {k: v for k, v in overrides.items() if isinstance(v, dict)}
     flat = {k: v for k, v in overrides.items() if not isinstance(v, dict)}
@@ -97,6 +100,10 @@ def run_overrides(controller, mode, *, duration, record, bag_path=None, run_info
                           **dict(plant_overrides or {})}}
     for key, section in nested.items():
         sections.setdefault(key, {}).update(section)
+    if record and spool_dir:
+        sections[ALL].update({'record.spool_dir': str(spool_dir),
+                              'startup.extra_subscribers': 0})
+        sections['plant']['lockstep.wait_for_recorder'] = False
     if mode == 'lockstep':
         for b in (*blocks.BLOCKS, blocks.RECORDER):
             if b.sim_time:

@@ -120,13 +120,19 @@ class Writer:
     #: itself, so a reader it waits for gets every sample from step 0
     refresh_period = 5e-3
 
-    def __init__(self, dds, topic, key=None, intra=None, node_name=''):
+    def __init__(self, dds, topic, key=None, intra=None, node_name='', spool=None,
+                 lockstep=True):
         self.dds = dds
         self.topic = topic
         self.key = key
         self.intra = intra if intra is not None and topic in intra else None
         if self.intra is not None:
             self.intra.add_writer(topic, node_name)
+        #: eha_common.spool.SpoolWriter of this process (processes layout, recording): every
+        #: sample goes to it as published, stamped with its log time (lockstep: the sample's
+        #: stamp; real time: the system time)
+        self.spool = spool
+        self._wall_log = not lockstep
         self._dds_readers = 0
         self._refresh_at = 0.0
 
@@ -144,7 +150,19 @@ class Writer:
         """Publish the sample stamped t [s] with ``values`` (a sequence of floats)."""
         intra = self.intra
         if intra is None:
-            self.dds.publish(self.encode(t, values))
+            ns = int(round(t * 1e9))
+            data = T.encode_at(self.topic, ns, values, self.key)
+            spool = self.spool
+            if spool is not None:
+                spool.add(self.topic, time.time_ns() if self._wall_log else ns, data)
+            # DDS only for readers there are (as rclcpp's intra-process writers; with a
+            # spool, a topic only the recorder read, /eha/reference, truth, the alarm, goes
+            # nowhere else); the count is refreshed every refresh_period
+            if time.monotonic() >= self._refresh_at:
+                self._dds_readers = self.dds.get_subscription_count()
+                self._refresh_at = time.monotonic() + self.refresh_period
+            if self._dds_readers:
+                self.dds.publish(data)
             return
         values = tuple(map(float, values))
         if time.monotonic() >= self._refresh_at:  # readers in other processes (as rclcpp)

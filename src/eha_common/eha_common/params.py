@@ -51,6 +51,10 @@ COMMON_PARAMS = (
     ParamSpec('startup.extra_subscribers', 0, 'Readers besides the control chain expected on '
               'every sampled topic before the first step (1 when a recorder runs): the start '
               'barrier.', min=0, max=100, read_only=True),
+    ParamSpec('record.spool_dir', '', 'Processes layout, recording: the directory where this '
+              'node appends every sample it publishes to a file of its own, which the recorder '
+              'merges into the bag (lossless by construction; eha_common.spool); empty: the '
+              'recorder subscribes to the topics instead.', read_only=True),
     ParamSpec('realtime.stale_periods', 5, 'Realtime: an input this many periods old is '
               'stale: warned at once, and the force loop commands its safe output (valve 0) '
               'from that step on (5: on two cores the processes layout delivers some inputs '

@@ -32,6 +32,8 @@ from eha_common.hot_loop import HotLoop
 from eha_common.intra import Writer, finite, subscribe
 from eha_common.params import ParameterError
 from eha_common.ros_params import NamedUndeclared, declare, validator
+from eha_common.spool import SpoolWriter
+from eha_common.spool import path_of as spool_path
 from eha_common.step_sync import StepSync
 
 
@@ -48,6 +50,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.block = blocks.block(block_name)
         super().__init__(self.block.name, **node_kwargs)
         self.intra = intra
+        self.log = RateLimitedLog(self.get_logger())
         b = self.block
         self.params = declare(self, b.param_specs(),
                               validate=validator(lambda v: b.make_core(v, v['control_period'])),
@@ -73,8 +76,10 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.exit_code = 0
         self.done = False
         profile = qos.control_qos(p['mode'])
+        self.spool = open_spool(p, self.get_name(), intra)
         self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t, self.key,
-                                intra, self.get_name())
+                                intra, self.get_name(), spool=self.spool,
+                                lockstep=self.lockstep)
                       for t in b.outputs}
         extra = p['startup.extra_subscribers']
         self._expected = {t: len(blocks.readers_of(t)) + extra for t in b.outputs}
@@ -84,13 +89,21 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self._ts_ns = int(round(self.ts * 1e9))
         subs = [subscribe(self, intra, JointState, T.STATE, self._on_state,
                           self._on_state_values, profile, b.priority)]
+        lagged_subs = []
         for i in lagged:
-            subs.append(subscribe(
+            lagged_subs.append(subscribe(
                 self, intra, JointState, i.topic,
                 lambda data, n=i.name, t=i.topic: self._on_input(n, t, data),
                 lambda ns, values, n=i.name, t=i.topic: self._on_input_values(n, t, ns, values),
                 profile, b.priority))
-        self.hot_subscriptions = [sub for sub in subs if sub is not None]
+        lagged_subs = [sub for sub in lagged_subs if sub is not None]
+        #: real time: the inputs of step k-1 are read when the state of step k arrives (they
+        #: are taken from their readers then, not waited on: one wake-up of this process per
+        #: step instead of one per input; the latest is what a real-time step uses anyway);
+        #: lockstep: every input is waited on (a step needs them all)
+        self.polled_subscriptions = [] if self.lockstep else lagged_subs
+        self.hot_subscriptions = [sub for sub in subs if sub is not None] + \
+            (lagged_subs if self.lockstep else [])
         self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -101,10 +114,23 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
 
     def _drop(self, topic, reason):
         self.dropped += 1
-        self.get_logger().warn(f'dropped message on {topic}: {reason} ({self.dropped} so far)',
-                               throttle_duration_sec=1.0)
+        self.log(('drop', topic), f'dropped message on {topic}: {reason} ({self.dropped} so '
+                 f'far)')
+
+    def _poll_inputs(self):
+        """Real time: take what the lagged inputs' readers hold (before a state is used)."""
+        for sub in self.polled_subscriptions:
+            handle, msg_type, callback = sub.handle, sub.msg_type, sub.callback
+            while True:
+                # (no ``with handle``: only this thread destroys the node, after spin)
+                taken = handle.take_message(msg_type, True)
+                if taken is None:
+                    break
+                callback(taken[0])
 
     def _on_state(self, data):
+        if self.polled_subscriptions:
+            self._poll_inputs()
         try:
             ns, state = T.decode_state(data, self.key)
         except T.ForeignSample as exc:
@@ -155,10 +181,10 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
 
     def _refused_stamp(self, topic, k):
         if k >= self.sync.next_step - 1:  # outside the window, not merely late
-            self.get_logger().warn(
-                f'{topic}: sample stamped for step {k} refused (at step '
-                f'{self.sync.next_step}; window {self.sync.window} steps; '
-                f'{self.sync.stats.rejected_stamps} refused so far)', throttle_duration_sec=1.0)
+            self.log(('stamp', topic),
+                     f'{topic}: sample stamped for step {k} refused (at step '
+                     f'{self.sync.next_step}; window {self.sync.window} steps; '
+                     f'{self.sync.stats.rejected_stamps} refused so far)')
 
     def _check_ages(self, k, t, state):
         """Realtime: warn about stale inputs; the core's safe output if one is stale."""
@@ -168,13 +194,13 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
             if name not in self._stale:
                 self._stale[name] = age
                 topic = self.block.input(name).topic
-                self.get_logger().warn(
-                    f'input {name} ({topic}) is stale: {age} periods old at step {k}'
-                    + ('; safe output (valve 0) until it is fresh again'
-                       if hasattr(self.core, 'safe') else ''))
+                self.log(('stale', name),
+                         f'input {name} ({topic}) is stale: {age} periods old at step {k}'
+                         + ('; safe output (valve 0) until it is fresh again'
+                            if hasattr(self.core, 'safe') else ''))
         for name in [n for n in self._stale if n not in stale]:
             del self._stale[name]
-            self.get_logger().info(f'input {name} fresh again at step {k}')
+            self.log(('fresh', name), f'input {name} fresh again at step {k}', 'info')
         if stale and hasattr(self.core, 'safe'):
             return self.core.safe(k, t, state)
         return None
@@ -213,8 +239,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                     outputs = self.core.compute(k, t, state, prev)
             except Exception as exc:  # keep the node alive; the plant's watchdog notices
                 self.compute_errors += 1
-                self.get_logger().error(f'step {k}: {type(exc).__name__}: {exc}',
-                                        throttle_duration_sec=1.0)
+                self.log('compute', f'step {k}: {type(exc).__name__}: {exc}', 'error')
                 continue
             if not self._barrier_done and not self._barrier():
                 return
@@ -253,6 +278,10 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
 
     def exit_status(self):
         return self.guard_exit(self.exit_code)
+
+    def finish(self):
+        """End of the run: the spool file (if any) is complete on disk."""
+        close_spool(self)
 
     # -- spinning ------------------------------------------------------------------------
     def hot_timers(self):
@@ -318,6 +347,77 @@ def spin(nodes, until=None, executor=None):
         ex.shutdown(timeout_sec=0.0)
 
 
+class RateLimitedLog:
+    """A repeated log line, limited before rclpy is called: at most one per key and
+    ``period`` seconds, the next one saying how many were left out.
+
+    rclpy's logger costs 0.3-1.6 ms of CPU per call whether its own throttle suppresses the
+    line or not (it looks up the caller's source file with ``inspect`` before any filter;
+    measured with cProfile in the real-time plant: 1.6 ms a call on the loaded 2-core
+    machine). A warning per period (the watchdog, stale inputs) then takes more than the
+    period itself, at the chain's real-time priority: each late period made the next one
+    later. Here a suppressed line costs a dictionary lookup."""
+
+    def __init__(self, logger, period=1.0, clock=time.monotonic):
+        self.logger, self.period, self.clock = logger, float(period), clock
+        self._last = {}
+        self._left_out = {}
+
+    def __call__(self, key, text, level='warn'):
+        now = self.clock()
+        last = self._last.get(key)
+        if last is not None and now - last < self.period:
+            self._left_out[key] = self._left_out.get(key, 0) + 1
+            return False
+        self._last[key] = now
+        n = self._left_out.pop(key, 0)
+        if n:
+            text += f' ({n} more like this in the last {now - last:.1f} s)'
+        # one call site per severity: rclpy refuses a call site whose severity changes
+        if level == 'info':
+            self.logger.info(text)
+        elif level == 'error':
+            self.logger.error(text)
+        else:
+            self.logger.warn(text)
+        return True
+
+
+def open_spool(params, node_name, intra=None):
+    """This process's spool writer (eha_common.spool) when ``record.spool_dir`` is set and
+    the node publishes over DDS only (processes layout), else None."""
+    spool_dir = params['record.spool_dir']
+    if not spool_dir or intra is not None:
+        return None
+    return SpoolWriter(spool_path(spool_dir, node_name))
+
+
+def close_spool(node):
+    spool = getattr(node, 'spool', None)
+    if spool is None:
+        return
+    spool.close()
+    if spool.error:
+        node.get_logger().error(f'recording: {spool.error}')
+    else:
+        node.get_logger().info(f'spool {spool.path}: {spool.count} samples')
+
+
+def report_cpu(name, wall0, process0, thread0):
+    """One line (stdout, the process's log): the CPU the process and its main thread used
+    while spinning, and its resident memory now (bench/bench_nodes.py reads it)."""
+    wall = time.monotonic() - wall0
+    rss = 0
+    try:
+        with open('/proc/self/statm') as f:
+            rss = int(f.read().split()[1]) * os.sysconf('SC_PAGE_SIZE')
+    except (OSError, ValueError, IndexError):
+        pass
+    print(f'[{name}] cpu: wall={wall:.3f} process={time.process_time() - process0:.3f} '
+          f'main_thread={time.thread_time() - thread0:.3f} rss_mb={rss / 2 ** 20:.1f}',
+          flush=True)
+
+
 def freeze_heap():
     """Move every object alive now (modules, nodes, cores: some 115000 with rclpy and the
     jitted laws loaded) out of the garbage collector's reach (``gc.freeze``), so that a
@@ -349,7 +449,16 @@ def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
             made = make_nodes()
             nodes = list(made) if isinstance(made, (list, tuple)) else [made]
             freeze_heap()
+            cpu0 = (time.monotonic(), time.process_time(), time.thread_time())
+            if os.environ.get('EHA_PROFILE_DIR'):
+                import cProfile
+                prof = cProfile.Profile(time.thread_time)
+                prof.enable()
             spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
+            if os.environ.get('EHA_PROFILE_DIR'):
+                prof.disable()
+                prof.dump_stats(os.path.join(os.environ['EHA_PROFILE_DIR'], name + '.prof'))
+            report_cpu(name, *cpu0)
             for node in reversed(nodes):
                 if hasattr(node, 'finish'):
                     node.finish()

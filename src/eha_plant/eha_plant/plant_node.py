@@ -36,7 +36,8 @@ from eha_common.guard import ChainGuard
 from eha_common.intra import Writer, finite, subscribe
 from eha_common.registry import FAULT_TYPES
 from eha_common.ros_params import NamedUndeclared, declare, validator
-from eha_common.sampled_node import run
+from eha_common.sampled_node import RateLimitedLog, close_spool, open_spool, run
+from eha_common.spool import clock_message
 from eha_common.timing_stats import TimingStats
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -55,6 +56,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
     def __init__(self, intra=None, **node_kwargs):
         super().__init__(BLOCK.name, **node_kwargs)
         self.intra = intra
+        self.log = RateLimitedLog(self.get_logger())
         self.params = declare(self, BLOCK.param_specs(), validate=validator(check),
                               on_change=self._on_params)
         p = self.params
@@ -79,8 +81,10 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self._pace_anchor = None   # (step, wall time) the lockstep.max_speed schedule runs from
 
         profile = qos.control_qos(p['mode'])
+        self.spool = open_spool(p, self.get_name(), intra)
         self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t, self.key,
-                                intra, self.get_name())
+                                intra, self.get_name(), spool=self.spool,
+                                lockstep=self.lockstep)
                       for t in BLOCK.outputs}
         self.clock_pub = (self.create_publisher(Clock, T.CLOCK, qos.CLOCK_QOS)
                           if self.lockstep and p['publish_clock'] else None)
@@ -224,6 +228,9 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         t = self.k * self.ts
         if self.clock_pub is not None and self.k % self.params['clock_divider'] == 0:
             self.clock_pub.publish(Clock(clock=qos.stamp_of(t)))
+            if self.spool is not None:
+                ns = int(round(t * 1e9))
+                self.spool.add(T.CLOCK, ns, clock_message(ns))
         self.stats.published(self.k, time.monotonic())
         for topic, values in self.core.sample(self.k, t).items():
             self._pubs[topic].publish(t, values)
@@ -275,8 +282,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
             return
         except T.BadMessage as exc:
             self.dropped += 1
-            self.get_logger().warn(f'dropped command: {exc} ({self.dropped} so far)',
-                                   throttle_duration_sec=1.0)
+            self.log('drop', f'dropped command: {exc} ({self.dropped} so far)')
             return
         self._command(ns, values)
 
@@ -284,8 +290,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         """In-process delivery (eha_common.intra): the values as published."""
         if not finite(values):
             self.dropped += 1
-            self.get_logger().warn(f'dropped command: non-finite value ({self.dropped} so '
-                                   f'far)', throttle_duration_sec=1.0)
+            self.log('drop', f'dropped command: non-finite value ({self.dropped} so far)')
             return
         self._command(ns, values)
 
@@ -296,9 +301,8 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
             return
         if k > self.k:  # a command for a sample not yet published: never valid
             self.rejected_stamps += 1
-            self.get_logger().warn(f'command stamped for step {k} while at step {self.k}: '
-                                   f'refused ({self.rejected_stamps} so far)',
-                                   throttle_duration_sec=1.0)
+            self.log('stamp', f'command stamped for step {k} while at step {self.k}: '
+                     f'refused ({self.rejected_stamps} so far)')
             return
         self.stats.command(k, self.k, time.monotonic())
         if self.lockstep:
@@ -355,12 +359,12 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         if stale:
             u = 0.0
             self.watchdog_trips += 1
-            self.get_logger().warn(
-                f'no fresh command for {self.k - self.u_step} periods: valve set to 0 '
-                f'({self.watchdog_trips} periods so far)', throttle_duration_sec=1.0)
+            self.log('watchdog', f'no fresh command for {self.k - self.u_step} periods: '
+                     f'valve set to 0 ({self.watchdog_trips} periods so far)')
         self._advance(u)
 
     def finish(self):
+        close_spool(self)
         time.sleep(0.2)  # let the last messages (final diagnostics) leave
 
     # -- fault services (one per registry.FAULT_TYPES entry; docs/faults.md) ----------

@@ -1,0 +1,195 @@
+"""Local recording for the ``processes`` layout: every node process appends what it publishes
+to a spool file of its own, and the recorder merges the files into the bag (no ROS).
+
+Why: a recorder that subscribes to every sampled topic takes eight more deliveries per 1 kHz
+step between processes (each 50-100 us of CPU at both ends on the 2-core machine,
+bench/bench_delivery.py), and in real time it loses whatever its readers' histories cannot
+hold while it lags. A spool is lossless by construction: the writer appends the very bytes
+it publishes (serialized and signed, eha_common.topics) to a buffered file, a few
+microseconds a sample, and the recorder, which may lag at a low priority, reads the files as
+they grow and catches up at the end. The node's memory stays flat (the data is on disk).
+
+File: records of ``RECORD`` (topic index into ``TOPICS``, log time [ns], payload length)
+followed by the payload (the CDR message). The log time is the sample's stamp in lockstep
+(sim time, as the recorder's /clock-driven clock) and the system time of the publication in
+real time (as the recorder's receive time). Each file is in log-time order.
+"""
+
+import os
+import struct
+from pathlib import Path
+
+from eha_common import cdr
+from eha_common import topics as T
+
+#: the topics a spool can hold (their index is what a record stores)
+TOPICS = (*T.SAMPLED_TOPICS, T.CLOCK)
+INDEX = {t: i for i, t in enumerate(TOPICS)}
+RECORD = struct.Struct('<HqI')
+SUFFIX = '.spool'
+#: bytes a writer buffers before it writes them to the file (a few times per second per
+#: process at 1 kHz; the recorder never waits for them: it reads what is there)
+BUFFER = 16384
+
+
+def path_of(spool_dir, node_name):
+    return Path(spool_dir) / f'{node_name}{SUFFIX}'
+
+
+def clock_message(ns):
+    """The CDR of a ``rosgraph_msgs/Clock`` at ``ns`` [ns] (what rclpy serializes)."""
+    return cdr.ENCAP + cdr.STAMP.pack(*divmod(int(ns), 1_000_000_000))
+
+
+class SpoolWriter:
+    """Appends (topic, log time, CDR) records to ``path`` (created; an existing file is
+    refused: every run has its own spool directory)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self._file = os.fdopen(fd, 'wb', buffering=BUFFER)
+        self._pack = RECORD.pack
+        self.count = 0
+        self.error = None
+
+    def add(self, topic, log_ns, data):
+        if self._file is None:
+            return
+        try:
+            self._file.write(self._pack(INDEX[topic], log_ns, len(data)) + data)
+        except OSError as exc:           # disk full: the recorder reports the gap
+            self.error = f'{self.path}: {exc.strerror or exc}'
+            self.close()
+            return
+        self.count += 1
+
+    def close(self):
+        if self._file is not None:
+            f, self._file = self._file, None
+            try:
+                f.close()
+            except OSError as exc:
+                self.error = self.error or f'{self.path}: {exc.strerror or exc}'
+
+
+class SpoolReader:
+    """Reads the complete records of a spool file as it grows (``read``: what was added since
+    the last call)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._fd = None
+        self._buf = b''
+        self.count = 0
+        self.last_ns = None
+
+    def read(self, limit=1 << 22):
+        """[(topic, log ns, data)] appended since the last call (at most about ``limit``
+        bytes)."""
+        if self._fd is None:
+            try:
+                self._fd = os.open(self.path, os.O_RDONLY)
+            except FileNotFoundError:
+                return []
+        chunk = os.read(self._fd, limit)
+        if not chunk:
+            return []
+        buf = self._buf + chunk if self._buf else chunk
+        out = []
+        pos, n, size, unpack = 0, len(buf), RECORD.size, RECORD.unpack_from
+        while pos + size <= n:
+            index, ns, length = unpack(buf, pos)
+            end = pos + size + length
+            if end > n:
+                break
+            out.append((TOPICS[index], ns, buf[pos + size:end]))
+            pos = end
+        self._buf = buf[pos:]
+        if out:
+            self.count += len(out)
+            self.last_ns = out[-1][1]
+        return out
+
+    def close(self):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+class SpoolMerge:
+    """The records of several growing spool files in one log-time order: ``poll`` returns
+    those no file can still precede (up to the oldest newest record among the files still
+    growing), ``rest`` everything left once the writers have finished.
+
+    A file that has not grown for ``idle`` polls (a writer that died or publishes nothing)
+    no longer holds the others back."""
+
+    def __init__(self, spool_dir, idle=20):
+        self.dir = Path(spool_dir)
+        self.readers = {}
+        self._pending = []
+        self._quiet = {}
+        self.idle = idle
+
+    def _scan(self):
+        if self.dir.is_dir():
+            for p in sorted(self.dir.glob(f'*{SUFFIX}')):
+                if p not in self.readers:
+                    self.readers[p] = SpoolReader(p)
+                    self._quiet[p] = 0
+
+    def _read_all(self):
+        self._scan()
+        got = []
+        for p, r in self.readers.items():
+            new = r.read()
+            self._quiet[p] = 0 if new else self._quiet[p] + 1
+            got.extend(new)
+        if got:
+            self._pending.extend(got)
+            self._pending.sort(key=_log_ns)
+
+    def poll(self):
+        self._read_all()
+        marks = [r.last_ns for p, r in self.readers.items()
+                 if r.last_ns is not None and self._quiet[p] < self.idle]
+        if not marks or not self._pending:
+            return []
+        mark = min(marks)
+        pending = self._pending
+        i = 0
+        n = len(pending)
+        # pending is sorted: the first records up to the mark go out
+        lo, hi = 0, n
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if pending[mid][1] <= mark:
+                lo = mid + 1
+            else:
+                hi = mid
+        i = lo
+        out, self._pending = pending[:i], pending[i:]
+        return out
+
+    def rest(self):
+        """Everything not returned yet (the writers have closed their files)."""
+        while True:
+            before = sum(r.count for r in self.readers.values())
+            self._read_all()
+            if sum(r.count for r in self.readers.values()) == before:
+                break
+        out, self._pending = self._pending, []
+        return out
+
+    def files(self):
+        return list(self.readers)
+
+    def close(self):
+        for r in self.readers.values():
+            r.close()
+
+
+def _log_ns(record):
+    return record[1]
