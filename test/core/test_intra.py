@@ -119,16 +119,45 @@ def test_writer_refreshes_the_dds_count_at_its_period():
     assert len(dds.sent) == 1
 
 
-def test_without_intra_every_sample_goes_over_dds():
-    dds = FakeDDS()
+def test_without_intra_every_sample_goes_over_dds_to_the_readers_there_are():
+    dds = FakeDDS(readers=1)
     w = Writer(dds, node_io.SIGMA1, None, None, 'w')
     w.publish(0.001, (1.0,))
     assert len(dds.sent) == 1
+    assert node_io.decode_vector(node_io.SIGMA1, dds.sent[0]) == (1_000_000, (1.0,))
     other = IntraProcess([node_io.STATE])          # a bus that does not hold this topic
     w2 = Writer(dds, node_io.SIGMA1, None, other, 'w')
     assert w2.intra is None
     w2.publish(0.002, (2.0,))
     assert len(dds.sent) == 2
+    # no reader matched (a topic only a spooling recorder reads): nothing is published, and
+    # the count is asked once per refresh period, not per sample
+    lone = FakeDDS(readers=0)
+    w3 = Writer(lone, node_io.ALARM, None, None, 'w')
+    for k in range(1000):
+        w3.publish(k * 1e-3, (0.0,) * len(node_io.LAYOUTS[node_io.ALARM]))
+    assert lone.sent == [] and lone.asked < 100
+
+
+def test_a_spooling_writer_spools_every_sample_it_publishes(tmp_path):
+    from eha_common.spool import SpoolMerge, SpoolWriter
+    spool = SpoolWriter(tmp_path / 'force_loop.spool')
+    dds = FakeDDS(readers=1)
+    w = Writer(dds, node_io.COMMAND, None, None, 'w', spool=spool, lockstep=True)
+    lone = FakeDDS(readers=0)
+    w2 = Writer(lone, node_io.REFERENCE, None, None, 'w', spool=spool, lockstep=True)
+    for k in range(3):
+        w.publish(k * 1e-3, (k, 0.0, 0.0, 0.0))
+        w2.publish(k * 1e-3, (0.0, k, 0.0, 0.0))
+    spool.close()
+    records = SpoolMerge(tmp_path).rest()
+    # lockstep: the log time is the stamp; the bytes are what went over DDS
+    assert [(t, ns) for t, ns, _ in records] == [
+        (node_io.COMMAND, 0), (node_io.REFERENCE, 0), (node_io.COMMAND, 1_000_000),
+        (node_io.REFERENCE, 1_000_000), (node_io.COMMAND, 2_000_000),
+        (node_io.REFERENCE, 2_000_000)]
+    assert [d for t, _, d in records if t == node_io.COMMAND] == dds.sent
+    assert lone.sent == []
 
 
 def test_finite_and_unknown_topics():

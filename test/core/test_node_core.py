@@ -117,3 +117,22 @@ def test_timing_quantiles_fixed_memory_and_close_to_numpy():
         assert q.percentile(p) == pytest.approx(np.percentile(values, p), rel=0.006)
     assert (q.count, q.max, q.min) == (values.size, values.max(), values.min())
     assert math.isnan(Quantiles().percentile(50))
+
+
+def test_realtime_sync_off_the_critical_path_releases_every_state_in_order():
+    """every_state (the fault monitor): a backlog is stepped through, none skipped, each
+    state with the input of step k-1 while it is held."""
+    sync = StepSync({'a': 1}, lockstep=False, every_state=True, window=10)
+    sync.add_state(0, 's0')
+    assert sync.pop_ready() == [(0, 's0', {'a': (0.0,)})]
+    for k in range(1, 4):
+        sync.add_input('a', k - 1, (float(k - 1),))
+        sync.add_state(k, f's{k}')
+    assert sync.pop_ready() == [(k, f's{k}', {'a': (float(k - 1),)}) for k in range(1, 4)]
+    assert sync.stats.skipped_states == 0 and sync.stats.stale_inputs == 0
+    sync.add_state(5, 's5')          # the input of step 4 never came: the latest older one
+    assert sync.pop_ready() == [(5, 's5', {'a': (2.0,)})]
+    assert sync.stats.stale_inputs == 1 and sync.ages['a'] == 2
+    for k in range(6, 200):          # the buffer of recent inputs stays bounded
+        sync.add_input('a', k, (0.0,))
+    assert len(sync._recent['a']) <= 20

@@ -65,10 +65,14 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         lagged = [i for i in b.inputs if i.lag == 1]
         # real time: a state taken from a backlog may be up to the reader's depth ahead of
         # where the wall clock since the last one says: the window covers twice that
+        #: real time: a block no other block reads (the fault monitor) steps through every
+        #: state, in order (it may lag and catch up; its output skips no step)
+        self.off_path = not any(blocks.readers_of(t) for t in b.outputs)
         self.sync = StepSync({i.name: len(T.FIELDS[i.topic]) for i in lagged},
                              lockstep=self.lockstep, ts=self.ts,
                              window=50 if self.lockstep else
-                             2 * qos.control_qos(p["mode"]).depth)
+                             2 * qos.control_qos(p["mode"]).depth,
+                             every_state=self.off_path)
         self.guard_init([i.topic for i in b.inputs])
         self._stale = {}                # input name -> age when first reported stale
         self.dropped = 0
@@ -279,8 +283,25 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
     def exit_status(self):
         return self.guard_exit(self.exit_code)
 
-    def finish(self):
-        """End of the run: the spool file (if any) is complete on disk."""
+    def finish(self, quiet=0.1, timeout=1.0):
+        """End of the run: a real-time block off the critical path first steps through the
+        states still waiting in its reader (until none arrived for ``quiet`` seconds, at
+        most ``timeout``), then the spool file (if any) is closed, complete on disk."""
+        if not self.lockstep and self.off_path and not self.done:
+            end = time.monotonic() + timeout
+            last = time.monotonic()
+            subs = [s for s in self.hot_subscriptions]
+            while time.monotonic() - last < quiet and time.monotonic() < end:
+                got = False
+                for sub in subs:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is not None:
+                        sub.callback(taken[0])
+                        got = True
+                if got:
+                    last = time.monotonic()
+                else:
+                    time.sleep(0.005)
         close_spool(self)
 
     # -- spinning ------------------------------------------------------------------------

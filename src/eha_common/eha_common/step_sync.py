@@ -9,6 +9,10 @@ that are complete.
   arrival order.
 - realtime: the newest state is released at once with the latest value of each other input
   (zeros before the first), and how stale each input was is counted (``ages``).
+- realtime, ``every_state`` (a block no other block reads, the fault monitor): every state is
+  released, in order, each with the input of step k-1 if it is still held (the latest older
+  one else): such a block may fall behind and catch up, but it skips no step, so its output
+  has a sample for every step of the run.
 
 Stamps outside a window around the current step are refused and counted, in both modes, so
 no single message can freeze or steer the chain: lockstep accepts states and inputs at most
@@ -50,8 +54,11 @@ class StepSync:
         Release steps in order when complete (True) or newest-first at once (False).
     """
 
-    def __init__(self, inputs, lockstep=True, window=50, ts=1e-3):
+    def __init__(self, inputs, lockstep=True, window=50, ts=1e-3, every_state=False):
         self.lockstep = bool(lockstep)
+        self.every_state = bool(every_state) and not self.lockstep
+        #: every_state: the recent values of each input by step (the last ``window``)
+        self._recent = {name: {} for name in inputs}
         self.window = int(window)
         self.ts = float(ts)
         self._anchor = None             # realtime: (k, wall time) of the last state released
@@ -100,6 +107,13 @@ class StepSync:
         self._newest_any = max(self._newest_any, k)
         if k >= self._latest[name][0]:
             self._latest[name] = (k, tuple(values))
+        if self.every_state:
+            recent = self._recent[name]
+            recent[k] = tuple(values)
+            recent.pop(k - self.window, None)
+            if len(recent) > 2 * self.window:       # stamps that jumped: keep it bounded
+                for j in [j for j in recent if j < k - self.window]:
+                    del recent[j]
         if self.lockstep:
             if k < self.next_step - 1:
                 self.stats.late_inputs += 1
@@ -132,9 +146,35 @@ class StepSync:
             self.stats.released += 1
         return out
 
+    def _pop_every(self):
+        out = []
+        for k in sorted(self._states):
+            state = self._states.pop(k)
+            prev = {}
+            for name, recent in self._recent.items():
+                values = recent.get(k - 1) if k > 0 else self._zeros[name]
+                kin = k - 1
+                if values is None:          # not (or no longer) held: the latest older one
+                    older = [j for j in recent if j < k - 1]
+                    kin = max(older) if older else -1
+                    values = recent[kin] if older else self._zeros[name]
+                    if k > 0:
+                        self.stats.stale_inputs += 1
+                        self.stats.stale_by_input[name] += 1
+                prev[name] = values
+                self.ages[name] = (k - 1) - kin if k > 0 else 0
+            self.next_step = k + 1
+            self.stats.released += 1
+            out.append((k, state, prev))
+        if out:
+            self._anchor = (out[-1][0], getattr(self, '_now', 0.0))
+        return out
+
     def _pop_realtime(self):
         if not self._states:
             return []
+        if self.every_state:
+            return self._pop_every()
         k = max(self._states)
         state = self._states[k]
         self.stats.skipped_states += len(self._states) - 1

@@ -1,0 +1,84 @@
+"""Local recording of the processes layout (eha_common.spool): what a node appends, what the
+recorder reads back as the files grow, and the one log-time order it merges them into."""
+
+import random
+
+from eha_common.spool import RECORD, SpoolMerge, SpoolReader, SpoolWriter, clock_message
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+
+from eha_common import qos
+from eha_common import topics as node_io
+
+
+def test_records_read_back_as_written_also_while_the_file_grows(tmp_path):
+    path = tmp_path / 'plant.spool'
+    w = SpoolWriter(path)
+    r = SpoolReader(path)
+    data = [node_io.encode_state(k * 1e-3, k, 0.0, 0.0) for k in range(5)]
+    for k in range(3):
+        w.add(node_io.STATE, k * 10, data[k])
+    w._file.flush()
+    # a record cut in half (what a reader can see of a writer's buffer) waits for the rest
+    with open(path, 'ab') as f:
+        f.write(RECORD.pack(0, 30, len(data[3])) + data[3][:7])
+    assert r.read() == [(node_io.STATE, k * 10, data[k]) for k in range(3)]
+    assert r.read() == []
+    with open(path, 'ab') as f:
+        f.write(data[3][7:])
+    assert r.read() == [(node_io.STATE, 30, data[3])]
+    assert r.count == 4 and r.last_ns == 30
+
+
+def test_an_existing_spool_is_refused(tmp_path):
+    SpoolWriter(tmp_path / 'x.spool').close()
+    try:
+        SpoolWriter(tmp_path / 'x.spool')
+    except FileExistsError:
+        return
+    raise AssertionError('an existing spool file was overwritten')
+
+
+def test_merge_is_in_log_time_order_and_holds_back_what_a_slower_file_may_precede(tmp_path):
+    rng = random.Random(3)
+    writers = {n: SpoolWriter(tmp_path / f'{n}.spool') for n in ('a', 'b', 'c')}
+    times = {n: sorted(rng.sample(range(10_000), 300)) for n in writers}
+    merge = SpoolMerge(tmp_path)
+    out = []
+    for i in range(300):
+        for n, w in writers.items():
+            w.add(node_io.SIGMA1, times[n][i], node_io.encode_vector(node_io.SIGMA1, 0, (i,)))
+        if i % 37 == 0:
+            for w in writers.values():
+                w._file.flush()
+            got = merge.poll()
+            # nothing out of order, nothing later than the slowest file's newest record
+            assert all(ns <= min(t[i] for t in times.values()) for _, ns, _ in got)
+            out += got
+    for w in writers.values():
+        w.close()
+    out += merge.rest()
+    ns = [r[1] for r in out]
+    assert ns == sorted(ns) and len(ns) == 900
+    assert sorted(ns) == sorted(t for v in times.values() for t in v)
+
+
+def test_a_file_that_stops_growing_no_longer_holds_the_others_back(tmp_path):
+    dead = SpoolWriter(tmp_path / 'dead.spool')
+    live = SpoolWriter(tmp_path / 'live.spool')
+    dead.add(node_io.ALARM, 5, b'x')
+    dead.close()
+    merge = SpoolMerge(tmp_path, idle=3)
+    got = []
+    for k in range(10):
+        live.add(node_io.STATE, 10 + k, b'y')
+        live._file.flush()
+        got += merge.poll()
+    assert [ns for _, ns, _ in got][:2] == [5, 10] and len(got) >= 8
+    live.close()
+
+
+def test_clock_message_is_what_rclpy_serializes():
+    for t in (0.0, 0.01, 12.345, 1000.001):
+        ns = int(round(t * 1e9))
+        assert clock_message(ns) == serialize_message(Clock(clock=qos.stamp_of(t)))
