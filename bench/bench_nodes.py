@@ -59,6 +59,28 @@ def timing(outcome, layout):
     return {}
 
 
+def cpu_use(outcome):
+    """{process: (process CPU [s], main thread CPU [s], RSS at the end [MB])} from the
+    ``cpu:`` line each process logs when it stops spinning (eha_common.sampled_node)."""
+    out = {}
+    for p in sorted(Path(outcome.log_dir).glob('*.log')):
+        try:
+            lines = p.read_text(errors='replace').splitlines()
+        except OSError:
+            continue
+        for line in lines:
+            if '] cpu: ' not in line:
+                continue
+            name = line.split(']', 1)[0].lstrip('[')
+            kv = dict(x.split('=', 1) for x in line.split('cpu: ', 1)[1].split() if '=' in x)
+            try:
+                out[name] = (float(kv['process']), float(kv['main_thread']),
+                             float(kv['rss_mb']))
+            except (KeyError, ValueError):
+                pass
+    return out
+
+
 def log_tail(outcome, n=15):
     out = []
     for p in sorted(Path(outcome.log_dir).glob('*.log')):
@@ -111,7 +133,8 @@ def fmt(x, spec='.0f'):
 def describe_sched(mode, layout, rec, sched):
     """How each process of the row is scheduled (what the bringup's System applies), one
     line."""
-    plan = scheduling.plan(mode, layout, PROCESS_SPECS, sched)
+    plan = scheduling.plan(mode, layout, PROCESS_SPECS, sched,
+                           spool=layout == 'processes' and rec == 'on')
     groups = {}
     for _package, _exe, name, _args in system.processes(layout, rec == 'on'):
         name = name or SYSTEM.name
@@ -120,16 +143,19 @@ def describe_sched(mode, layout, rec, sched):
     return '; '.join(f'{k}: {", ".join(v)}' for k, v in groups.items())
 
 
-def run_row(layout, mode, rec, duration, out, sched='auto'):
-    name = f'{layout}_{mode}_rec-{rec}'
+def run_row(layout, mode, rec, duration, out, sched='auto', suffix=''):
+    name = f'{layout}_{mode}_rec-{rec}{suffix}'
     print(f'{layout} {mode} recorder {rec}: {describe_sched(mode, layout, rec, sched)}', flush=True)
     o = run_scenario('proposed', 'vfs', 'case1', mode=mode, layout=layout, duration=duration,
                      record=(rec == 'on'), bags_dir=out, bag_name=name, progress=False,
                      sched=sched)
     tm = timing(o, layout)
     steps = int(num(tm, 'steps')) if tm.get('steps') else 0
+    cpu = cpu_use(o)
     row = {'layout': layout, 'mode': mode, 'recorder': rec, 'outcome': o, 'timing': tm,
-           'steps': steps, 'kept': bag_kept(o, steps) if rec == 'on' else None}
+           'steps': steps, 'kept': bag_kept(o, steps) if rec == 'on' else None,
+           'cpu_us': sum(c[0] for c in cpu.values()) / steps * 1e6 if steps and cpu
+           else float('nan')}
     head = (f'{layout:9s} {mode:8s} recorder {rec:3s} rc={o.returncode} '
             f'exit codes {o.exit_codes}')
     if mode == 'lockstep':
@@ -152,6 +178,13 @@ def run_row(layout, mode, rec, duration, out, sched='auto'):
         if kept[0] != kept[1]:
             body += f' (worst topic {kept[2]})'
     print(f'{head}: {body}', flush=True)
+    if cpu and steps:
+        # CPU per step of every process (from its start of spinning, so the wait for the
+        # start barrier is included): what the load of other processes distorts least
+        print(f'  CPU per step {row["cpu_us"]:.0f} us, all processes; ' + ', '.join(
+            f'{n} {c[0] / steps * 1e6:.0f} (main thread {c[1] / steps * 1e6:.0f})'
+            for n, c in cpu.items()) + '; RSS at the end ' + ', '.join(
+            f'{n} {c[2]:.0f} MB' for n, c in cpu.items()), flush=True)
     if o.returncode:
         msg = '\n'.join((o.message or '').splitlines()[:15])
         print(f'  FAILED: {msg}\n  log dir {o.log_dir}\n{log_tail(o)}', flush=True)
@@ -166,8 +199,8 @@ def table(rows, duration, machine):
              f'{machine["cpu"]}', '',
              '| layout | mode | recorder | steps/s | speed | run wall [s] | on time | '
              'jitter p50/p99 [us] | latency p50/p99 [us] | late | missed | watchdog | '
-             'bag kept | exit |',
-             '|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|']
+             'bag kept | CPU per step [us] | exit |',
+             '|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|']
     for r in rows:
         tm, o = r['timing'], r['outcome']
         wall = num(tm, 'wall_time')
@@ -190,7 +223,7 @@ def table(rows, duration, machine):
         exit_s = 'ok' if o.returncode == 0 else f'rc={o.returncode} ({why})'
         lines.append(f'| {r["layout"]} | {r["mode"]} | {r["recorder"]} | {sps} | {speed} | '
                      f'{o.wall_time:.1f} | ' + ' | '.join(str(x) for x in rt) +
-                     f' | {kept_s} | {exit_s} |')
+                     f' | {kept_s} | {fmt(r["cpu_us"])} | {exit_s} |')
     return '\n'.join(lines)
 
 
@@ -200,6 +233,8 @@ def main():
     ap.add_argument('--duration', type=float, default=30.0, help='sim time per run [s]')
     ap.add_argument('--only', action='append', metavar='KEY=VALUE[,KEY=VALUE]',
                     help='keep only these rows (layout, mode, recorder; repeatable)')
+    ap.add_argument('--repeat', type=int, default=1,
+                    help='run each row this many times (the table gives every run)')
     ap.add_argument('--sched', choices=scheduling.CHOICES, default='auto',
                     help='scheduling of the processes (as eha run --sched; default auto)')
     ap.add_argument('--executor', choices=('hot', 'events'),
@@ -226,7 +261,9 @@ def main():
                 sel = {'layout': layout, 'mode': mode, 'recorder': rec}
                 if any(sel[k] not in v for k, v in keep.items()):
                     continue
-                rows.append(run_row(layout, mode, rec, args.duration, out, args.sched))
+                for i in range(max(1, args.repeat)):
+                    rows.append(run_row(layout, mode, rec, args.duration, out, args.sched,
+                                        suffix=f'-{i}' if args.repeat > 1 else ''))
     print_state(f'machine at the end ({time.monotonic() - t0:.0f} s)')
     print()
     print(table(rows, args.duration, machine))

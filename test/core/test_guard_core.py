@@ -144,3 +144,20 @@ def test_duplicate_commands_count_once():
             ts.command(k, k, k * 1e-3 + 2e-4)
     s = ts.summary(0.004)
     assert s['steps'] == 4 and s['late_commands'] == 0
+
+
+def test_realtime_window_is_not_pulled_back_by_a_state_taken_late_from_a_backlog():
+    """A node that stalls takes an old state from its backlog late; the plant's later states
+    (on its wall-clock schedule) stay inside the window (anchored on that late state, every
+    later state was refused and the node stopped for good)."""
+    sync = StepSync({'u': 1}, lockstep=False, window=200, ts=1e-3)
+    for k in range(100):
+        assert sync.add_state(k, (0.0,) * 3, now=10.0 + k * 1e-3)
+        sync.pop_ready()
+    # 250 ms stall: state 100 is taken at 10.35 s, when the plant is at step 350
+    assert sync.add_state(100, (0.0,) * 3, now=10.35)
+    sync.pop_ready()
+    for k in range(351, 1000):
+        assert sync.add_state(k, (0.0,) * 3, now=10.0 + k * 1e-3 + 1e-4)
+        assert [s[0] for s in sync.pop_ready()] == [k]
+    assert sync.stats.rejected_stamps == 0

@@ -100,12 +100,10 @@ def plan(mode, layout, specs, sched='auto', cpus=None, spool=False):
 
 
 def _plan(mode, layout, specs, cpus):
-    groups = cpu_groups(os.sched_getaffinity(0) if cpus is None else cpus)
     if mode == 'realtime':
-        pin = os.environ.get('EHA_RT_PIN') == '1' and layout == 'processes' and groups
-        return {b.name: Sched(priority=b.priority,
-                              cpus=groups[b.cpu_group] if pin else None) for b in specs}
+        return {b.name: Sched(priority=b.priority) for b in specs}
     if layout != 'processes':
         return {}
+    groups = cpu_groups(os.sched_getaffinity(0) if cpus is None else cpus)
     return {b.name: Sched(batch=True, cpus=groups[b.cpu_group] if groups else None)
             for b in specs}

@@ -85,7 +85,7 @@ class SpoolReader:
         self.count = 0
         self.last_ns = None
 
-    def read(self, limit=1 << 22):
+    def read(self, limit=1 << 20):
         """[(topic, log ns, data)] appended since the last call (at most about ``limit``
         bytes)."""
         if self._fd is None:

@@ -61,7 +61,7 @@ class StepSync:
         self._recent = {name: {} for name in inputs}
         self.window = int(window)
         self.ts = float(ts)
-        self._anchor = None             # realtime: (k, wall time) of the last state released
+        self._lead = None               # realtime: max of k - now / ts over accepted states
         self._newest = -1
         self._newest_any = -1           # newest stamp accepted on any topic
         self.ages = {name: 0 for name in inputs}
@@ -75,10 +75,14 @@ class StepSync:
     def _state_in_window(self, k, now):
         if self.lockstep:
             return k <= max(self._newest_any, self.next_step - 1) + 1 + self.window
-        if self._anchor is None:
+        # the bound follows the most advanced state accepted so far (k - now / ts at its
+        # arrival): the plant cannot run ahead of its wall-clock schedule, so no legitimate
+        # state exceeds it; a state taken late from a backlog (after a stall) does not pull
+        # the bound back (anchored on the last state released, a node that stalled for 250
+        # ms refused every later state: it stopped for good, measured)
+        if self._lead is None:
             return k >= 0
-        k0, t0 = self._anchor
-        return k <= k0 + (now - t0) / self.ts + self.window
+        return k <= self._lead + now / self.ts + self.window
 
     def add_state(self, k, state, now=0.0):
         """Buffer the state of step k (``now``: monotonic wall time, realtime); False if
@@ -94,6 +98,9 @@ class StepSync:
         self._newest_any = max(self._newest_any, k)
         if not self.lockstep:
             self._now = now
+            lead = k - now / self.ts
+            if self._lead is None or lead > self._lead:
+                self._lead = lead
         return True
 
     def add_input(self, name, k, values):
@@ -166,8 +173,6 @@ class StepSync:
             self.next_step = k + 1
             self.stats.released += 1
             out.append((k, state, prev))
-        if out:
-            self._anchor = (out[-1][0], getattr(self, '_now', 0.0))
         return out
 
     def _pop_realtime(self):
@@ -187,6 +192,5 @@ class StepSync:
                 self.stats.stale_inputs += 1
                 self.stats.stale_by_input[name] += 1
         self.next_step = k + 1
-        self._anchor = (k, getattr(self, '_now', 0.0))
         self.stats.released += 1
         return [(k, state, prev)]
