@@ -37,6 +37,10 @@ from eha_common.spool import path_of as spool_path
 from eha_common.step_sync import StepSync
 
 
+#: real time: the depth of the readers of a block off the critical path (1 s at 1 kHz)
+OFF_PATH_DEPTH = 1000
+
+
 class SampledNode(NamedUndeclared, ChainGuard, Node):
     """The node of a downstream block; ``node_kwargs`` go to rclpy's Node (context, cli_args).
 
@@ -68,10 +72,14 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         #: real time: a block no other block reads (the fault monitor) steps through every
         #: state, in order (it may lag and catch up; its output skips no step)
         self.off_path = not any(blocks.readers_of(t) for t in b.outputs)
+        #: its readers hold a second of backlog (QoS depth is not matched between writer and
+        #: reader: the writers keep their own history of 100)
+        read_profile = qos.control_qos(p['mode'])
+        if self.off_path and not self.lockstep:
+            read_profile = qos.reliable(OFF_PATH_DEPTH)
         self.sync = StepSync({i.name: len(T.FIELDS[i.topic]) for i in lagged},
                              lockstep=self.lockstep, ts=self.ts,
-                             window=50 if self.lockstep else
-                             2 * qos.control_qos(p["mode"]).depth,
+                             window=50 if self.lockstep else 2 * read_profile.depth,
                              every_state=self.off_path)
         self.guard_init([i.topic for i in b.inputs])
         self._stale = {}                # input name -> age when first reported stale
@@ -92,14 +100,14 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         # times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
         subs = [subscribe(self, intra, JointState, T.STATE, self._on_state,
-                          self._on_state_values, profile, b.priority)]
+                          self._on_state_values, read_profile, b.priority)]
         lagged_subs = []
         for i in lagged:
             lagged_subs.append(subscribe(
                 self, intra, JointState, i.topic,
                 lambda data, n=i.name, t=i.topic: self._on_input(n, t, data),
                 lambda ns, values, n=i.name, t=i.topic: self._on_input_values(n, t, ns, values),
-                profile, b.priority))
+                read_profile, b.priority))
         lagged_subs = [sub for sub in lagged_subs if sub is not None]
         #: real time: the inputs of step k-1 are read when the state of step k arrives (they
         #: are taken from their readers then, not waited on: one wake-up of this process per
