@@ -12,7 +12,7 @@ CRAWL = 0.02
 
 def run_system(controller, trajectory, case, *, bag_path, duration, layout='composed',
                mode='lockstep', plant_overrides=None, overrides=None, log_dir=None,
-               during=None, timeout=300.0):
+               during=None, timeout=300.0, spool=True):
     """Drive a :class:`eha_bringup.bringup.System` as ``run_scenario`` does (start, wait for
     the plant, stop in order, keep params.yaml, check the bag), with plant-only overrides.
 
@@ -33,7 +33,7 @@ def run_system(controller, trajectory, case, *, bag_path, duration, layout='comp
 
     sysm = System(controller, trajectory, case, mode=mode, layout=layout, duration=duration,
                   bag_path=bag_path, overrides=overrides, plant_overrides=plant_overrides,
-                  log_dir=log_dir, on_plant_line=on_line)
+                  log_dir=log_dir, on_plant_line=on_line, spool=spool)
     plant_code = None
     try:
         sysm.start()

@@ -1,7 +1,9 @@
 """Lockstep recording is lossless by construction: a recorder frozen (SIGSTOP) for longer
 than any writer history could hold makes the plant wait (it never runs more than
 qos.RECORDER_WINDOW steps ahead of the recorder's acknowledgement); after SIGCONT the run
-completes and the finalised bag holds every sample of every sampled topic.
+completes and the finalised bag holds every sample of every sampled topic. With spools (the
+processes layout as ``eha run`` records it, eha_common.spool) nothing waits for the frozen
+recorder, and the bag is complete all the same.
 
 Processes layout only: in the composed layout the recorder shares the one process with the
 blocks, so freezing it would freeze the whole system.
@@ -11,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -62,7 +65,7 @@ def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path, cpu_hogs):
     try:
         sysm, codes = run_system('proposed', 'vfs', 'case1', layout='processes',
                                  duration=DURATION, bag_path=bag, log_dir=tmp_path / 'logs',
-                                 during=during)
+                                 during=during, spool=False)
     finally:
         # whatever happened: never leave a stopped process behind (run_system has stopped
         # or killed it; SIGCONT to a reaped pid would be harmless but is skipped)
@@ -88,3 +91,46 @@ def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path, cpu_hogs):
     missing = missing_samples(bag, STEPS)
     assert set(missing) >= set(T.SAMPLED_TOPICS), missing
     assert all(n == 0 for n in missing.values()), missing
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_with_spools_a_recorder_stopped_for_7_s_holds_nothing_back_and_loses_no_sample(
+        tmp_path, mode):
+    bag = tmp_path / 'spooled'
+    seen = {'stopped_at': None, 'pid': None}
+    timer = []
+
+    def during(sysm, state):
+        rec = sysm.recorder
+        if seen['stopped_at'] is None and state['t'] >= STOP_AT and rec.alive():
+            seen['pid'] = rec.popen.pid
+            seen['t_at_stop'] = state['t']
+            seen['stopped_at'] = time.monotonic()
+            os.kill(rec.popen.pid, signal.SIGSTOP)
+            t = threading.Timer(STOP_SECONDS, os.kill, (rec.popen.pid, signal.SIGCONT))
+            t.start()
+            timer.append(t)
+        elif seen['stopped_at'] is not None and 'resumed' not in seen and \
+                time.monotonic() - seen['stopped_at'] >= STOP_SECONDS:
+            seen['resumed'] = state['t']
+    # lockstep at most 2x (so the plant is still running when the recorder resumes)
+    overrides = {'lockstep.max_speed': 2.0} if mode == 'lockstep' else None
+    try:
+        sysm, codes = run_system('proposed', 'vfs', 'case1', layout='processes', mode=mode,
+                                 duration=10.0, bag_path=bag, log_dir=tmp_path / 'logs',
+                                 during=during, plant_overrides=overrides)
+    finally:
+        for t in timer:
+            t.join()
+    assert seen['stopped_at'] is not None, codes
+    assert all(c == 0 for c in codes.values()), codes
+    assert not sysm.warning, sysm.warning
+    # the plant went on while the recorder was frozen (far past the lockstep window)
+    assert seen.get('resumed', 10.0) - seen['t_at_stop'] > 2.0, seen
+    missing = missing_samples(bag, 10000)
+    assert set(missing) >= set(T.SAMPLED_TOPICS), missing
+    if mode == 'lockstep':
+        assert all(n == 0 for n in missing.values()), missing
+    else:          # real time: what the nodes published, all of it (the monitor: every step)
+        assert missing[T.ALARM] == 0 and missing[T.STATE] == 0, missing
+    assert not list((tmp_path / 'logs' / 'spool').glob('*.spool'))   # merged, removed

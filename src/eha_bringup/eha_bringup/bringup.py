@@ -9,6 +9,9 @@
 
 - picks its own ROS_DOMAIN_ID (a free one, held with a lock file so two runs on one machine
   never share it; overridable) and keeps discovery on localhost;
+- records the processes layout through spools (eha_common.spool: each node appends what it
+  publishes to a file of its own in the run's log directory, the recorder merges them;
+  lossless by construction in both modes); ``System(spool=False)`` subscribes instead;
 - starts the recorder first (when recording), then the nodes, each with the common and the
   scenario's parameter files from ``eha_bringup/config`` plus an overrides file; every
   process publishes synchronously with the project's Fast DDS profile

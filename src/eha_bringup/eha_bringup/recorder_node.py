@@ -12,6 +12,11 @@ process reach it in-process (eha_common.intra) and its bag is written by a child
 (eha_analysis.bag_process: encoding, signing and writing on the second core); what it
 acknowledges is what that child holds.
 
+With ``record.spool_dir`` (the processes layout as ``eha run`` starts it) the nodes record
+what they publish themselves (eha_common.spool) and this node merges their files into the
+bag as they grow and, at the end, the rest (the bringup stops it after every node); it then
+subscribes only to what no spool holds (``/diagnostics``) and nothing waits for it.
+
 Parameters: ``bag_path`` (a new or empty directory, e.g. one the bringup claimed; relative
 paths go under ``bags/``; a file or a non-empty directory is refused, exit 2, one line;
 empty: ``rosbag2_<date>-<time>`` as rosbag2 names it),

@@ -141,8 +141,6 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                 callback(taken[0])
 
     def _on_state(self, data):
-        if self.polled_subscriptions:
-            self._poll_inputs()
         try:
             ns, state = T.decode_state(data, self.key)
         except T.ForeignSample as exc:
@@ -161,6 +159,8 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self._state(ns, state)
 
     def _state(self, ns, state):
+        if self.polled_subscriptions:       # (the state came over DDS or in-process)
+            self._poll_inputs()
         k = round(ns / self._ts_ns)
         if not self.sync.add_state(k, state, time.monotonic()):
             self._refused_stamp(T.STATE, k)
