@@ -36,7 +36,6 @@ from eha_common.spool import SpoolWriter
 from eha_common.spool import path_of as spool_path
 from eha_common.step_sync import StepSync
 
-
 #: real time: the depth of the readers of a block off the critical path (1 s at 1 kHz)
 OFF_PATH_DEPTH = 1000
 
