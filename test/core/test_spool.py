@@ -82,3 +82,24 @@ def test_clock_message_is_what_rclpy_serializes():
     for t in (0.0, 0.01, 12.345, 1000.001):
         ns = int(round(t * 1e9))
         assert clock_message(ns) == serialize_message(Clock(clock=qos.stamp_of(t)))
+
+
+def test_a_lagging_merge_reads_the_files_in_step(tmp_path):
+    """A file with small records (more log time per byte) is not read far past one with big
+    records: what a lagging merge holds stays bounded (it grew by the lag before)."""
+    big = SpoolWriter(tmp_path / 'plant.spool')
+    small = SpoolWriter(tmp_path / 'fault_monitor.spool')
+    for k in range(30000):                     # 30 s of log time at 1 kHz
+        big.add(node_io.STATE, k * 1_000_000, b'x' * 400)
+        small.add(node_io.ALARM, k * 1_000_000, b'y' * 20)
+    big.close()
+    small.close()
+    merge = SpoolMerge(tmp_path)
+    merge.read_bytes = 1 << 16          # 0.15 s of the big file, 1.9 s of the small one
+    out = []
+    for _ in range(400):
+        out += merge.poll()
+        held = len(merge._pending)
+        assert held <= 3000, held       # (it grew by 1.75 s of the small file per poll)
+    out += merge.rest()
+    assert len(out) == 60000 and [r[1] for r in out] == sorted(r[1] for r in out)

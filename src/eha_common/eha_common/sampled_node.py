@@ -461,7 +461,11 @@ def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
     ``make_nodes()`` returns (one node or a list: the composed layout), spin them until one
     is done or SIGINT/SIGTERM, let each finish (last created first: the recorder drains and
     finalises its bag before the plant says goodbye) and return the highest exit code
-    (2: a bad parameter or another ``startup_errors`` at start-up, one line)."""
+    (2: a bad parameter or another ``startup_errors`` at start-up, one line).
+
+    With ``EHA_PROFILE_DIR`` set in the environment, the spinning is profiled (cProfile on
+    the main thread's CPU time) into ``<dir>/<name>.prof`` (how the logger's cost was
+    found); the process's CPU and RSS are logged at the end either way (``report_cpu``)."""
     code = 0
     nodes = []
     stop = {'flag': False}

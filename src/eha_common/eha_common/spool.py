@@ -126,6 +126,11 @@ class SpoolMerge:
     A file that has not grown for ``idle`` polls (a writer that died or publishes nothing)
     no longer holds the others back."""
 
+    #: how far [ns of log time] a file is read past the slowest one (poll)
+    ahead = 200_000_000
+    #: bytes read from one file per call
+    read_bytes = 1 << 20
+
     def __init__(self, spool_dir, idle=20):
         self.dir = Path(spool_dir)
         self.readers = {}
@@ -140,24 +145,36 @@ class SpoolMerge:
                     self.readers[p] = SpoolReader(p)
                     self._quiet[p] = 0
 
-    def _read_all(self):
+    def _read_all(self, ahead=None):
+        """Read what the files hold; with ``ahead`` [ns], a file is read only while its
+        newest record is at most that far past the oldest newest record of the files still
+        growing (a recorder that lags reads the files in step: what it holds in memory
+        stays bounded, not the whole lag of the fast files)."""
         self._scan()
+        mark = self._mark()
         got = []
         for p, r in self.readers.items():
-            new = r.read()
+            if ahead is not None and mark is not None and r.last_ns is not None \
+                    and r.last_ns > mark + ahead:
+                continue
+            new = r.read(self.read_bytes)
             self._quiet[p] = 0 if new else self._quiet[p] + 1
             got.extend(new)
         if got:
             self._pending.extend(got)
             self._pending.sort(key=_log_ns)
 
-    def poll(self):
-        self._read_all()
+    def _mark(self):
+        """The oldest newest record among the files still growing (None: none yet)."""
         marks = [r.last_ns for p, r in self.readers.items()
                  if r.last_ns is not None and self._quiet[p] < self.idle]
-        if not marks or not self._pending:
+        return min(marks) if marks else None
+
+    def poll(self):
+        self._read_all(ahead=self.ahead)
+        mark = self._mark()
+        if mark is None or not self._pending:
             return []
-        mark = min(marks)
         pending = self._pending
         i = 0
         n = len(pending)
