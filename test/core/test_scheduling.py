@@ -79,3 +79,19 @@ def test_a_refused_setting_is_skipped():
     out = subprocess.run([sys.executable, '-c', PROBE], preexec_fn=sched.apply,
                          capture_output=True, text=True, check=True, timeout=60).stdout
     assert out.split('\n')[-2] == f'{allowed} {os.SCHED_BATCH}'
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_a_spooling_recorder_runs_on_what_the_chain_leaves(mode):
+    plain = scheduling.plan(mode, 'processes', SPECS, cpus=(0, 1))
+    plan = scheduling.plan(mode, 'processes', SPECS, cpus=(0, 1), spool=True)
+    assert plan['recorder'] == scheduling.SPOOL_RECORDER
+    assert plan['recorder'].priority == 0 and plan['recorder'].nice == 19
+    assert plan['recorder'].cpus is None
+    assert {n: s for n, s in plan.items() if n != 'recorder'} == \
+        {n: s for n, s in plain.items() if n != 'recorder'}
+    assert scheduling.SPOOL_RECORDER.describe() == 'SCHED_BATCH nice +19'
+    out = subprocess.run([sys.executable, '-c', 'import os; print(os.nice(0))'],
+                         preexec_fn=scheduling.SPOOL_RECORDER.apply, capture_output=True,
+                         text=True, check=True, timeout=60).stdout
+    assert int(out) == min(19, os.nice(0) + 19)

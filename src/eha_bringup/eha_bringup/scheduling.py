@@ -17,6 +17,10 @@ the process creates, Fast DDS's included, inherits it), derived from the block t
 - **lockstep, composed layout**: normal scheduling (one process; measured: SCHED_BATCH
   changes nothing there).
 
+- **the recorder that merges spools** (processes layout, recording; eha_common.spool), both
+  modes: SCHED_BATCH, nice +19, unpinned (``SPOOL_RECORDER``): it has no deadline, may lag
+  and catches up at the end.
+
 ``normal`` scheduling (``eha run --sched normal``) leaves every process as the OS starts it.
 Nothing here needs privileges except SCHED_FIFO; where a setting is refused the process runs
 with the default instead.
