@@ -45,7 +45,16 @@ def main(argv=None):
     parser = build_parser(only=argv[0] if argv else None)
     args = parser.parse_args(argv)
     try:
-        return int(args._run(args) or 0)
+        if not hasattr(args, 'scheduler'):
+            return int(args._run(args) or 0)
+        # a command that runs batches: every batch.map_runs of it on the chosen scheduler
+        from eha_bringup import batch
+        try:
+            scope = batch.session_of(args)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        with scope:
+            return int(args._run(args) or 0)
     except UsageError as exc:
         print(f'eha {args.command}: error: {exc}', file=sys.stderr)
         return 2

@@ -53,6 +53,7 @@ def add_arguments(parser):
     add_profile_arguments(parser)
     parser.add_argument('--jobs', type=int, metavar='N',
                         help='runs at once (default: lockstep two per CPU, real time 1)')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--bags', nargs='+', metavar='BAG',
                         help='do not run: build the report from these recorded bags')
 
@@ -157,9 +158,11 @@ def _ignore_sigint():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_all(jobs, workers):
+def _run_all(jobs, workers, progress=None):
     """The results of ``jobs`` in their order; None if interrupted (SIGINT reaches the
-    workers' runs too: each stops its nodes and keeps its bag)."""
+    workers' runs too: each stops its nodes and keeps its bag). Several at a time: a progress
+    bar of the runs done and left (batch.progress_bar: off when ``progress`` is false or
+    stderr is not a terminal)."""
     if workers <= 1:
         results = []
         for job in jobs:
@@ -174,7 +177,13 @@ def _run_all(jobs, workers):
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork'),
                              initializer=_ignore_sigint) as pool:
         try:
-            return list(pool.map(_one, jobs))
+            from eha_bringup.batch import progress_bar
+            results = []
+            with progress_bar(len(jobs), 'runs', progress) as bar:
+                for result in pool.map(_one, jobs):
+                    results.append(result)
+                    bar.update(1)
+            return results
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             return None
@@ -216,7 +225,7 @@ def run(args):
                  with_profile(overrides, args, ctl) or None, workers <= 1)
                 for i, (ctl, traj, (label, case, overrides)) in enumerate(combos, 1)]
         t0 = time.monotonic()
-        results = _run_all(jobs, workers)
+        results = _run_all(jobs, workers, False if args.quiet else None)
         if results is None:
             print('eha compare: interrupted', file=sys.stderr)
             return 130

@@ -50,7 +50,8 @@ def add_arguments(p):
     p.add_argument('--gains', default='tuned', metavar='NAME|FILE',
                    help='gain set (default tuned: the default gains lose tracking in '
                         'realistic draws)')
-    p.add_argument('--workers', type=int, default=2)
+    from eha_bringup import batch
+    batch.add_arguments(p)
     p.add_argument('--out', default=None, metavar='DIR')
     p.add_argument('--docs', action='store_true',
                    help='write the table into docs/faults.md')

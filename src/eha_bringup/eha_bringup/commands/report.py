@@ -54,7 +54,8 @@ def add_arguments(p):
                    help='the comparison document to write (default docs/comparison.md)')
     p.add_argument('--profiles', nargs='+', default=list(PROFILES), choices=PROFILES)
     p.add_argument('--duration', type=float, default=None, help='seconds (default 30)')
-    p.add_argument('--workers', type=int, default=2)
+    from eha_bringup import batch
+    batch.add_arguments(p)
     p.add_argument('--seed', type=int, default=0,
                    help='the noise seed of the tables (default 0; not a training seed)')
     p.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2],

@@ -31,7 +31,8 @@ def add_arguments(parser):
                         help='override a controller gain (repeatable)')
     parser.add_argument('--table', action='store_true',
                         help='run every controller x trajectory x case and print tables')
-    parser.add_argument('--workers', type=int, default=2, help='processes for --table')
+    from eha_bringup import batch
+    batch.add_arguments(parser)
     parser.add_argument('--vs-paper', action='store_true',
                         help="the paper's Tables 2-3 next to ours for every shipped gain set "
                              'and profile (case1, case2; eRMS, ea, emax)')

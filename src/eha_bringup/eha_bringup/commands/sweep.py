@@ -50,7 +50,8 @@ def add_arguments(p):
     p.add_argument('--gains', default=None, metavar='NAME|FILE',
                    help='gain set or file (default: the set tuned for the profile; printed: '
                         'the Section 4.1 gains)')
-    p.add_argument('--workers', type=int, default=2)
+    from eha_bringup import batch
+    batch.add_arguments(p)
     p.add_argument('--out', default=None, metavar='DIR')
 
 

@@ -40,7 +40,8 @@ def add_arguments(p):
     p.add_argument('--post', type=float, default=POST,
                    help=f's scored after the 10 s onset (default {POST:g}; run = onset + post)')
     p.add_argument('--gains', default='tuned', metavar='NAME|FILE')
-    p.add_argument('--workers', type=int, default=2)
+    from eha_bringup import batch
+    batch.add_arguments(p)
 
 
 def _num(x, fmt='{:.3g}'):
