@@ -26,10 +26,10 @@ The one procedure for every controller (docs/paper-mapping.md section 9):
 
 import math
 import time
-from multiprocessing import Pool
 
 import numpy as np
 
+from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
 from eha_common import registry
 
@@ -42,6 +42,8 @@ if any(registry.held_out(traj) for traj, _ in TRAIN_RUNS):
     raise RuntimeError('tune.TRAIN_RUNS holds a held-out trajectory')
 U_RMS_MAX = 3.0
 DU_RMS_MAX = 0.05
+#: the search of ``eha tune`` without --search (docs/scale.md: the comparison)
+SEARCH = 'descent'
 TUNABLE = {
     'proposed': ('k1', 'gamma1', 'eta', 'k3', 'kappa1', 'kappa2'),
     'bsmcdo': ('k1', 'gamma1', 'eta', 'k3', 'kappa1', 'kappa2'),
@@ -73,8 +75,22 @@ def add_arguments(p):
                    help='ideal (default): the ideal profile and realistic random draws; '
                         'bench: bench random draws BENCH_TRAIN_SEEDS')
     p.add_argument('--out', default=None, help='gain file to write (default gains_tuned_C.yaml)')
-    p.add_argument('--workers', type=int, default=2)
-    p.add_argument('--rounds', type=int, default=3, help='passes per step size')
+    from eha_bringup import batch
+    batch.add_arguments(p)
+    p.add_argument('--rounds', type=int, default=3, help='passes per step size (descent)')
+    from eha_bringup.optuna_search import SAMPLERS
+    p.add_argument('--search', default=SEARCH, choices=('descent', 'optuna'),
+                   help=f'coordinate descent or an Optuna study (default {SEARCH}; '
+                        'docs/scale.md compares them)')
+    p.add_argument('--trials', type=int, default=None,
+                   help='optuna: trials in the study in all (default 40); a resumed study '
+                        'runs the rest')
+    p.add_argument('--study', default=None, metavar='FILE',
+                   help='optuna: the study\'s file (.db/.sqlite: SQLite, else a journal); '
+                        'a second call resumes it')
+    p.add_argument('--sampler', default=None, choices=SAMPLERS,
+                   help='optuna: the sampler (default: a resumed study\'s, else cmaes)')
+    p.add_argument('--seed', type=int, default=0, help='optuna: the sampler\'s seed')
 
 
 def train_worlds(profile='ideal'):
@@ -150,7 +166,9 @@ def _eval(job):
     return (sum(why is not None for _, _, why in rows), float(np.mean([e for _, e, _ in rows])))
 
 
-def tune(controller, workers=2, rounds=3, log=print, profile='ideal'):
+def start_gains(controller, profile='ideal'):
+    """{gain: value} every search starts from: the Section 4.1 gains, or (bench) the shipped
+    ideal-trained set."""
     from eha_controller.gains import ControllerGains
     names = TUNABLE.get(controller)
     if names is None:
@@ -161,37 +179,38 @@ def tune(controller, workers=2, rounds=3, log=print, profile='ideal'):
         # Section 4.1 gains the proposed controller stays infeasible in the bench draws
         from eha_bringup import gainsets
         d = gainsets.load('tuned', controller)
-    cur = {n: float(getattr(d, n)) for n in names}
-    pool = Pool(workers) if workers > 1 else None
-    mapper = pool.map if pool else (lambda f, xs: list(map(f, xs)))
+    return {n: float(getattr(d, n)) for n in names}
+
+
+def tune(controller, workers=2, rounds=3, log=print, profile='ideal'):
+    names = TUNABLE.get(controller)
+    cur = start_gains(controller, profile)
+
+    def mapper(f, xs):
+        return map_runs(f, xs, workers, desc='candidates')
     t0 = time.monotonic()
     best = _eval((controller, cur, profile))
     evals = 1
     log(f'start: {best[0]} failing runs, mean eRMS {best[1]:.5g} mm {cur}')
-    try:
-        for step in STEPS:
-            for _ in range(rounds):
-                improved = False
-                for n in names:
-                    cands = []
-                    for sgn in (1.0, -1.0):
-                        v = cur[n] * 2.0 ** (sgn * step)
-                        lo, hi = bounds(n)
-                        if lo <= v <= hi:
-                            cands.append({**cur, n: v})
-                    costs = mapper(_eval, [(controller, c, profile) for c in cands])
-                    evals += len(cands)
-                    for c, j in zip(cands, costs, strict=True):
-                        if j < best:
-                            best, cur, improved = j, c, True
-                    log(f'  step x{2 ** step:.3g} {n}: {best[0]} failing runs, '
-                        f'mean eRMS {best[1]:.5g} mm')
-                if not improved:
-                    break
-    finally:
-        if pool:
-            pool.close()
-            pool.join()
+    for step in STEPS:
+        for _ in range(rounds):
+            improved = False
+            for n in names:
+                cands = []
+                for sgn in (1.0, -1.0):
+                    v = cur[n] * 2.0 ** (sgn * step)
+                    lo, hi = bounds(n)
+                    if lo <= v <= hi:
+                        cands.append({**cur, n: v})
+                costs = mapper(_eval, [(controller, c, profile) for c in cands])
+                evals += len(cands)
+                for c, j in zip(cands, costs, strict=True):
+                    if j < best:
+                        best, cur, improved = j, c, True
+                log(f'  step x{2 ** step:.3g} {n}: {best[0]} failing runs, '
+                    f'mean eRMS {best[1]:.5g} mm')
+            if not improved:
+                break
     wall = time.monotonic() - t0
     best = best[1] if best[0] == 0 else math.inf
     log(f'{controller}: cost {best:.5g} mm after {evals} evaluations in {wall:.0f} s: {cur}')
@@ -202,13 +221,25 @@ def run(args):
     if args.workers < 1 or args.rounds < 1:
         raise UsageError('--workers and --rounds must be >= 1')
     from eha_bringup import gainsets
-    cur, best, evals, wall = tune(args.controller, args.workers, args.rounds,
-                                  profile=args.profile)
+    optuna_only = [o for o in ('trials', 'study', 'sampler') if getattr(args, o) is not None]
+    if args.search == 'descent' and optuna_only:
+        raise UsageError(f'--{optuna_only[0]} is an option of --search optuna')
+    if args.search == 'optuna':
+        from eha_bringup.optuna_search import search
+        cur, best, evals, wall, _ = search(
+            args.controller, start_gains(args.controller, args.profile),
+            40 if args.trials is None else args.trials, args.sampler,
+            args.study, args.workers, args.seed, args.profile)
+    else:
+        cur, best, evals, wall = tune(args.controller, args.workers, args.rounds,
+                                      profile=args.profile)
     suffix = '_bench' if args.profile == 'bench' else ''
     out = args.out or f'gains_tuned{suffix}_{args.controller}.yaml'
     rounded = {k: float(f'{v:.4g}') for k, v in cur.items()}
+    how = (f' --search optuna --trials {args.trials} --seed {args.seed}'
+           if args.search == 'optuna' else '')
     gainsets.write(out, f'tuned{suffix}', f'eha tune --controller {args.controller} '
-                   f'--profile {args.profile}: training cost {best:.4g} mm, {evals} '
+                   f'--profile {args.profile}{how}: training cost {best:.4g} mm, {evals} '
                    f'evaluations, {wall:.0f} s', {args.controller: rounded})
     print(f'wrote {out}')
     return 0
