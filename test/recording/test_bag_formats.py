@@ -10,6 +10,7 @@ import sys
 import uuid
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from conftest import HERE, eha
@@ -305,3 +306,85 @@ def test_lean_mcap_writer_writes_the_bytes_of_the_mcap_package(seed):
     from mcap.reader import make_reader
     summary = make_reader(io.BytesIO(ref.getvalue())).get_summary()
     assert len(summary.chunk_indexes) > 5 and summary.statistics.message_count > 5000
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_zstd_chunks_are_the_bytes_of_the_mcap_package_at_its_level(seed):
+    """compression='zstd' at the mcap package's level (zstandard's default, 3): the bytes of
+    mcap.writer.Writer(compression=ZSTD), chunk records and chunk indexes included."""
+    import io
+
+    from eha_analysis.mcap_writer import McapWriter
+    from mcap.writer import CompressionType, Writer
+    ref = io.BytesIO()
+    _drive_mcap(Writer(ref, chunk_size=20000, compression=CompressionType.ZSTD), seed, False)
+    ours = io.BytesIO()
+    _drive_mcap(McapWriter(ours, chunk_size=20000, compression='zstd', level=3), seed, True)
+    assert ours.getvalue() == ref.getvalue()
+    with pytest.raises(ValueError, match='lz4'):
+        McapWriter(io.BytesIO(), compression='lz4')
+
+
+@pytest.mark.filterwarnings("ignore:.*partial bag, missing topics")
+def test_bags_have_zstd_chunks_and_the_publishers_offered_qos(tmp_path):
+    """BagWriter's default: zstd chunks at rosbag2's zstd_fast level, smaller than the
+    uncompressed bag, read the same by rosbags, mcap and the streaming scorer; the
+    offered_qos_profiles of each topic are the QoS given for its publishers (one profile or
+    one per publisher) in the channel metadata and in metadata.yaml, and
+    compression_format/compression_mode are '' as rosbag2 writes them for storage-level
+    (MCAP chunk) compression."""
+    from eha_analysis.mcap_writer import ZSTD_FAST_LEVEL
+    from mcap.reader import make_reader
+    from rclpy.qos import QoSProfile
+    from rosbags.rosbag2 import Reader
+
+    from eha_analysis import stream
+    from eha_common import qos
+    assert ZSTD_FAST_LEVEL == -5
+    offered = {tp: qos.offered_qos(tp, 'lockstep') for tp in node_io.TOPIC_TYPES}
+    offered[node_io.DIAGNOSTICS] = [qos.DIAGNOSTICS_QOS, QoSProfile(depth=7)]
+    plain, packed = tmp_path / 'plain', tmp_path / 'packed'
+    for path, compression in ((plain, ''), (packed, 'zstd')):
+        w = bagmod.BagWriter(path, {tp: node_io.TOPIC_TYPES[tp] for tp in offered},
+                             qos=offered, compression=compression)
+        for k in range(3000):
+            tk = k * 1e-3
+            ns = k * 1_000_000 + 10**9
+            w.write(w.connections[node_io.STATE], ns, node_io.encode_state(
+                tk, 0.01 * np.sin(tk), 0.0, 1.0))
+            w.write(w.connections[node_io.COMMAND], ns, node_io.encode_vector(
+                node_io.COMMAND, tk, [np.sin(3 * tk), 0.0, 0.1, 0.2]))
+        w.close()
+    size = {p.name: (p / f'{p.name}.mcap').stat().st_size for p in (plain, packed)}
+    assert size['packed'] < size['plain'] / 2, size
+    with open(packed / 'packed.mcap', 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert {c.compression for c in summary.chunk_indexes} == {'zstd'}
+    by_topic = {c.topic: c.metadata['offered_qos_profiles'] for c in summary.channels.values()}
+    doc = yaml.safe_load((packed / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert doc['compression_format'] == '' and doc['compression_mode'] == ''
+    for t in doc['topics_with_message_count']:
+        m = t['topic_metadata']
+        assert m['offered_qos_profiles'] == by_topic[m['name']]
+        profiles = yaml.safe_load(m['offered_qos_profiles'])
+        want = offered[m['name']]
+        want = want if isinstance(want, list) else [want]
+        assert [p['depth'] for p in profiles] == [q.depth for q in want]
+        assert all(p['reliability'] == 1 for p in profiles)      # reliable
+    assert yaml.safe_load(by_topic[node_io.STATE])[0]['depth'] == qos.CONTROL_QOS.depth != \
+        qos.RECORDER_QOS.depth
+    for path in (plain, packed):
+        with Reader(path) as reader:
+            raw = [(c.topic, t, bytes(d)) for c, t, d in reader.messages()]
+        with open(path / f'{path.name}.mcap', 'rb') as f:
+            mc = [(ch.topic, m.log_time, bytes(m.data))
+                  for _s, ch, m in make_reader(f).iter_messages()]
+        assert raw == mc and len(raw) == 6000
+    a = bagmod.load_bag(plain, check_counts=False)
+    b = bagmod.load_bag(packed, check_counts=False)
+    s = stream.BagStream(packed, check_counts=False)
+    streamed = [batch[node_io.STATE]['t'] for batch in s.batches() if node_io.STATE in batch]
+    for topic in (node_io.STATE, node_io.COMMAND):
+        assert {k: v.tolist() for k, v in a.series[topic].items()} == \
+            {k: v.tolist() for k, v in b.series[topic].items()}
+    assert np.concatenate(streamed).tolist() == b.series[node_io.STATE]['t'].tolist()

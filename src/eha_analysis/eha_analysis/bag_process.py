@@ -67,14 +67,13 @@ class BagProcess:
 
     def __init__(self, path, topics, *, qos=None, flush_period=0.25, custom_data=None,
                  timeout=30.0):
-        from eha_analysis.bag import qos_yaml
+        from eha_analysis.bag import offered_yaml
         self.path = path
         types = dict(topics)
         self.topics = list(types)
         self._index = {t: i for i, t in enumerate(self.topics)}
         self.connections = {t: _Conn(i, t) for i, t in enumerate(self.topics)}
-        offered = {t: p if isinstance(p, str) else qos_yaml([p])
-                   for t, p in (qos or {}).items() if p is not None}
+        offered = {t: offered_yaml(p) for t, p in (qos or {}).items() if p is not None}
         self._proc = subprocess.Popen(
             [sys.executable, '-m', 'eha_analysis.bag_process'], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, close_fds=True)

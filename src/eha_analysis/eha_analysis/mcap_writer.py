@@ -11,6 +11,15 @@ message indexes packed in one call), and takes a batch of messages in one call
 Measured (``python -m eha_analysis.mcap_writer``): about 0.6 us per message against
 3.3-3.8 us for ``mcap.writer.Writer.add_message``, and a chunk of 2000 messages closes in
 well under a millisecond instead of about 3 ms.
+
+Chunk compression (``compression='zstd'``): each chunk's records are one zstd frame (with
+its content size), the chunk record says ``zstd`` and both sizes, the chunk index the
+compressed and the uncompressed size (MCAP spec). ``level`` is the zstd level:
+``ZSTD_FAST_LEVEL`` (-5) is what rosbag2's MCAP storage preset ``zstd_fast`` writes
+(``CompressionLevel::Fastest`` of the mcap C++ writer); at level 3 the bytes are those of
+``mcap.writer.Writer(compression=CompressionType.ZSTD)`` (tested). Unlike ``zstd_fast``
+(``noChunkCRC``), the chunk keeps the CRC of its uncompressed records: the crash-tolerant
+reader and ``mcap`` check it.
 """
 
 import struct
@@ -26,6 +35,9 @@ _REC = struct.Struct('<BQ')
 _MSG = struct.Struct('<BQHIQQ')         # opcode, length, channel, sequence, log, publish time
 _MSG_HEAD = _MSG.size                   # 31 bytes before the payload
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+#: rosbag2's storage preset zstd_fast: zstd at mcap's CompressionLevel::Fastest
+ZSTD_FAST_LEVEL = -5
+COMPRESSIONS = ('', 'zstd')
 
 
 def _string(text):
@@ -53,12 +65,22 @@ def _widen(lo, hi, t, empty):
 
 
 class McapWriter:
-    """Chunked, uncompressed MCAP to a binary ``stream`` (an open file): ``start``,
-    ``register_schema``, ``register_channel``, ``add_message(s)``, ``flush`` (close the
-    pending chunk and push it to the OS), ``finish`` (summary and footer; the stream stays
-    open). ``chunk_size``: a chunk closes once its records exceed this many bytes."""
+    """Chunked MCAP to a binary ``stream`` (an open file): ``start``, ``register_schema``,
+    ``register_channel``, ``add_message(s)``, ``flush`` (close the pending chunk and push it
+    to the OS), ``finish`` (summary and footer; the stream stays open). ``chunk_size``: a
+    chunk closes once its records exceed this many bytes; ``compression``: '' (none) or
+    'zstd' at zstd ``level`` (default: rosbag2's zstd_fast)."""
 
-    def __init__(self, stream, chunk_size=1024 * 1024):
+    def __init__(self, stream, chunk_size=1024 * 1024, compression='', level=None):
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'chunk compression {compression!r}: not one of '
+                             f'{", ".join(map(repr, COMPRESSIONS))}')
+        self._compression = compression
+        self._compress = None
+        if compression == 'zstd':
+            import zstandard
+            self._compress = zstandard.ZstdCompressor(
+                level=ZSTD_FAST_LEVEL if level is None else int(level)).compress
         self._stream = stream
         self._chunk_size = int(chunk_size)
         self._schemas = []              # records
@@ -146,14 +168,18 @@ class McapWriter:
         self._chunk_count += 1
         data = b''.join(self._parts)
         size = len(data)
+        crc = zlib.crc32(data)
+        if self._compress is not None:
+            data = self._compress(data)
+        stored = len(data)
         stream = self._stream
         chunk_start = stream.tell()
-        head = struct.pack('<QQQI', self._start, self._end, size, zlib.crc32(data)) + \
-            _string('') + _U64.pack(size)
-        stream.write(_REC.pack(OP_CHUNK, len(head) + size))
+        head = struct.pack('<QQQI', self._start, self._end, size, crc) + \
+            _string(self._compression) + _U64.pack(stored)
+        stream.write(_REC.pack(OP_CHUNK, len(head) + stored))
         stream.write(head)
         stream.write(data)
-        chunk_length = _REC.size + len(head) + size
+        chunk_length = _REC.size + len(head) + stored
         offsets = []
         records = []
         at = chunk_start + chunk_length
@@ -167,8 +193,8 @@ class McapWriter:
         self._chunk_indexes.append(_record(
             OP_CHUNK_INDEX, struct.pack('<QQQQ', self._start, self._end, chunk_start,
                                         chunk_length)
-            + _id_map(offsets) + _U64.pack(len(index_bytes)) + _string('')
-            + struct.pack('<QQ', size, size)))
+            + _id_map(offsets) + _U64.pack(len(index_bytes)) + _string(self._compression)
+            + struct.pack('<QQ', stored, size)))
         self._reset_chunk()
 
     def flush(self):

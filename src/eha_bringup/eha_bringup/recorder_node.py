@@ -84,7 +84,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         except ValueError as exc:
             raise BagError(f'run_info must be a JSON object: {exc}') from None
         self.path = resolve_bag_path(p['bag_path'] or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))
-        profiles = {t: qos.RECORDER_QOS for t in topics}
+        profiles = {t: qos.offered_qos(t, p['mode']) for t in topics}     # the publishers'
         # composed layout: the bag is written by a child process (the second core), which
         # encodes the in-process samples itself; alone: in this process
         make = BagProcess if intra is not None else BagWriter

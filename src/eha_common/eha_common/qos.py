@@ -14,7 +14,15 @@ from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from eha_common.topics import BLANK_TAG, JOINT, LAYOUTS, BadMessage, split_ns
+from eha_common.topics import (
+    BLANK_TAG,
+    CLOCK,
+    DIAGNOSTICS,
+    JOINT,
+    LAYOUTS,
+    BadMessage,
+    split_ns,
+)
 
 #: lockstep: the plant waits when it is this many steps ahead of the recorder's acknowledgement
 RECORDER_WINDOW = 500
@@ -33,11 +41,24 @@ REALTIME_CONTROL_QOS = reliable(100)
 #: recorder readers: a deep queue, drained in batches
 RECORDER_QOS = reliable(20000)
 CLOCK_QOS = reliable(100)
+#: every node's /diagnostics publisher
+DIAGNOSTICS_QOS = reliable(10)
 
 
 def control_qos(mode):
     """QoS of the control chain for a timing mode ('lockstep' or 'realtime')."""
     return REALTIME_CONTROL_QOS if mode == 'realtime' else CONTROL_QOS
+
+
+def offered_qos(topic, mode):
+    """The QoS this project's publishers of ``topic`` offer in timing mode ``mode``: what a
+    bag stores as the topic's offered_qos_profiles (``ros2 bag play`` offers it again), not
+    the recorder's own subscription (RECORDER_QOS)."""
+    if topic == CLOCK:
+        return CLOCK_QOS
+    if topic == DIAGNOSTICS:
+        return DIAGNOSTICS_QOS
+    return control_qos(mode)
 
 
 def stamp_of(t):

@@ -91,7 +91,8 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                 lambda ns, values, n=i.name, t=i.topic: self._on_input_values(n, t, ns, values),
                 profile, b.priority))
         self.hot_subscriptions = [sub for sub in subs if sub is not None]
-        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS,
+                                                 qos.DIAGNOSTICS_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
 
     # -- callbacks -----------------------------------------------------------------------

@@ -84,7 +84,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
                       for t in BLOCK.outputs}
         self.clock_pub = (self.create_publisher(Clock, T.CLOCK, qos.CLOCK_QOS)
                           if self.lockstep and p['publish_clock'] else None)
-        self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self.command_sub = subscribe(self, intra, JointState, T.COMMAND, self._on_command,
                                      self._on_command_values, profile, BLOCK.priority)
         subs = [self.command_sub]
