@@ -28,7 +28,7 @@ def test_a_second_call_resumes_the_study_and_sim_takes_the_gain_file(short, tmp_
                                                                      capsys, suffix):
     study = tmp_path / f'S.{suffix}'
     out = tmp_path / 'g.yaml'
-    argv = ['tune', '--controller', 'dbc', '--search', 'optuna', '--study', str(study),
+    argv = ['tune', '--controller', 'dbc', '--study', str(study),     # --study: optuna
             '--out', str(out), '--workers', '1', '--quiet']
     assert cli.main([*argv, '--trials', '3']) == 0
     assert cli.main([*argv, '--trials', '5']) == 0
@@ -67,4 +67,4 @@ def test_the_study_is_the_same_on_the_pool_and_in_this_process(short):
 def test_optuna_options_need_the_optuna_search():
     with pytest.raises(UsageError):
         tune.run(cli.build_parser('tune').parse_args(
-            ['tune', '--controller', 'dbc', '--trials', '3']))
+            ['tune', '--controller', 'dbc', '--search', 'descent', '--trials', '3']))

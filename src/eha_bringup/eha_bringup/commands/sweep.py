@@ -2,7 +2,7 @@
 
 eha sweep [--controllers C ...] [--profile realistic] [--runs N] [--seed S]
           [--trajectories T ...] [--cases K ...] [--duration D] [--gains NAME|FILE]
-          [--workers W] [--out DIR]
+          [--workers W] [--scheduler pool|local|tcp://H:P] [--quiet] [--out DIR]
 
 Run i (0 <= i < N) uses ``run_seed(S, i)`` for the profile's mismatch draw and its noise, the
 same for every controller, trajectory and case (paired comparison). Prints, per controller,

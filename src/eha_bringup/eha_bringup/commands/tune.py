@@ -1,6 +1,11 @@
 """Tune one controller's gains and write a gain file (``eha sim/run --gains FILE``).
 
 eha tune --controller C [--profile ideal|bench] [--out FILE] [--workers 2] [--rounds 3]
+         [--search descent|optuna] [--trials N] [--study FILE] [--sampler cmaes|tpe] [--seed S]
+         [--scheduler pool|local|tcp://H:P] [--quiet]
+
+--search optuna (implied by --trials, --study or --sampler): eha_bringup.optuna_search, the
+same cost, bounds, start and training worlds as the descent below (docs/scale.md).
 
 The one procedure for every controller (docs/paper-mapping.md section 9):
 - training runs (not evaluation runs): several worlds (``train_worlds``), the ideal profile
@@ -79,8 +84,9 @@ def add_arguments(p):
     batch.add_arguments(p)
     p.add_argument('--rounds', type=int, default=3, help='passes per step size (descent)')
     from eha_bringup.optuna_search import SAMPLERS
-    p.add_argument('--search', default=SEARCH, choices=('descent', 'optuna'),
-                   help=f'coordinate descent or an Optuna study (default {SEARCH}; '
+    p.add_argument('--search', default=None, choices=('descent', 'optuna'),
+                   help=f'coordinate descent or an Optuna study (default: optuna when '
+                        f'--trials, --study or --sampler is given, else {SEARCH}; '
                         'docs/scale.md compares them)')
     p.add_argument('--trials', type=int, default=None,
                    help='optuna: trials in the study in all (default 40); a resumed study '
@@ -224,6 +230,8 @@ def run(args):
     optuna_only = [o for o in ('trials', 'study', 'sampler') if getattr(args, o) is not None]
     if args.search == 'descent' and optuna_only:
         raise UsageError(f'--{optuna_only[0]} is an option of --search optuna')
+    if args.search is None:
+        args.search = 'optuna' if optuna_only else SEARCH
     if args.search == 'optuna':
         from eha_bringup.optuna_search import search
         cur, best, evals, wall, _ = search(
