@@ -91,7 +91,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         except ValueError as exc:
             raise BagError(f'run_info must be a JSON object: {exc}') from None
         self.path = resolve_bag_path(p['bag_path'] or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))
-        profiles = {t: qos.RECORDER_QOS for t in topics}
+        profiles = {t: qos.offered_qos(t, p['mode']) for t in topics}     # the publishers'
         # processes layout with spools (record.spool_dir): the nodes record what they
         # publish themselves and this node merges their files (eha_common.spool); it
         # subscribes only to the topics no spool holds (/diagnostics)

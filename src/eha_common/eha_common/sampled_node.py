@@ -115,7 +115,8 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.polled_subscriptions = [] if self.lockstep else lagged_subs
         self.hot_subscriptions = [sub for sub in subs if sub is not None] + \
             (lagged_subs if self.lockstep else [])
-        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS,
+                                                 qos.DIAGNOSTICS_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
 
     # -- callbacks -----------------------------------------------------------------------

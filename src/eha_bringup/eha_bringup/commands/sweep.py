@@ -2,7 +2,7 @@
 
 eha sweep [--controllers C ...] [--profile realistic] [--runs N] [--seed S]
           [--trajectories T ...] [--cases K ...] [--duration D] [--gains NAME|FILE]
-          [--workers W] [--out DIR]
+          [--workers W] [--scheduler pool|local|tcp://H:P] [--quiet] [--out DIR]
 
 Run i (0 <= i < N) uses ``run_seed(S, i)`` for the profile's mismatch draw and its noise, the
 same for every controller, trajectory and case (paired comparison). Prints, per controller,
@@ -50,7 +50,8 @@ def add_arguments(p):
     p.add_argument('--gains', default=None, metavar='NAME|FILE',
                    help='gain set or file (default: the set tuned for the profile; printed: '
                         'the Section 4.1 gains)')
-    p.add_argument('--workers', type=int, default=2)
+    from eha_bringup import batch
+    batch.add_arguments(p)
     p.add_argument('--out', default=None, metavar='DIR')
 
 
