@@ -6,6 +6,7 @@ import pytest
 from eha_bringup.commands.detect import _source_config, read_levels
 from eha_bringup.engine import prepare, run_in_process
 from eha_bringup.scenarios import get_scenario
+from eha_common import registry
 from eha_common.registry import controller_names, fault_names
 from eha_observers.monitor import run_monitor
 
@@ -54,15 +55,20 @@ def test_monitor_pass_over_the_python_engine_arrays():
         assert np.array_equal(a[name], out[name]), name
 
 
+@pytest.mark.parametrize('profile', ['realistic', 'bench'])
 @pytest.mark.parametrize('controller', controller_names())
-def test_a_stuck_position_sensor_is_detected_in_realistic(controller):
+def test_a_stuck_position_sensor_is_detected(controller, profile):
+    """realistic and bench: the velocity is differenced from the encoder before the fault
+    stage, so a stuck encoder leaves v moving while z stops (the velocity model's
+    residual, eha_observers.monitor)."""
     sc = get_scenario('vfs', 'case1')
     onset = 2.0
-    sections = (system.profile_sections('realistic', detection.HELD_OUT_BASE + 1,
+    sections = (system.profile_sections(profile, detection.HELD_OUT_BASE + 1,
                                         random_mismatch=True),
                 {'plant': {'faults.position_sensor.t0': onset,
                            'faults.position_sensor.mode': 'stuck'}})
-    d = run_in_process(controller, sc, _tuned(controller), 3.0, sections=sections).data
+    gains = gainsets.load(system.DEFAULT_GAINS[profile], controller)
+    d = run_in_process(controller, sc, gains, 3.0, sections=sections).data
     t = d['t']
     assert d['alarm'][t < onset].max() == 0.0, 'no alarm before the onset'
     on = np.nonzero(d['alarm'] > 0.5)[0]
@@ -135,16 +141,48 @@ def test_calibration_reproduces_from_its_trip_levels(profile):
             assert got[name] == float(row[name]), (row, name)
 
 
-@pytest.mark.parametrize('controller', controller_names())
-def test_a_leakage_that_matters_is_detected_as_leakage(controller):
-    """Cf0 = 1e-9 (issue 20: the leakage check must see a Cf0 that matters), the default
-    gains and the ideal profile's thresholds: detected after the onset, named leakage."""
-    sc = get_scenario('vfs', 'case2')
-    d = jit_engine.run(controller, sc, sections=(system.profile_sections('ideal'),
-                                                 {'plant': {'fault.cf0': 1e-9}}),
-                       monitor=True).data
+@pytest.mark.parametrize('profile', ['ideal', 'realistic'])
+@pytest.mark.parametrize('trajectory', ['vfs', 'ramp'])
+@pytest.mark.parametrize('controller', detection.CAL_CONTROLLERS)
+def test_case2_is_detected_and_isolated_as_leakage(controller, trajectory, profile):
+    """The README's case (issue 20): case2's leak, each calibrated controller, the profile's
+    default gains and thresholds (realistic: a held-out seed): an alarm after the onset,
+    named leakage (the competing flow hypotheses, eha_observers.monitor)."""
+    gains = gainsets.load(system.DEFAULT_GAINS[profile], controller)
+    d, _v, onset = detection.run_case(controller, trajectory, 'case2', 1.0, profile,
+                                      detection.HELD_OUT_BASE + 7, duration=14.0, gains=gains)
     t = d['t']
     on = np.nonzero(d['alarm'] > 0.5)[0]
-    assert on.size and t[on[0]] >= sc.t_fault, 'detected, no false alarm'
-    assert t[on[0]] - sc.t_fault < 5.0
+    assert on.size and t[on[0]] >= onset, 'detected, no false alarm'
+    assert t[on[0]] - onset < 3.0
     assert fault_names(d['alarm_code'][on[0]])[0] == 'leakage'
+
+
+@pytest.mark.parametrize('trajectory', registry.HELD_OUT_TRAJECTORIES)
+@pytest.mark.parametrize('profile', ['realistic', 'bench'])
+def test_no_alarm_on_held_out_trajectories(profile, trajectory):
+    """Thresholds calibrated on vfs and ramp only: fault-free runs on the held-out
+    trajectories (held-out seeds, each calibrated controller) raise no alarm."""
+    for i, ctl in enumerate(detection.CAL_CONTROLLERS):
+        gains = gainsets.load(system.DEFAULT_GAINS[profile], ctl)
+        d, _v, _o = detection.run_case(ctl, trajectory, 'case1', 1.0, profile,
+                                       detection.HELD_OUT_BASE + 700 + i, gains=gains)
+        assert d['alarm'].max() == 0.0, (ctl, trajectory)
+
+
+def test_no_alarm_in_fault_free_bench_runs():
+    """Held-out seeds, 30 s, the calibrated controllers on vfs and ramp (bench: load,
+    friction, valve null bias; the baselines learn them)."""
+    for i in range(6):
+        ctl = detection.CAL_CONTROLLERS[i % 3]
+        d, _v, _o = detection.run_case(ctl, ('vfs', 'ramp')[i % 2], 'case1', 1.0, 'bench',
+                                       detection.HELD_OUT_BASE + 900 + i,
+                                       gains=gainsets.load('tuned_bench', ctl))
+        assert d['alarm'].max() == 0.0, (ctl, i)
+
+
+def test_ideal_is_deterministic_in_the_seed():
+    """Why the ideal validation runs one seed (docs/faults.md section 3)."""
+    a, _v, _o = detection.run_case('proposed', 'vfs', 'case1', 1.0, 'ideal', 1, duration=2.0)
+    b, _v, _o = detection.run_case('proposed', 'vfs', 'case1', 1.0, 'ideal', 2, duration=2.0)
+    assert all(np.array_equal(a[k], b[k]) for k in READ)

@@ -94,59 +94,59 @@ realistic:
   runs: 72
   lost_tracking: []
   floors:
-    monitor.bias_threshold: 0.1
+    monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
   thresholds:
-    monitor.cf_threshold: 8.56e-10
-    monitor.rho_threshold: 0.181
-    monitor.bias_threshold: 0.1
+    monitor.cf_threshold: 1.18e-09
+    monitor.rho_threshold: 0.0151
+    monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
-    monitor.sigma1_threshold: 22.1
+    monitor.sigma1_threshold: 16.2
   trip_level_max:
-    leakage: 7.099122758083739e-10
-    valve_loe: 0.14654412555994734
-    valve_bias: 0.006326525438793884
-    position_sensor: 0.00017354988487605223
-    position_step: 0.004702257736993299
-    pressure_sensor: 17.73581162014829
+    leakage: 9.541127609268753e-10
+    valve_loe: 0.012232627857751588
+    valve_bias: 0.0023310045382985674
+    position_sensor: 0.0
+    position_step: 0.0
+    pressure_sensor: 12.99782252551029
   roc:
     q=0.9:
-      monitor.cf_threshold: 4.05e-10
-      monitor.rho_threshold: 0.168
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 6.13e-10
+      monitor.rho_threshold: 0.00835
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 19.1
+      monitor.sigma1_threshold: 15.7
     q=0.95:
-      monitor.cf_threshold: 6.1e-10
-      monitor.rho_threshold: 0.173
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 9.22e-10
+      monitor.rho_threshold: 0.0112
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 20.3
+      monitor.sigma1_threshold: 16.0
     q=0.99:
-      monitor.cf_threshold: 8.24e-10
-      monitor.rho_threshold: 0.178
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 1.17e-09
+      monitor.rho_threshold: 0.0148
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 22.0
+      monitor.sigma1_threshold: 16.2
     q=0.995:
-      monitor.cf_threshold: 8.56e-10
-      monitor.rho_threshold: 0.181
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 1.18e-09
+      monitor.rho_threshold: 0.0151
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 22.1
+      monitor.sigma1_threshold: 16.2
     q=1:
-      monitor.cf_threshold: 8.87e-10
-      monitor.rho_threshold: 0.183
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 1.19e-09
+      monitor.rho_threshold: 0.0153
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 22.2
+      monitor.sigma1_threshold: 16.2
 bench:
   quantile: 0.995
   margin: 1.25

@@ -59,8 +59,10 @@ ROC_QUANTILES = (0.9, 0.95, 0.99, 0.995, 1.0)
 #: motionless piston's vfs error): not calibration data, counted apart
 DIVERGED = 0.1
 #: the valve-bias threshold's floor [fraction of u_max]: a healthy servo valve's null
-#: offset may reach a few % of rated current, which is not a fault (docs/faults.md)
-BIAS_FLOOR = 0.01
+#: offset (a few % of rated current) is not a fault; the monitor's flow baseline learns it,
+#: so the threshold is on a *change* of the offset, and the floor only keeps it above the
+#: resolution of the valve's input (a bench DAC step of 4.9 mV: 0.05 % of u_max)
+BIAS_FLOOR = 0.0005
 #: floors of the kinematic thresholds [m/s]: an abrupt actuator or pressure-sensor fault
 #: changes the acceleration within a sample, which the trapezoidal residual shows for one
 #: or two samples (up to ~1e-3 m/s for a step valve LOE of rho = 0.5); a position fault
@@ -69,11 +71,9 @@ KIN_FLOORS = {'monitor.kin_threshold': 5e-4, 'monitor.kin_spike': 1e-2}
 #: calibration seeds 0 .. n-1, held-out seeds HELD_OUT_BASE + i (disjoint)
 CAL_RUNS = {'ideal': 1, 'realistic': 12, 'bench': 12}
 HELD_OUT_BASE = 100000
-#: severities of each fault case (factors on its magnitude, registry.fault_rows): this
-#: module's own grid until the tolerance grid of ``eha tolerance`` is importable
-SEVERITIES = (0.25, 0.5, 1.0, 2.0, 4.0)
-#: the fault cases validated: (label, case, extra plant rows, severities or None: the grid)
-FAULT_CASES = (('leakage', 'case2', {}, None),
+#: the fault cases validated: (label, tolerance type (eha_bringup.tolerance: its case and
+#: its severity grid SEVERITIES), extra plant rows, severities or None: the type's grid)
+FAULT_CASES = (('leakage', 'leakage', {}, None),
                ('valve_loe', 'valve_loe', {}, None),
                ('valve_bias', 'valve_bias', {}, None),
                ('position_sensor bias', 'position_sensor', {}, None),
@@ -252,13 +252,14 @@ def bias_floor():
     return BIAS_FLOOR * float(spec.default)
 
 
-def severity_grid(case, severities=None):
-    """The valid severities of ``severities`` (default SEVERITIES) for ``case``
-    (registry.fault_rows refuses the others, e.g. rho < 0)."""
+def severity_grid(ftype, severities=None):
+    """The severities of ``severities`` (default: the tolerance grid of ``ftype``,
+    eha_bringup.tolerance.SEVERITIES) that registry.fault_rows accepts for its case."""
+    from eha_bringup import tolerance
     out = []
-    for s in severities or SEVERITIES:
+    for s in severities or tolerance.SEVERITIES[ftype]:
         try:
-            fault_rows(case, s)
+            fault_rows(tolerance.CASE_OF[ftype], s)
         except ValueError:
             continue
         out.append(s)
@@ -277,3 +278,9 @@ def roc_sets(levels):
 def check_of(label):
     """The monitor check that must name a validated fault (its FaultType)."""
     return FAULT_TYPES[label.split()[0]].name
+
+
+def case_of(ftype):
+    """The case whose fault a tolerance type's severity scales."""
+    from eha_bringup import tolerance
+    return tolerance.CASE_OF[ftype]

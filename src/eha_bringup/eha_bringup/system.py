@@ -237,6 +237,9 @@ def profile_sections(profile='ideal', seed=0, random_mismatch=False, params=None
         out[b.name] = dict(nominal)
     for key, section in monitor.items():
         out[key].update(section)
+    # the monitor's velocity model: the profile's encoder-differenced velocity filter
+    out.setdefault('fault_monitor', {})['monitor.v_cutoff'] = (
+        float(plant['realism.v_cutoff']) if plant.get('realism.v_from_z') else 0.0)
     return out
 
 

@@ -9,10 +9,12 @@ ramp, seeds 0 .. N-1; eha_bringup.detection) and write its thresholds, quantile,
 seeds to config/monitor.yaml, which the profile then applies to every run. Then (always) the
 validation on held-out seeds 100000 + i, disjoint from the calibration seeds: the false-alarm
 rate of N fault-free 30 s runs (controllers and trajectories in turn), and for every fault
-case and severity of detection.SEVERITIES M runs (the jitted engine; a fault type the kernel
-does not cover yet runs on the Python engine with K runs) with their fault-free twins
-(same seed): detection probability, isolation accuracy, delay median / p95, degradation;
-a threshold-quantile vs false-alarm vs detection table. ``--out`` writes detect.md and
+case M held-out runs spread over the severities of its tolerance grid
+(eha_bringup.tolerance.SEVERITIES), the controllers and the trajectories (the held-out
+ones too), each with its fault-free twin (same seed, severity 0): detection probability,
+isolation accuracy, delay median / p95, degradation; a threshold-quantile vs false-alarm vs
+detection table. ``ideal`` is deterministic (the seed changes nothing): one run per
+controller x trajectory (x severity) instead. ``--out`` writes detect.md and
 detect.json; ``--docs`` also puts detect.md into docs/faults.md (between its markers).
 """
 
@@ -41,8 +43,8 @@ def add_arguments(p):
     p.add_argument('--cal-runs', type=int, default=None,
                    help='calibration seeds (default: 1 ideal (deterministic), 12 realistic)')
     p.add_argument('--runs', type=int, default=200, help='held-out fault-free runs')
-    p.add_argument('--fault-runs', type=int, default=30,
-                   help='held-out runs per fault case and severity (jitted engine)')
+    p.add_argument('--fault-runs', type=int, default=200,
+                   help='held-out runs per fault case, spread over its severity grid')
     p.add_argument('--fallback-runs', type=int, default=3,
                    help='the same for fault types the jitted kernel does not cover yet')
     p.add_argument('--fault-duration', type=float, default=14.0,
@@ -106,54 +108,67 @@ def _pct(x, q):
     return float(np.percentile(x, q)) if len(x) else math.nan
 
 
+def _deterministic(profile):
+    """Whether a profile's runs do not depend on the seed (ideal: no noise, no draws)."""
+    return profile == 'ideal'
+
+
 def validate(profile, record, runs, fault_runs, fallback_runs, fault_duration, gains,
              workers, controllers=None, trajectories=None):
     """The validation's results (a JSON-able dict; see the module docstring)."""
-    from eha_common.registry import controller_names
-
     from eha_bringup import detection as D
     from eha_bringup.engine import prepare
     from eha_bringup.jit_engine import unsupported
     from eha_bringup.scenarios import get_scenario
-    controllers = list(controllers or controller_names())
-    trajectories = list(trajectories or D.CAL_TRAJECTORIES)
+    controllers = list(controllers or D.CAL_CONTROLLERS)
+    trajectories = list(trajectories or registry.TRAJECTORIES)
     sets = {'applied': record['thresholds'], **record.get('roc', {})}
+    det = _deterministic(profile)
+    combos = [(c, tr) for tr in trajectories for c in controllers]
+    if det:      # one distinct run per controller x trajectory (x severity)
+        runs = len(combos)
     seeds = D.held_out_seeds(max(runs, fault_runs))
     jobs = []
     for i in range(runs):
         c, tr = _cycle(i, controllers, trajectories)
-        jobs.append((c, tr, 'case1', 1.0, profile, seeds[i], None, None, sets, gains))
-    points = []
-    for label, case, plant, severities in D.FAULT_CASES:
+        jobs.append((c, tr, 'case1', 1.0, profile, seeds[0 if det else i], None, None, sets,
+                     gains))
+    points, twin_keys = [], {}
+    for label, ftype, plant, severities in D.FAULT_CASES:
+        case = D.case_of(ftype)
         _n, _ts, values = prepare('proposed', get_scenario('vfs', case),
                                   sections=({'plant': plant},))
+        grid = D.severity_grid(ftype, severities)
         m = fault_runs if unsupported('proposed', values) is None else fallback_runs
-        for sev in D.severity_grid(case, severities):
-            points.append((label, case, sev, m))
-            for i in range(m):
-                c, tr = _cycle(i, controllers, trajectories)
-                jobs.append((c, tr, case, sev, profile, seeds[i], fault_duration, plant, sets,
-                             gains))
-    twins = {}
-    n_twin = max([p[3] for p in points] or [0])
-    for i in range(n_twin):
-        c, tr = _cycle(i, controllers, trajectories)
-        jobs.append((c, tr, 'case1', 0.0, profile, seeds[i], fault_duration, None, sets,
-                     gains))
+        if det:
+            m = len(grid) * len(combos)
+        for i in range(m):
+            if det:
+                sev = grid[i // len(combos)]
+                c, tr = combos[i % len(combos)]
+                seed = seeds[0]
+            else:       # seeds spread over the grid points, controllers and trajectories
+                sev = grid[i % len(grid)]
+                c, tr = _cycle(i // len(grid) + i, controllers, trajectories)
+                seed = seeds[i]
+            points.append((label, sev))
+            twin_keys[(c, tr, seed)] = None
+            jobs.append((c, tr, case, sev, profile, seed, fault_duration, plant, sets, gains))
+    for c, tr, seed in twin_keys:
+        jobs.append((c, tr, 'case1', 0.0, profile, seed, fault_duration, None, sets, gains))
     results = D.run_jobs(jobs, workers)
     free = results[:runs]
     by_point = {}
-    k = runs
-    for label, _case, sev, m in points:
-        by_point[(label, sev)] = results[k:k + m]
-        k += m
-    for r in results[k:]:
-        twins[r['job'][5]] = r
+    for key, r in zip(points, results[runs:runs + len(points)]):
+        by_point.setdefault(key, []).append(r)
+    twins = {(r['job'][0], r['job'][1], r['job'][5]): r
+             for r in results[runs + len(points):]}
     out = {'profile': profile, 'calibration': {key: record[key] for key in (
         'quantile', 'margin', 'calibration_seeds', 'controllers', 'trajectories', 'runs',
         'gains', 'thresholds', 'floors') if key in record},
-        'held_out_seeds': [seeds[0], seeds[runs - 1]] if runs else [],
-        'fault_seeds': [seeds[0], seeds[max(fault_runs, fallback_runs) - 1]],
+        'deterministic': det,
+        'held_out_seeds': [seeds[0], seeds[0 if det else runs - 1]],
+        'fault_seeds': [seeds[0], seeds[0 if det else fault_runs - 1]],
         'controllers': controllers, 'trajectories': trajectories,
         'fault_duration': fault_duration, 'gains': gains or 'default'}
     # false alarms (any alarm in a fault-free 30 s run)
@@ -165,7 +180,9 @@ def validate(profile, record, runs, fault_runs, fallback_runs, fault_duration, g
                      'rate': len(alarms) / len(ok) if ok else math.nan,
                      'by_check': {n: sum(1 for r in alarms
                                          if D.CHECKS[r['alarms'][label][0]] == n)
-                                  for n in D.CHECKS}}
+                                  for n in D.CHECKS},
+                     'by_trajectory': {tr: sum(1 for r in alarms if r['job'][1] == tr)
+                                       for tr in trajectories}}
     out['false_alarms'] = fa
     out['lost_tracking'] = [list(r['job']) for r in free if 'diverged' in r]
     # faults
@@ -174,33 +191,69 @@ def validate(profile, record, runs, fault_runs, fallback_runs, fault_duration, g
         want = D.check_of(label)
         good = [r for r in rs if 'diverged' not in r]
         row = {'fault': label, 'severity': sev, 'runs': len(good),
+               'magnitude': _magnitude(label, sev),
                'lost_tracking': len(rs) - len(good), 'by_set': {}}
         degr = {}
         for r in good:
-            twin = twins.get(r['job'][5])
-            if twin and 'erms_after' in twin and twin['job'][:2] == r['job'][:2]:
+            twin = twins.get((r['job'][0], r['job'][1], r['job'][5]))
+            if twin and 'erms_after' in twin:
                 degr.setdefault(r['job'][0], []).append(r['erms_after'] / twin['erms_after'])
         row['degradation'] = {c: float(np.median(v)) for c, v in degr.items()}
-        row['matters'] = any(v >= 1.2 for v in row['degradation'].values())
+        row['matters'] = any(v >= 1.2 for v in row['degradation'].values()) or (
+            len(rs) > len(good))
         for lab in sets:
-            det, iso, delays, early, named = 0, 0, [], 0, {}
-            for r in good:
-                first, t_a = r['alarms'][lab]
-                if first is None:
-                    continue
-                if t_a < r['onset']:
-                    early += 1
-                    continue
-                det += 1
-                delays.append(t_a - r['onset'])
-                iso += D.CHECKS[first] == want
-                named[D.CHECKS[first]] = named.get(D.CHECKS[first], 0) + 1
-            n = max(len(good), 1)
-            row['by_set'][lab] = {'detected': det / n, 'isolated': iso / n,
-                                  'false_before_onset': early / n, 'named': named,
-                                  'delay_median': _pct(delays, 50), 'delay_p95': _pct(delays, 95)}
+            row['by_set'][lab] = _score_runs(good, lab, want)
         rows.append(row)
     out['faults'] = rows
+    out['summary'] = _summary(rows, by_point, sets)
+    return out
+
+
+def _magnitude(label, sev):
+    from eha_bringup import tolerance
+    from eha_bringup.detection import FAULT_CASES
+    ftype = next(f for lab, f, _p, _s in FAULT_CASES if lab == label)
+    return float(tolerance.magnitude(ftype, sev))
+
+
+def _score_runs(good, lab, want):
+    """Detection, isolation, delays of fault runs ``good`` under threshold set ``lab``."""
+    from eha_bringup import detection as D
+    det, iso, delays, early, named = 0, 0, [], 0, {}
+    for r in good:
+        first, t_a = r['alarms'][lab]
+        if first is None:
+            continue
+        if t_a < r['onset']:
+            early += 1
+            continue
+        det += 1
+        delays.append(t_a - r['onset'])
+        iso += D.CHECKS[first] == want
+        named[D.CHECKS[first]] = named.get(D.CHECKS[first], 0) + 1
+    n = max(len(good), 1)
+    return {'detected': det / n, 'isolated': iso / n, 'false_before_onset': early / n,
+            'named': named, 'n': len(good), 'n_isolated': iso,
+            'delay_median': _pct(delays, 50), 'delay_p95': _pct(delays, 95)}
+
+
+def _summary(rows, by_point, sets):
+    """Per fault label: the runs at the grid points that matter, pooled (detected and
+    correctly isolated, delay median / p95), and the smallest magnitude that matters."""
+    from eha_bringup import detection as D
+    out = {}
+    for label, _f, _p, _s in D.FAULT_CASES:
+        mine = [r for r in rows if r['fault'] == label]
+        if not mine:
+            continue
+        matter = [r for r in mine if r['matters']]
+        runs = [x for r in matter for x in by_point[(label, r['severity'])]
+                if 'diverged' not in x]
+        out[label] = {'points': len(mine), 'points_that_matter': len(matter),
+                      'smallest_that_matters': min((r['magnitude'] for r in matter),
+                                                   default=None),
+                      'by_set': {lab: _score_runs(runs, lab, D.check_of(label))
+                                 for lab in sets}}
     return out
 
 
@@ -212,6 +265,13 @@ def _f(x, fmt='.3f'):
 def markdown(res):
     from eha_bringup import detection as D
     cal = res['calibration']
+    det = res.get('deterministic')
+    seeds = (f'seed {res["held_out_seeds"][0]} (the profile is deterministic: every seed '
+             'gives the same run, so each controller x trajectory x severity is one distinct '
+             'run)') if det else (
+        f'held-out seeds {res["held_out_seeds"][0]}..{res["held_out_seeds"][1]} '
+        f'(fault-free, 30 s), fault runs on seeds {res["fault_seeds"][0]}..'
+        f'{res["fault_seeds"][1]} spread over the grid points, controllers and trajectories')
     lines = [f'#### Profile `{res["profile"]}`', '',
              f'`{res["command"]}`' if res.get('command') else '', '',
              f'Calibration: seeds {cal["calibration_seeds"][0]}..{cal["calibration_seeds"][1]}'
@@ -219,47 +279,61 @@ def markdown(res):
              f'{", ".join(cal["trajectories"])} x gains {", ".join(cal["gains"])}), quantile '
              f'{cal["quantile"]:g}, margin {cal["margin"]:g}, floors '
              + ', '.join(f'`{k}` {v:g}' for k, v in cal.get('floors', {}).items())
-             + '. Held-out seeds '
-             f'{res["held_out_seeds"][0]}..{res["held_out_seeds"][1]} (fault-free, 30 s), '
-             f'fault runs on seeds {res["fault_seeds"][0]}..{res["fault_seeds"][1]} '
-             f'({res["fault_duration"]:g} s, onset 10 s; controllers and trajectories in '
-             f'turn, gains {res["gains"]}), each with its fault-free twin (same seed).', '',
-             '| threshold | value |', '|---|---|']
+             + f'. Validation: {seeds}; controllers {", ".join(res["controllers"])}, '
+             f'trajectories {", ".join(res["trajectories"])} (held out of calibration: '
+             + ', '.join(t for t in res['trajectories'] if t not in cal['trajectories'])
+             + f'), gains {res["gains"]}; fault runs {res["fault_duration"]:g} s, onset 10 s, '
+             'each with its fault-free twin (same seed, controller, trajectory; severity 0).',
+             '', '| threshold | value |', '|---|---|']
     for name, row, _c in D.STATS:
         lines.append(f'| `{row}` ({name}) | {cal["thresholds"][row]:.3g} |')
     fa = res['false_alarms']['applied']
     lines += ['', f'False alarms: **{fa["alarms"]} of {fa["runs"]}** fault-free held-out runs '
               f'({100 * fa["rate"]:.1f} % per 30 s run; by check: '
-              + ', '.join(f'{k} {v}' for k, v in fa['by_check'].items() if v) + ')'
-              + (f'; {len(res["lost_tracking"])} runs lost tracking (not counted)'
-                 if res['lost_tracking'] else '') + '.', '',
-              '| fault | severity | runs | degradation (median per controller) | matters | '
-              'detected | isolated | named (runs) | delay median [s] | delay p95 [s] |',
-              '|---|---|---|---|---|---|---|---|---|---|']
+              + (', '.join(f'{k} {v}' for k, v in fa['by_check'].items() if v) or 'none')
+              + '; by trajectory: '
+              + ', '.join(f'{k} {v}' for k, v in fa.get('by_trajectory', {}).items())
+              + ')' + (f'; {len(res["lost_tracking"])} runs lost tracking (not counted)'
+                       if res['lost_tracking'] else '') + '.', '',
+              'Per fault type, pooled over the grid points that matter (some controller\'s '
+              'median degradation >= 1.2 against the twins):', '',
+              '| fault | grid points (that matter) | smallest magnitude that matters | runs | '
+              'detected | detected + isolated | delay median [s] | delay p95 [s] |',
+              '|---|---|---|---|---|---|---|---|']
+    for label, sm in res.get('summary', {}).items():
+        s = sm['by_set']['applied']
+        small = sm['smallest_that_matters']
+        lines.append(f'| {label} | {sm["points"]} ({sm["points_that_matter"]}) | '
+                     f'{"-" if small is None else format(small, ".3g")} | {s["n"]} | '
+                     f'{100 * s["detected"]:.1f} % | **{100 * s["isolated"]:.1f} %** | '
+                     f'{_f(s["delay_median"])} | {_f(s["delay_p95"])} |')
+    lines += ['', 'Per grid point (tolerance grid, eha_bringup.tolerance.SEVERITIES; magnitude '
+              'in its unit, docs/faults.md section 5):', '',
+              '| fault | magnitude (severity) | runs | degradation (median per controller) | '
+              'matters | detected | isolated | named (runs) | delay median [s] | '
+              'delay p95 [s] |', '|---|---|---|---|---|---|---|---|---|---|']
     for row in res['faults']:
         s = row['by_set']['applied']
-        if not row['runs']:
-            lines.append(f'| {row["fault"]} | {row["severity"]:g} | 0 | not run (the jitted '
-                         'kernel does not cover it yet; --fallback-runs) | - | - | - | - | - '
-                         '| - |')
-            continue
         deg = ', '.join(f'{c} {v:.2f}' for c, v in sorted(row['degradation'].items()))
-        lines.append(f'| {row["fault"]} | {row["severity"]:g} | {row["runs"]} | {deg or "-"} '
+        lost = f' (+{row["lost_tracking"]} lost tracking)' if row['lost_tracking'] else ''
+        lines.append(f'| {row["fault"]} | {row.get("magnitude", math.nan):.3g} '
+                     f'({row["severity"]:.3g}) | {row["runs"]}{lost} | {deg or "-"} '
                      f'| {"yes" if row["matters"] else "no"} | {100 * s["detected"]:.0f} % | '
                      f'{100 * s["isolated"]:.0f} % | '
                      + (', '.join(f'{k} {v}' for k, v in s['named'].items()) or '-')
-                     + f' | {_f(s["delay_median"])} | '
-                     f'{_f(s["delay_p95"])} |')
+                     + f' | {_f(s["delay_median"])} | {_f(s["delay_p95"])} |')
     lines += ['', 'Threshold quantile (margin as above) vs false alarms vs detection (the '
-              'same runs; detection = correctly isolated, over the fault points that matter):',
-              '', '| thresholds | false alarms | detected + isolated (faults that matter) |',
-              '|---|---|---|']
+              'same runs, alarm_step over the recorded residuals; detection = correctly '
+              'isolated, pooled over the runs at points that matter, per fault type):', '',
+              '| thresholds | false alarms | '
+              + ' | '.join(res.get('summary', {})) + ' |',
+              '|---|---|' + '---|' * len(res.get('summary', {}))]
     for lab in res['false_alarms']:
         f = res['false_alarms'][lab]
-        mat = [r['by_set'][lab]['isolated'] for r in res['faults'] if r['matters']]
+        cells = [f'{100 * sm["by_set"][lab]["isolated"]:.0f} %'
+                 for sm in res.get('summary', {}).values()]
         lines.append(f'| {lab} | {f["alarms"]}/{f["runs"]} ({100 * f["rate"]:.1f} %) | '
-                     + (f'{100 * np.mean(mat):.0f} % (min {100 * min(mat):.0f} %)'
-                        if mat else '-') + ' |')
+                     + ' | '.join(cells) + ' |')
     return '\n'.join(lines) + '\n'
 
 
