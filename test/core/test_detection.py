@@ -6,11 +6,11 @@ import pytest
 from eha_bringup.commands.detect import _source_config, read_levels
 from eha_bringup.engine import prepare, run_in_process
 from eha_bringup.scenarios import get_scenario
-from eha_common import registry
 from eha_common.registry import controller_names, fault_names
 from eha_observers.monitor import run_monitor
 
 from eha_bringup import detection, gainsets, jit_engine, system
+from eha_common import registry
 
 MONITOR_OUT = ('alarm', 'alarm_code', 'cf_hat', 'rho_hat', 'bias_hat', 'kin_residual')
 READ = ('z', 'v', 'F', 'sigma1_hat', 'sigma2_hat', 'u')

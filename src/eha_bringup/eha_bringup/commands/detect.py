@@ -159,7 +159,7 @@ def validate(profile, record, runs, fault_runs, fallback_runs, fault_duration, g
     results = D.run_jobs(jobs, workers)
     free = results[:runs]
     by_point = {}
-    for key, r in zip(points, results[runs:runs + len(points)]):
+    for key, r in zip(points, results[runs:runs + len(points)], strict=True):
         by_point.setdefault(key, []).append(r)
     twins = {(r['job'][0], r['job'][1], r['job'][5]): r
              for r in results[runs + len(points):]}
