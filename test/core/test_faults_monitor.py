@@ -40,10 +40,12 @@ KNOWN = {
     'position stuck': ({'faults.position_sensor.t0': ONSET,
                         'faults.position_sensor.mode': 'stuck'}, 'position_sensor', 0.05),
     'pressure bias 1 bar': ({'faults.pressure_sensor.t0': ONSET}, 'pressure_sensor', 0.1),
+    # the flow checks name the type monitor.isolate_window (2 s) after the first trips
     'valve bias 0.2 V': ({'faults.valve_bias.t0': ONSET, 'faults.valve_bias.bias': 0.2},
-                         None, 1.0),
-    # the flow checks name the type monitor.isolate_window after the first trips
-    'leakage Cf0 3.5e-8': ({'fault.t0': ONSET, 'fault.cf0': 3.5e-8}, 'leakage', 2.0),
+                         'valve_bias', 3.0),
+    'valve LOE rho 0.7': ({'faults.valve_loe.t0': ONSET, 'faults.valve_loe.rho': 0.7},
+                          'valve_loe', 3.0),
+    'leakage Cf0 3.5e-8': ({'fault.t0': ONSET, 'fault.cf0': 3.5e-8}, 'leakage', 3.0),
 }
 
 

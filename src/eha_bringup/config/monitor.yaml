@@ -21,65 +21,65 @@ ideal:
   runs: 12
   lost_tracking: []
   floors:
-    monitor.bias_threshold: 0.1
+    monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
   thresholds:
-    monitor.cf_threshold: 1.1e-10
-    monitor.rho_threshold: 0.262
-    monitor.bias_threshold: 0.1
+    monitor.cf_threshold: 3.12e-11
+    monitor.rho_threshold: 0.00127
+    monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
-    monitor.sigma1_threshold: 18.9
+    monitor.sigma1_threshold: 17.0
   trip_level_max:
-    leakage: 8.849910470783969e-11
-    valve_loe: 0.21047598931769917
-    valve_bias: 0.006620935921803087
+    leakage: 2.4970698860661027e-11
+    valve_loe: 0.001040561562179576
+    valve_bias: 3.482628276780002e-05
     position_sensor: 8.189802360136982e-06
     position_step: 0.00042587480269785493
-    pressure_sensor: 15.119529388445361
+    pressure_sensor: 13.592247407352922
   roc:
     q=0.9:
-      monitor.cf_threshold: 9.99e-11
-      monitor.rho_threshold: 0.227
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 3.04e-11
+      monitor.rho_threshold: 0.000726
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 18.7
+      monitor.sigma1_threshold: 16.7
     q=0.95:
-      monitor.cf_threshold: 1.05e-10
-      monitor.rho_threshold: 0.257
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 3.11e-11
+      monitor.rho_threshold: 0.000987
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 18.8
+      monitor.sigma1_threshold: 16.9
     q=0.99:
-      monitor.cf_threshold: 1.1e-10
-      monitor.rho_threshold: 0.262
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 3.12e-11
+      monitor.rho_threshold: 0.00124
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 18.9
+      monitor.sigma1_threshold: 17.0
     q=0.995:
-      monitor.cf_threshold: 1.1e-10
-      monitor.rho_threshold: 0.262
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 3.12e-11
+      monitor.rho_threshold: 0.00127
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 18.9
+      monitor.sigma1_threshold: 17.0
     q=1:
-      monitor.cf_threshold: 1.11e-10
-      monitor.rho_threshold: 0.263
-      monitor.bias_threshold: 0.1
+      monitor.cf_threshold: 3.12e-11
+      monitor.rho_threshold: 0.0013
+      monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 18.9
+      monitor.sigma1_threshold: 17.0
 realistic:
   quantile: 0.995
   margin: 1.25
   calibration_seeds:
   - 0
-  - 11
+  - 23
   controllers:
   - dbc
   - bsmcdo
@@ -91,62 +91,62 @@ realistic:
   gains:
   - tuned
   duration: 30.0
-  runs: 72
+  runs: 144
   lost_tracking: []
   floors:
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
   thresholds:
-    monitor.cf_threshold: 1.18e-09
-    monitor.rho_threshold: 0.0151
+    monitor.cf_threshold: 1.92e-09
+    monitor.rho_threshold: 0.0228
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
-    monitor.sigma1_threshold: 16.2
+    monitor.sigma1_threshold: 17.1
   trip_level_max:
-    leakage: 9.541127609268753e-10
-    valve_loe: 0.012232627857751588
-    valve_bias: 0.0023310045382985674
+    leakage: 1.5651022072841436e-09
+    valve_loe: 0.01833189753614628
+    valve_bias: 0.0023222170458672975
     position_sensor: 0.0
     position_step: 0.0
-    pressure_sensor: 12.99782252551029
+    pressure_sensor: 14.254778490084446
   roc:
     q=0.9:
-      monitor.cf_threshold: 6.13e-10
-      monitor.rho_threshold: 0.00835
+      monitor.cf_threshold: 6.39e-10
+      monitor.rho_threshold: 0.0085
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 15.7
     q=0.95:
-      monitor.cf_threshold: 9.22e-10
-      monitor.rho_threshold: 0.0112
+      monitor.cf_threshold: 1.12e-09
+      monitor.rho_threshold: 0.0147
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 16.0
     q=0.99:
-      monitor.cf_threshold: 1.17e-09
-      monitor.rho_threshold: 0.0148
+      monitor.cf_threshold: 1.71e-09
+      monitor.rho_threshold: 0.0203
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 16.2
+      monitor.sigma1_threshold: 16.7
     q=0.995:
-      monitor.cf_threshold: 1.18e-09
-      monitor.rho_threshold: 0.0151
+      monitor.cf_threshold: 1.92e-09
+      monitor.rho_threshold: 0.0228
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 16.2
+      monitor.sigma1_threshold: 17.1
     q=1:
-      monitor.cf_threshold: 1.19e-09
-      monitor.rho_threshold: 0.0153
+      monitor.cf_threshold: 1.96e-09
+      monitor.rho_threshold: 0.0229
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 16.2
+      monitor.sigma1_threshold: 17.8
 bench:
   quantile: 0.995
   margin: 1.25

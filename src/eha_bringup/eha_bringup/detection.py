@@ -4,8 +4,8 @@ held-out runs (``eha detect``; docs/faults.md section 3).
 **Trip level.** A check (eha_observers.monitor.CHECKS) trips when its residual stays beyond
 its threshold for ``persist`` consecutive steps after ``monitor.t_start``. So a run raises
 that check's alarm exactly when the threshold is below the run's *trip level*
-``L = max_k min_{j = k-persist+1 .. k} res_j`` (over steps from t_start on; the position
-check's step test: ``max |r_k|``). One fault-free run gives one trip level per statistic
+``L = max_k min_{j = k-persist+1 .. k} res_j`` (over steps from t_start on, the flow and
+force checks from learn_time on; the position check's step test: ``max |r_k|``). One fault-free run gives one trip level per statistic
 (``STATS``), whatever the threshold.
 
 **Calibration.** Per profile, fault-free runs (case1, every built-in controller x
@@ -86,13 +86,14 @@ def trip_levels(t, res, kin_raw, values):
     """{stat: trip level} of one run (see the module docstring) from the monitor's recorded
     residuals (monitor.run_monitor: ``residuals``, ``kin_raw``) and its parameter values."""
     on = t >= values['monitor.t_start']
+    learnt = on & (t >= values['monitor.learn_time'])
     out = {}
     for name, _row, col in STATS:
         if col == 'spike':
             x = np.abs(kin_raw[on])
             out[name] = float(x.max()) if x.size else -math.inf
             continue
-        x = res[on, col]
+        x = res[on if col == 3 else learnt, col]
         p = int(values['monitor.kin_persist' if col == 3 else 'monitor.persist'])
         if x.size < p:
             out[name] = -math.inf

@@ -31,12 +31,14 @@ Step k reads the state y_k and, of step k-1, sigma1_hat, sigma2_hat and u. Resid
   low-pass (time constant ``monitor.kin_tau``), and r itself for a step (``monitor.kin_spike``);
 - **force balance** (the mismatched DO, pressure sensor): sigma1_hat minus its healthy
   baseline, an EW least-squares fit (``monitor.baseline_window``, frozen as above) on
-  (1, z, tanh(v / FRICTION_V)): a load, a spring and seal friction that the nominal model
-  lacks are learnt, a biased F = A P_L (absorbed by the DO into sigma1_hat) is a step.
+  (1, z - z_mean, tanh(v / FRICTION_V)) (z_mean: an EW mean over the same window): a load,
+  a spring and seal friction that the nominal model lacks are learnt, a biased F = A P_L
+  (absorbed by the DO into sigma1_hat) is a step.
 
 Alarm: a residual beyond its threshold for ``monitor.persist`` consecutive steps (the
 kinematic one: ``monitor.kin_persist`` steps, or one step of r beyond ``monitor.kin_spike``:
-a bias step shows in one sample only), after ``monitor.t_start``; latched until the
+a bias step shows in one sample only), after ``monitor.t_start`` (the flow and force checks
+after ``monitor.learn_time``: their baselines learn first); latched until the
 monitor's ``monitor.reset`` parameter is toggled. A sensor check names its type when it
 trips; a flow check starts ``monitor.isolate_window``, after which the flow hypothesis with
 the largest explained sum of squares (of those whose estimate has the fault's sign) is
@@ -68,6 +70,9 @@ MONITOR_ROWS = (
               min=1e-3, max=1e3),
     ParamSpec('monitor.t_start', 1.0, 'No alarm before this sim time [s] (start transient).',
               min=0.0, max=1e6),
+    ParamSpec('monitor.learn_time', 3.0, 'The flow and force-balance checks start at this '
+              'sim time [s] (their healthy baselines learn first; the kinematic check starts '
+              'at monitor.t_start).', min=0.0, max=1e6),
     ParamSpec('monitor.persist', 50, 'Steps a flow or force residual must stay beyond its '
               'threshold.',
               min=1, max=100000),
@@ -89,14 +94,14 @@ MONITOR_ROWS = (
               min=1, max=100000),
     ParamSpec('monitor.sigma1_threshold', 30.0, 'Pressure sensor alarm: |sigma1_hat - its '
               'healthy baseline| above this [N].', min=0.0, max=1e9),
-    ParamSpec('monitor.isolate_window', 1.0, 'Time [s] from the first flow check that trips '
+    ParamSpec('monitor.isolate_window', 2.0, 'Time [s] from the first flow check that trips '
               '(leakage, valve LOE, valve bias) to the alarm, which names the flow hypothesis '
               'with the largest explained sum of squares then.', min=0.0, max=100.0),
     ParamSpec('monitor.reset', False, 'Toggle to clear a latched alarm.'),
     ParamSpec('monitor.baseline_window', 20.0, 'Time constant [s] of the healthy baselines '
               '(flow, force balance) the residuals are taken against; they stop learning '
               'while a flow check is pending or an alarm is latched.', min=1e-2, max=1e4),
-    ParamSpec('monitor.flow_tau', 0.01, 'Time constant [s] of the low-pass on P_L and v in '
+    ParamSpec('monitor.flow_tau', 0.02, 'Time constant [s] of the low-pass on P_L and v in '
               'the flow regressors (the matched DO\'s estimate lags; 0: none).',
               min=0.0, max=10.0),
     ParamSpec('monitor.v_cutoff', 0.0, 'Cut-off [Hz] of the low-pass the measured velocity '
@@ -116,15 +121,16 @@ assert all(FAULT_TYPES[n].code == 1 << i for i, n in enumerate(CHECKS))
 THRESHOLD_ROWS = ('monitor.t_start', 'monitor.persist', 'monitor.cf_threshold',
                   'monitor.rho_threshold', 'monitor.bias_threshold', 'monitor.kin_threshold',
                   'monitor.kin_spike', 'monitor.kin_persist', 'monitor.sigma1_threshold',
-                  'monitor.isolate_window')
+                  'monitor.isolate_window', 'monitor.learn_time')
 #: the residual state (residual_step): index of each value. CF, RHO, BIAS: the hypotheses'
 #: estimates; KIN, KINF: raw and low-passed kinematic residual; Z, V, F, U: y_k-1, u_k-2;
 #: HAS: a previous sample; PF, VF: low-passed F and v; VHAT: the velocity model; S1R: the
 #: force-balance residual; SEE, SFF0-2, SFE0-2: the hypotheses' running sums; ESS0-2: their
-#: explained sums of squares
+#: explained sums of squares; ZM: the force baseline's mean position
 (ST_CF, ST_RHO, ST_BIAS, ST_KIN, ST_KINF, ST_Z, ST_V, ST_F, ST_U, ST_HAS, ST_PF, ST_VF,
- ST_VHAT, ST_S1R, ST_SEE, ST_SFF, _s1, _s2, ST_SFE, _s4, _s5, ST_ESS, _s7, _s8) = range(24)
-ST_SIZE = 24
+ ST_VHAT, ST_S1R, ST_SEE, ST_SFF, _s1, _s2, ST_SFE, _s4, _s5, ST_ESS, _s7, _s8,
+ ST_ZM) = range(25)
+ST_SIZE = 25
 #: check_values: the five checks (CHECKS order), then the three flow hypotheses' explained
 #: sums of squares (alarm_step's isolation)
 RES_SIZE = 8
@@ -134,6 +140,12 @@ AL_CODE, AL_FIRST, AL_T, AL_PEND, AL_PEND_T = range(5)
 AL_SIZE = 5
 #: [m/s] velocity scale of the force baseline's friction regressor tanh(v / FRICTION_V)
 FRICTION_V = 1e-3
+#: ridge of the baselines' scaled normal equations: the flow regressors are well excited
+#: (light); the force regressors (1, z - z_mean, tanh v) are nearly collinear while the
+#: piston holds or moves at one speed, where a light ridge lets the fit extrapolate (with 1,
+#: z and 1e-6: a 55 N residual without a fault, BSMCDO on the ideal scurve)
+REG_FLOW = 1e-6
+REG_FORCE = 1e-3
 
 
 @jitable
@@ -159,19 +171,19 @@ def _det3(a00, a01, a02, a10, a11, a12, a20, a21, a22):
             + a02 * (a10 * a21 - a11 * a20))
 
 
-def _solve(R, r):
+def _solve(R, r, reg):
     """theta of the normal equations R theta = r (symmetric 3 x 3, upper triangle used):
-    scaled (the regressors differ by orders of magnitude), lightly regularised, Cramer's
-    rule; zeros before any data."""
+    scaled to a unit diagonal (the regressors differ by orders of magnitude), ridge ``reg``
+    on the scaled matrix, Cramer's rule; zeros before any data."""
     d0 = math.sqrt(R[0, 0]) or 1.0
     d1 = math.sqrt(R[1, 1]) or 1.0
     d2 = math.sqrt(R[2, 2]) or 1.0
-    a00 = R[0, 0] / (d0 * d0) + 1e-6
+    a00 = R[0, 0] / (d0 * d0) + reg
     a01 = R[0, 1] / (d0 * d1)
     a02 = R[0, 2] / (d0 * d2)
-    a11 = R[1, 1] / (d1 * d1) + 1e-6
+    a11 = R[1, 1] / (d1 * d1) + reg
     a12 = R[1, 2] / (d1 * d2)
-    a22 = R[2, 2] / (d2 * d2) + 1e-6
+    a22 = R[2, 2] / (d2 * d2) + reg
     b0, b1, b2 = r[0] / d0, r[1] / d1, r[2] / d2
     det = _det3(a00, a01, a02, a01, a11, a12, a02, a12, a22)
     t0 = _det3(b0, a01, a02, b1, a11, a12, b2, a12, a22) / det / d0
@@ -180,10 +192,11 @@ def _solve(R, r):
     return t0, t1, t2
 
 
-def _baseline(R, r, f0, f1, f2, y, lam, learn):
-    """The baseline's prediction of y from (f0, f1, f2) by the fit so far, then (``learn``)
-    one EW least-squares update of R (upper triangle), r in place. Returns y - prediction."""
-    t0, t1, t2 = _solve(R, r)
+def _baseline(R, r, f0, f1, f2, y, lam, learn, reg):
+    """The baseline's prediction of y from (f0, f1, f2) by the fit so far (ridge ``reg``,
+    _solve), then (``learn``) one EW least-squares update of R (upper triangle), r in place.
+    Returns y - prediction."""
+    t0, t1, t2 = _solve(R, r, reg)
     e = y - (t0 * f0 + t1 * f1 + t2 * f2)
     if learn:
         f = (f0, f1, f2)
@@ -217,7 +230,7 @@ def residual_step(st, R, r, z, v, F, sigma1_hat, sigma2_hat, u_prev, freeze, K, 
         f0 = -math.sqrt(abs(p_l)) * sign(p_l)
         f1 = -A * st[ST_VF]
         f2 = ks * math.sqrt(max(Ps - sign(u2) * p_l, 0.0))
-        e = _baseline(R[0], r[0], f0, f1, f2, sigma2_hat / K, lam_b, learn)
+        e = _baseline(R[0], r[0], f0, f1, f2, sigma2_hat / K, lam_b, learn, REG_FLOW)
         st[ST_SEE] = lam * st[ST_SEE] + e * e
         fs = (f0, f1, f2)
         for i in range(3):
@@ -232,8 +245,11 @@ def residual_step(st, R, r, z, v, F, sigma1_hat, sigma2_hat, u_prev, freeze, K, 
         st[ST_CF] = th0
         st[ST_RHO] = 1.0 / (1.0 + th1) if th1 > -0.5 else 2.0
         st[ST_BIAS] = th2
-        st[ST_S1R] = _baseline(R[1], r[1], 1.0, st[ST_Z], math.tanh(st[ST_V] / FRICTION_V),
-                               sigma1_hat, lam_b, learn)
+        if learn:
+            st[ST_ZM] = lam_b * st[ST_ZM] + (1.0 - lam_b) * st[ST_Z]
+        st[ST_S1R] = _baseline(R[1], r[1], 1.0, st[ST_Z] - st[ST_ZM],
+                               math.tanh(st[ST_V] / FRICTION_V), sigma1_hat, lam_b, learn,
+                               REG_FORCE)
         if v_a > 0.0:
             st[ST_VHAT] = v_a * st[ST_VHAT] + (1.0 - v_a) * ((z - st[ST_Z]) / ts)
             kin = v - st[ST_VHAT]
@@ -245,6 +261,7 @@ def residual_step(st, R, r, z, v, F, sigma1_hat, sigma2_hat, u_prev, freeze, K, 
         st[ST_PF] = F
         st[ST_VF] = v
         st[ST_VHAT] = v
+        st[ST_ZM] = z
     st[ST_Z] = z
     st[ST_V] = v
     st[ST_F] = F
@@ -289,6 +306,8 @@ def alarm_step(cnt, al, t, res, kin_raw, thr):
         return
     for i in range(5):
         thr_i = thr[2 + i] if i < 4 else thr[8]
+        if i != 3 and t < thr[10]:
+            continue
         if res[i] > thr_i:
             cnt[i] += 1
         else:
