@@ -16,7 +16,7 @@ MONITOR_OUT = ('alarm', 'alarm_code', 'cf_hat', 'rho_hat', 'bias_hat', 'kin_resi
 READ = ('z', 'v', 'F', 'sigma1_hat', 'sigma2_hat', 'u')
 #: thresholds every run crosses: the flow checks' pending decision and a sensor check
 TIGHT = {'fault_monitor': {'monitor.cf_threshold': 0.0, 'monitor.sigma1_threshold': 1e-3,
-                           'monitor.isolate_window': 0.2}}
+                           'monitor.isolate_window': 0.2, 'monitor.learn_time': 1.2}}
 
 
 def _tuned(controller):

@@ -24,56 +24,58 @@ ideal:
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
+    monitor.cf_threshold: 1.0e-10
+    monitor.rho_threshold: 0.005
   thresholds:
-    monitor.cf_threshold: 3.12e-11
-    monitor.rho_threshold: 0.00127
+    monitor.cf_threshold: 1.0e-10
+    monitor.rho_threshold: 0.005
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
-    monitor.sigma1_threshold: 17.0
+    monitor.sigma1_threshold: 16.9
   trip_level_max:
     leakage: 2.4970698860661027e-11
-    valve_loe: 0.001040561562179576
+    valve_loe: 0.00038462789903903616
     valve_bias: 3.482628276780002e-05
     position_sensor: 8.189802360136982e-06
     position_step: 0.00042587480269785493
-    pressure_sensor: 13.592247407352922
+    pressure_sensor: 13.537198328500667
   roc:
     q=0.9:
-      monitor.cf_threshold: 3.04e-11
-      monitor.rho_threshold: 0.000726
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 16.7
+      monitor.sigma1_threshold: 16.3
     q=0.95:
-      monitor.cf_threshold: 3.11e-11
-      monitor.rho_threshold: 0.000987
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
+      monitor.bias_threshold: 0.005
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 16.6
+    q=0.99:
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 16.9
-    q=0.99:
-      monitor.cf_threshold: 3.12e-11
-      monitor.rho_threshold: 0.00124
-      monitor.bias_threshold: 0.005
-      monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 17.0
     q=0.995:
-      monitor.cf_threshold: 3.12e-11
-      monitor.rho_threshold: 0.00127
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 17.0
+      monitor.sigma1_threshold: 16.9
     q=1:
-      monitor.cf_threshold: 3.12e-11
-      monitor.rho_threshold: 0.0013
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 17.0
+      monitor.sigma1_threshold: 16.9
 realistic:
   quantile: 0.995
   margin: 1.25
@@ -97,56 +99,58 @@ realistic:
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
+    monitor.cf_threshold: 1.0e-10
+    monitor.rho_threshold: 0.005
   thresholds:
-    monitor.cf_threshold: 1.92e-09
-    monitor.rho_threshold: 0.0228
+    monitor.cf_threshold: 1.84e-09
+    monitor.rho_threshold: 0.0196
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
-    monitor.sigma1_threshold: 17.1
+    monitor.sigma1_threshold: 15.1
   trip_level_max:
-    leakage: 1.5651022072841436e-09
-    valve_loe: 0.01833189753614628
-    valve_bias: 0.0023222170458672975
+    leakage: 1.4912781949448043e-09
+    valve_loe: 0.01608837511691963
+    valve_bias: 0.0019419695343608307
     position_sensor: 0.0
     position_step: 0.0
-    pressure_sensor: 14.254778490084446
+    pressure_sensor: 12.450620244283586
   roc:
     q=0.9:
-      monitor.cf_threshold: 6.39e-10
-      monitor.rho_threshold: 0.0085
+      monitor.cf_threshold: 5.73e-10
+      monitor.rho_threshold: 0.00782
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 15.7
+      monitor.sigma1_threshold: 14.0
     q=0.95:
       monitor.cf_threshold: 1.12e-09
-      monitor.rho_threshold: 0.0147
+      monitor.rho_threshold: 0.0131
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 16.0
+      monitor.sigma1_threshold: 14.3
     q=0.99:
-      monitor.cf_threshold: 1.71e-09
-      monitor.rho_threshold: 0.0203
+      monitor.cf_threshold: 1.67e-09
+      monitor.rho_threshold: 0.0184
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 16.7
+      monitor.sigma1_threshold: 14.8
     q=0.995:
-      monitor.cf_threshold: 1.92e-09
-      monitor.rho_threshold: 0.0228
+      monitor.cf_threshold: 1.84e-09
+      monitor.rho_threshold: 0.0196
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 17.1
+      monitor.sigma1_threshold: 15.1
     q=1:
-      monitor.cf_threshold: 1.96e-09
-      monitor.rho_threshold: 0.0229
+      monitor.cf_threshold: 1.86e-09
+      monitor.rho_threshold: 0.0201
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
-      monitor.sigma1_threshold: 17.8
+      monitor.sigma1_threshold: 15.6
 bench:
   quantile: 0.995
   margin: 1.25

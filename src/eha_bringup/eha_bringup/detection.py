@@ -5,8 +5,8 @@ held-out runs (``eha detect``; docs/faults.md section 3).
 its threshold for ``persist`` consecutive steps after ``monitor.t_start``. So a run raises
 that check's alarm exactly when the threshold is below the run's *trip level*
 ``L = max_k min_{j = k-persist+1 .. k} res_j`` (over steps from t_start on, the flow and
-force checks from learn_time on; the position check's step test: ``max |r_k|``). One fault-free run gives one trip level per statistic
-(``STATS``), whatever the threshold.
+force checks from learn_time on; the position check's step test: ``max |r_k|``). One
+fault-free run gives one trip level per statistic (``STATS``), whatever the threshold.
 
 **Calibration.** Per profile, fault-free runs (case1, every built-in controller x
 ``CAL_TRAJECTORIES``, seeds ``calibration_seeds``; the realistic profile draws its model
@@ -68,6 +68,12 @@ BIAS_FLOOR = 0.0005
 #: or two samples (up to ~1e-3 m/s for a step valve LOE of rho = 0.5); a position fault
 #: below these (a bias step < 10 um, a drift < 0.5 mm/s) is below what matters here
 KIN_FLOORS = {'monitor.kin_threshold': 5e-4, 'monitor.kin_spike': 1e-2}
+#: floors of the flow thresholds: 10x or more below the smallest leak (Cf0 ~3e-9) and
+#: valve LOE (1 - rho ~0.05) that degrade a controller's tracking by 1.2x on the realistic
+#: tolerance curves (docs/tolerance-realistic), so that a deterministic profile's
+#: noise-free calibration (ideal: the few distinct runs of vfs and ramp) does not set a
+#: threshold that a held-out trajectory's healthy transient crosses
+FLOW_FLOORS = {'monitor.cf_threshold': 1e-10, 'monitor.rho_threshold': 0.005}
 #: calibration seeds 0 .. n-1, held-out seeds HELD_OUT_BASE + i (disjoint)
 CAL_RUNS = {'ideal': 1, 'realistic': 12, 'bench': 12}
 HELD_OUT_BASE = 100000
@@ -232,8 +238,8 @@ def levels_from_table(table):
 
 
 def floors():
-    """{threshold row: floor} (BIAS_FLOOR, KIN_FLOORS)."""
-    return {'monitor.bias_threshold': bias_floor(), **KIN_FLOORS}
+    """{threshold row: floor} (BIAS_FLOOR, KIN_FLOORS, FLOW_FLOORS)."""
+    return {'monitor.bias_threshold': bias_floor(), **KIN_FLOORS, **FLOW_FLOORS}
 
 
 def apply_floors(thr):
