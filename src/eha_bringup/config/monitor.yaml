@@ -171,56 +171,58 @@ bench:
   runs: 72
   lost_tracking: []
   floors:
-    monitor.bias_threshold: 0.1
+    monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
+    monitor.cf_threshold: 1.0e-10
+    monitor.rho_threshold: 0.005
   thresholds:
-    monitor.cf_threshold: 2.77e-08
-    monitor.rho_threshold: 1.0
-    monitor.bias_threshold: 0.434
-    monitor.kin_threshold: 0.00202
-    monitor.kin_spike: 0.0566
-    monitor.sigma1_threshold: 2850.0
+    monitor.cf_threshold: 2.02e-09
+    monitor.rho_threshold: 0.198
+    monitor.bias_threshold: 0.028
+    monitor.kin_threshold: 0.0005
+    monitor.kin_spike: 0.01
+    monitor.sigma1_threshold: 185.0
   trip_level_max:
-    leakage: 2.23025696802552e-08
-    valve_loe: 0.8439128909390827
-    valve_bias: 0.37659395010457614
-    position_sensor: 0.001650441520548988
-    position_step: 0.04554910020333432
-    pressure_sensor: 2283.7239843349703
+    leakage: 1.6495428448404106e-09
+    valve_loe: 0.1759079765039624
+    valve_bias: 0.02499081629963358
+    position_sensor: 0.0
+    position_step: 0.0
+    pressure_sensor: 148.93497316323487
   roc:
     q=0.9:
-      monitor.cf_threshold: 1.63e-08
-      monitor.rho_threshold: 0.854
-      monitor.bias_threshold: 0.257
-      monitor.kin_threshold: 0.00152
-      monitor.kin_spike: 0.0423
-      monitor.sigma1_threshold: 2640.0
+      monitor.cf_threshold: 1.15e-09
+      monitor.rho_threshold: 0.0896
+      monitor.bias_threshold: 0.0145
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 151.0
     q=0.95:
-      monitor.cf_threshold: 2.06e-08
-      monitor.rho_threshold: 0.904
-      monitor.bias_threshold: 0.295
-      monitor.kin_threshold: 0.00161
-      monitor.kin_spike: 0.0479
-      monitor.sigma1_threshold: 2730.0
+      monitor.cf_threshold: 1.45e-09
+      monitor.rho_threshold: 0.125
+      monitor.bias_threshold: 0.0213
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 164.0
     q=0.99:
-      monitor.cf_threshold: 2.74e-08
-      monitor.rho_threshold: 0.996
-      monitor.bias_threshold: 0.397
-      monitor.kin_threshold: 0.00197
-      monitor.kin_spike: 0.0562
-      monitor.sigma1_threshold: 2840.0
+      monitor.cf_threshold: 1.98e-09
+      monitor.rho_threshold: 0.176
+      monitor.bias_threshold: 0.0248
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 184.0
     q=0.995:
-      monitor.cf_threshold: 2.77e-08
-      monitor.rho_threshold: 1.0
-      monitor.bias_threshold: 0.434
-      monitor.kin_threshold: 0.00202
-      monitor.kin_spike: 0.0566
-      monitor.sigma1_threshold: 2850.0
+      monitor.cf_threshold: 2.02e-09
+      monitor.rho_threshold: 0.198
+      monitor.bias_threshold: 0.028
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 185.0
     q=1:
-      monitor.cf_threshold: 2.79e-08
-      monitor.rho_threshold: 1.0
-      monitor.bias_threshold: 0.471
-      monitor.kin_threshold: 0.00206
-      monitor.kin_spike: 0.0569
-      monitor.sigma1_threshold: 2850.0
+      monitor.cf_threshold: 2.06e-09
+      monitor.rho_threshold: 0.22
+      monitor.bias_threshold: 0.0312
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 186.0
