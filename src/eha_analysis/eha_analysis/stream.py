@@ -46,44 +46,125 @@ class NotStreamable(Exception):
 
 
 def _layout(topic):
-    """(size, checks [(offset, bytes)], counts [(offset, n)], value offsets [(offset, n)]) of
-    the nodes' fixed layout of ``topic`` (eha_common.cdr.Encoder), or None."""
+    """(size, pad, (word columns, masks, expected words), value offsets [(offset, n)]) of
+    the nodes' fixed layout of ``topic`` (eha_common.cdr.Encoder), or None. A message is
+    read as the 8-byte words of its ``pad`` preceding bytes (pad + size a multiple of 8)
+    and its own; the checks cover the encapsulation, the frame_id's length, the names and
+    the counts: every byte but the stamp, the tag, the padding and the values."""
     enc = node_io._CODECS.get(topic)
     if enc is None:
         return None
     checks = [(0, b'\x00\x01'), (12, enc._head), (enc._rest_at, enc._rest)]
-    counts, values = [], []
+    values = []
     off = enc._end
+    sizes = iter(enc._sizes)
     for num, code in re.findall(r'(\d*)([xId])', enc._tail.format.lstrip('<')):
         n = int(num) if num else 1
         if code == 'x':
             off += n
         elif code == 'I':
-            counts.append(off)
+            checks.append((off, struct.pack('<I', next(sizes))))
             off += 4
         else:
             values.append((off, n))
             off += 8 * n
-    sizes = list(enc._sizes)
-    return enc.size, checks, list(zip(counts, sizes, strict=True)), values
+    size = enc.size
+    pad = -size % 8
+    mask, expect = bytearray(pad + size), bytearray(pad + size)
+    for o, b in checks:
+        mask[pad + o:pad + o + len(b)] = b'\xff' * len(b)
+        expect[pad + o:pad + o + len(b)] = b
+    m = np.frombuffer(bytes(mask), '<u8')
+    cols = np.nonzero(m)[0]
+    return size, pad, (cols, m[cols].copy(), np.frombuffer(bytes(expect), '<u8')[cols].copy()), \
+        [(pad + off, n) for off, n in values]
+
+
+class _Bytes:
+    """A bytes buffer whose runs of ``size`` bytes at many offsets are gathered by numpy in
+    one call (a sliding-window view indexed by the offsets: one index per run, not per
+    byte, nor a Python slice per run)."""
+
+    def __init__(self, buf):
+        self.data = buf
+        self._u8 = np.frombuffer(buf, np.uint8)
+        self._win = {}
+
+    def rows(self, pos, size):
+        """(n, size) uint8: buf[p:p + size] for each p of ``pos``; IndexError past the end."""
+        win = self._win.get(size)
+        if win is None:
+            u8 = self._u8
+            win = self._win[size] = np.lib.stride_tricks.as_strided(
+                u8, shape=(max(u8.size - size + 1, 0), size), strides=(1, 1), writeable=False)
+        return win[pos]
+
+    def u64(self, pos):
+        """The little-endian uint64 at each offset of ``pos``."""
+        return self.rows(pos, 8).view('<u8')[:, 0]
 
 
 def _decode_fixed(buf, starts, layout):
-    """Vectorized decode of the messages at ``starts`` (payload offsets into the bytes
-    ``buf``) that have ``layout``: (ok mask, t [s], values [n, fields])."""
-    size, checks, counts, values = layout
-    rows = np.frombuffer(b''.join([buf[s:s + size] for s in starts.tolist()]),
-                         np.uint8).reshape(-1, size)         # (n, size), one copy
-    ok = np.ones(len(starts), bool)
-    for off, expect in checks:
-        ok &= (rows[:, off:off + len(expect)] == np.frombuffer(expect, np.uint8)).all(axis=1)
-    for off, n in counts:
-        ok &= rows[:, off:off + 4].copy().view('<u4')[:, 0] == n
-    sec = rows[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64)
-    nsec = rows[:, 8:12].copy().view('<u4')[:, 0].astype(np.int64)
+    """Vectorized decode of the messages at ``starts`` (payload offsets into the
+    :class:`_Bytes` ``buf``) that have ``layout``: (ok mask, t [s], values [n, fields]), as
+    eha_common.cdr.Encoder.decode reads them one by one."""
+    size, pad, (cols, mask, expect), values = layout
+    rows = buf.rows(starts - pad, pad + size)               # (n, pad + size), one copy
+    ok = (((rows.view('<u8')[:, cols] ^ expect) & mask) == 0).all(axis=1)
+    sec = rows[:, pad + 4:pad + 8].copy().view('<i4')[:, 0].astype(np.int64)
+    nsec = rows[:, pad + 8:pad + 12].copy().view('<u4')[:, 0].astype(np.int64)
     t = (sec * 1_000_000_000 + nsec).astype(np.float64) / 1e9
     cols = [rows[:, off:off + 8 * n].copy().view('<f8') for off, n in values]
     return ok, t, np.concatenate(cols, axis=1) if len(cols) > 1 else cols[0]
+
+
+_U32 = struct.Struct('<I')
+
+
+def _cdr_string(raw, pos):
+    """(text, end) of the CDR string at ``pos`` (aligned to 4 from the body's start)."""
+    pos += -(pos - 4) % 4
+    (n,) = _U32.unpack_from(raw, pos)
+    pos += 4
+    if n == 0 or pos + n > len(raw) or raw[pos + n - 1] != 0:
+        raise ValueError('not a CDR string')
+    return raw[pos:pos + n - 1].decode(), pos + n
+
+
+def diagnostic_statuses(raw):
+    """[(name, [(key, value)])] of a diagnostic_msgs/DiagnosticArray in little-endian CDR
+    (header, then per status: level, name, message, hardware_id, values), or None wherever
+    this short reader is not sure (another encapsulation, more than 3 trailing bytes,
+    anything malformed): the caller then decodes with rosbags, whose values these are
+    (tested). The diagnostics are most of the messages a recording has besides the
+    samples; rosbags' typestore alone takes 0.5 s to build."""
+    try:
+        if raw[:2] != b'\x00\x01':
+            return None
+        _frame, pos = _cdr_string(raw, 12)
+        pos += -(pos - 4) % 4
+        (count,) = _U32.unpack_from(raw, pos)
+        pos += 4
+        out = []
+        for _ in range(count):
+            if pos >= len(raw):
+                return None
+            pos += 1                                    # level (octet)
+            name, pos = _cdr_string(raw, pos)
+            _msg, pos = _cdr_string(raw, pos)
+            _hw, pos = _cdr_string(raw, pos)
+            pos += -(pos - 4) % 4
+            (nkv,) = _U32.unpack_from(raw, pos)
+            pos += 4
+            kvs = []
+            for _ in range(nkv):
+                key, pos = _cdr_string(raw, pos)
+                value, pos = _cdr_string(raw, pos)
+                kvs.append((key, value))
+            out.append((name, kvs))
+    except (struct.error, ValueError, IndexError):
+        return None
+    return out if len(raw) - pos <= 3 else None
 
 
 class BagStream:
@@ -151,6 +232,12 @@ class BagStream:
 
     def _generic(self, topic, raw, decode, rows):
         n = self.counts.get(topic, 0)
+        if topic == node_io.DIAGNOSTICS:
+            got = diagnostic_statuses(raw)
+            if got is not None:
+                for name, kvs in got:
+                    self.diagnostics[name] = {k: bagmod._diag_value(v) for k, v in kvs}
+                return
         try:
             msg = decode(raw)
             if topic == node_io.DIAGNOSTICS:
@@ -211,7 +298,7 @@ class BagStream:
     def _own(self, located=False):
         bag = self.bag
         group_size = 1 if located else GROUP
-        store = bagmod._typestore()
+        store = None                    # rosbags' typestore: made when first needed
         channels = {}                   # id -> (topic, msgtype)
         schemas = {}                    # id -> name
         layouts = {t: _layout(t) for t in node_io.FIELDS}
@@ -244,14 +331,14 @@ class BagStream:
                         pending[1][cid] = body[2:]
                     continue
                 if pending is not None:             # a chunk and all its indexes read
-                    group.append((pending[0], self._locate(pending[0], pending[1], schemas,
-                                                           channels)))
+                    group.append((pending[0], *self._locate(pending[0], pending[1], schemas,
+                                                            channels)))
                     group_bytes += len(pending[0])
                     pending = None
                 if group and (group_bytes >= group_size or op is None or op == 0x0F
                               or op == 0x02):
                     if located:
-                        yield from ((r, p, channels, schemas) for r, p in group)
+                        yield from ((r, p, channels, schemas) for r, p, _w in group)
                     else:
                         yield self._decode_group(group, schemas, channels, layouts,
                                                  decoders, store, last_log)
@@ -312,6 +399,7 @@ class BagStream:
         (a chunk whose indexes a crash cut off, or one that also holds channel records)."""
         per, total = {}, 0
         buf = np.frombuffer(records, np.uint8)
+        words = _Bytes(records)
         for cid, body in index.items():
             if cid not in channels or len(body) < 4:
                 return None
@@ -323,23 +411,24 @@ class BagStream:
             offs = np.sort(offs)
             if offs.size and (buf[offs] != _OP_MESSAGE).any():
                 return None
-            lens = buf[(offs + 1)[:, None] + np.arange(8)].copy().view('<u8')[:, 0] \
-                .astype(np.int64)
-            logs = buf[(offs + 15)[:, None] + np.arange(8)].copy().view('<u8')[:, 0] \
-                .astype(np.int64)
+            lens = words.u64(offs + 1).astype(np.int64)
+            logs = words.u64(offs + 15).astype(np.int64)
             total += int((lens + 9).sum())
             per[cid] = np.stack((offs + _MSG_HEAD, lens - 22, logs), axis=1)
-        return per if total == len(records) else None
+        return (per, words) if total == len(records) else None
 
     def _decode_group(self, group, schemas, channels, layouts, decoders, store, last_log):
-        """Decode located chunks [(records, per)] together -> one batch."""
+        """Decode located chunks [(records, per, words or None)] together -> one batch."""
         if len(group) == 1:
-            records, per = group[0]
+            records, per, words = group[0]
+            if words is None:
+                words = _Bytes(records)
         else:
-            records = b''.join(r for r, _ in group)
+            words = _Bytes(b''.join([r for r, _p, _w in group]))
+            records = None
             per, shift = {}, 0
             parts = {}
-            for r, p in group:
+            for r, p, _w in group:
                 for cid, info in p.items():
                     if shift:
                         info = info.copy()
@@ -347,34 +436,37 @@ class BagStream:
                     parts.setdefault(cid, []).append(info)
                 shift += len(r)
             per = {cid: np.concatenate(v) if len(v) > 1 else v[0] for cid, v in parts.items()}
-        return self._chunk(records, per, schemas, channels, layouts, decoders, store,
+        return self._chunk(records, words, per, schemas, channels, layouts, decoders, store,
                            last_log)
 
     def _locate(self, records, index, schemas, channels):
-        """{channel: (n, 3) [payload start, length, log time]} of one chunk's messages, in
-        file order: from its message indexes, else by walking its records."""
-        per = self._indexed(records, index, channels) if index else None
-        if per is None:
-            unpack = _REC.unpack_from
-            msg = struct.Struct('<HIQ').unpack_from
-            lists = {}                  # channel id -> [payload start, length, log time, ...]
-            pos, n = 0, len(records)
-            while pos + 9 <= n:
-                op, length = unpack(records, pos)
-                if op == _OP_MESSAGE:
-                    cid, _seq, log = msg(records, pos + 9)
-                    lst = lists.get(cid)
-                    if lst is None:
-                        lst = lists[cid] = []
-                    lst += (pos + _MSG_HEAD, length - 22, log)
-                elif op == _OP_SCHEMA or op == _OP_CHANNEL:
-                    self._meta(op, records, pos + 9, pos + 9 + length, schemas, channels)
-                pos += 9 + length
-            per = {cid: np.asarray(lst, dtype=np.int64).reshape(-1, 3)
-                   for cid, lst in lists.items()}
-        return per
+        """({channel: (n, 3) [payload start, length, log time]} of one chunk's messages, in
+        file order: from its message indexes, else by walking its records; its _Bytes or
+        None)."""
+        got = self._indexed(records, index, channels) if index else None
+        if got is not None:
+            return got
+        unpack = _REC.unpack_from
+        msg = struct.Struct('<HIQ').unpack_from
+        lists = {}                  # channel id -> [payload start, length, log time, ...]
+        pos, n = 0, len(records)
+        while pos + 9 <= n:
+            op, length = unpack(records, pos)
+            if op == _OP_MESSAGE:
+                cid, _seq, log = msg(records, pos + 9)
+                lst = lists.get(cid)
+                if lst is None:
+                    lst = lists[cid] = []
+                lst += (pos + _MSG_HEAD, length - 22, log)
+            elif op == _OP_SCHEMA or op == _OP_CHANNEL:
+                self._meta(op, records, pos + 9, pos + 9 + length, schemas, channels)
+            pos += 9 + length
+        per = {cid: np.asarray(lst, dtype=np.int64).reshape(-1, 3)
+               for cid, lst in lists.items()}
+        return per, None
 
-    def _chunk(self, records, per, schemas, channels, layouts, decoders, store, last_log):
+    def _chunk(self, _records, words, per, schemas, channels, layouts, decoders, store,
+               last_log):
         """Decode located messages -> batch."""
         # topics in the order of their first message, as the in-memory reader meets them
         order = sorted(per, key=lambda c: per[c][0, 0])
@@ -397,7 +489,7 @@ class BagStream:
                     dec = self._decoder(decoders, store, schemas.get(sid, ''))
                     for i, (start, ln, _log) in enumerate(info):
                         self.counts[topic] = count0 + i + 1
-                        self._generic(topic, records[start:start + ln], dec, [])
+                        self._generic(topic, words.data[start:start + ln], dec, [])
                     self.counts[topic] = count0 + len(info)
                 continue
             layout = layouts[topic]
@@ -407,7 +499,7 @@ class BagStream:
             t = np.empty(len(info))
             vals = np.empty((len(info), nf))
             if layout is not None and (lens == layout[0]).all():
-                okf, tf, vf = _decode_fixed(records, starts, layout)
+                okf, tf, vf = _decode_fixed(words, starts, layout)
                 if okf.all():                       # every sample in the nodes' layout
                     cols = {'t': tf}
                     for j, name in enumerate(node_io.FIELDS[topic]):
@@ -417,7 +509,7 @@ class BagStream:
             if layout is not None:
                 fit = lens == layout[0]
                 if fit.any():
-                    okf, tf, vf = _decode_fixed(records, starts[fit], layout)
+                    okf, tf, vf = _decode_fixed(words, starts[fit], layout)
                     idx = np.nonzero(fit)[0][okf]
                     ok[idx] = True
                     t[idx] = tf[okf]
@@ -428,7 +520,7 @@ class BagStream:
                     start, ln = int(starts[i]), int(lens[i])
                     self.counts[topic] = count0 + int(i) + 1
                     rows = []
-                    self._generic(topic, records[start:start + ln], dec, rows)
+                    self._generic(topic, words.data[start:start + ln], dec, rows)
                     t[i] = rows[0][0]
                     vals[i] = rows[0][1:]
                 self.counts[topic] = count0 + len(info)
@@ -440,11 +532,11 @@ class BagStream:
 
     @staticmethod
     def _decoder(decoders, store, msgtype):
-        import functools
         dec = decoders.get(msgtype)
         if dec is None:
-            dec = decoders[msgtype] = functools.partial(bagmod._rosbags_deserialize, store,
-                                                        msgtype)
+            def dec(raw, msgtype=msgtype):      # the typestore only when a message needs it
+                return bagmod._rosbags_deserialize(store or bagmod._typestore(), msgtype, raw)
+            decoders[msgtype] = dec
         return dec
 
 
@@ -490,6 +582,9 @@ class StreamJoin:
         """(stamps [ns], [cols of series i at them]) matched so far (may be empty)."""
         if any(c is None for c in self._cols):
             return np.empty(0, np.int64), None
+        fast = self._prefix()
+        if fast is not None:
+            return fast
         common = self._keys[0]
         for k in self._keys[1:]:
             common = np.intersect1d(common, k, assume_unique=True)
@@ -508,6 +603,34 @@ class StreamJoin:
             self._keys[i] = keys[keep]
             self._cols[i] = {k: v[keep] for k, v in self._cols[i].items()}
         return common, out
+
+
+    def _prefix(self):
+        """pop() where the series held agree on their first m stamps (m: the shortest) and
+        at most one holds more (the case of a recorded run: every topic stamped alike):
+        the same result without the set operations; None otherwise."""
+        keys = self._keys
+        m = min(k.size for k in keys)
+        longer = [i for i, k in enumerate(keys) if k.size > m]
+        if len(longer) > 1:
+            return None
+        k0 = keys[longer[0] if longer else 0][:m]
+        if any(not np.array_equal(k[:m], k0) for k in keys):
+            return None
+        out = [{c: v[:m] for c, v in cols.items()} for cols in self._cols]
+        for i in range(self.n):
+            if i in longer:
+                rest = keys[i][m:]
+                keep = np.ones(rest.size, bool)
+                for j in range(self.n):
+                    if j != i:     # as pop: past every other series' last stamp (none holds it)
+                        keep &= rest > self._last[j]
+                self._keys[i] = rest[keep]
+                self._cols[i] = {c: v[m:][keep] for c, v in self._cols[i].items()}
+            else:
+                self._keys[i] = keys[i][:0]
+                self._cols[i] = {c: v[:0] for c, v in self._cols[i].items()}
+        return k0, out
 
 
 class Envelope:
