@@ -3,6 +3,7 @@
     python bench/bench_long.py                       # 600 s, lockstep, composed, then score
     python bench/bench_long.py --duration 120 --mode realtime --layout processes
     python bench/bench_long.py --score-only bags/NAME
+    python bench/bench_long.py --all                 # 600 s in each layout x mode, recorded
 
 Prints the run's wall time, the bag's size, the wall time and peak RSS of ``eha score``, the
 RSS of every process of the run (sampled once a second from /proc) at 60 s of sim time and
@@ -10,6 +11,10 @@ at the end, their growth per simulated minute after the warm-up (from 60 s on, l
 squares) and the peak of each. Sim time of a sample: the messages on /eha/state in the
 bag's metadata.yaml (the recorder refreshes it 4 times a second) x 1 ms; without a bag (or
 in real time, where sim time is wall time) the wall time since the first sample.
+
+``--all`` runs the four layout x mode combinations one after another (lockstep composed
+first, the only one scored unless ``--score-all``) and ends with one table: per process, its
+RSS at 60 s, at the end and the verdict of the flatness criterion.
 
 Done-when figures of issue 24: the scorer <= 300 MB peak RSS and <= 0.03 s wall per sim
 second; every process ends within 10 % of its RSS at 60 s.
@@ -81,6 +86,15 @@ def name_of(pid):
     for a in argv:
         if a.startswith('__node:='):
             return a.split(':=', 1)[1]
+    if os.path.basename(argv[0]).startswith('python') and len(argv) > 1:
+        if argv[1] in ('-m', '-c') and len(argv) > 2:       # python -m module / -c code
+            what = argv[2] if argv[1] == '-m' else argv[2].strip().splitlines()[0][:24]
+            return f'python {argv[1]} {what}'
+        base = os.path.basename(argv[1])
+        if base.endswith('_node') or base in ('eha_system', 'eha'):
+            argv = argv[1:]
+        else:
+            return f'python {base}'
     for a in argv:
         base = os.path.basename(a)
         if base.endswith('_node') or base in ('eha_system', 'eha'):
@@ -117,7 +131,10 @@ def run(args, bags_dir):
     first = None
     while proc.poll() is None:
         now = time.monotonic()
-        sim = sim_time(bag) if not args.no_record and args.mode == 'lockstep' else None
+        by_bag = not args.no_record and args.mode == 'lockstep'
+        sim = sim_time(bag) if by_bag else None
+        if by_bag and sim is None:
+            sim = 0.0               # starting: no sample recorded yet
         rows = {}
         for pid in tree(proc.pid):
             nm, mb = name_of(pid), rss_mb(pid)
@@ -138,7 +155,7 @@ def run(args, bags_dir):
     return bag, wall, samples
 
 
-def report_rss(samples, duration):
+def report_rss(samples, duration, label=''):
     names = {}
     for _sim, rows in samples:
         for key in rows:
@@ -147,6 +164,7 @@ def report_rss(samples, duration):
     print(f'  {"process":34s} {"at 60 s":>8s} {"end":>8s} {"peak":>8s} {"end/60s":>8s} '
           f'{"MB/sim min":>10s}')
     worst = 0.0
+    verdicts = []
     for key in names:
         series = [(s, rows[key]) for s, rows in samples if key in rows]
         if len(series) < 3:
@@ -164,8 +182,10 @@ def report_rss(samples, duration):
         worst = max(worst, end / at60 - 1)
         print(f'  {key[1][:34]:34s} {at60:8.1f} {end:8.1f} {peak:8.1f} {end / at60:8.3f} '
               f'{slope:10.3f}')
+        verdicts.append((label, key[1], at60, end, peak, slope))
     print(f'largest end / (RSS at 60 s) - 1 over the processes: {100 * worst:.1f} % '
-          '(target <= 10 %)')
+          '(target <= 10 %)', flush=True)
+    return verdicts
 
 
 def score(bag, sim):
@@ -196,8 +216,14 @@ def main():
     ap.add_argument('--no-score', action='store_true', help='do not score the bag')
     ap.add_argument('--keep', metavar='DIR', help='keep the bag in DIR (default: deleted)')
     ap.add_argument('--score-only', metavar='BAG', help='only score this bag')
+    ap.add_argument('--all', action='store_true',
+                    help='each layout x mode in turn (recorded), then one verdict table')
+    ap.add_argument('--score-all', action='store_true',
+                    help='with --all: score every bag (default: the lockstep composed one)')
     args = ap.parse_args()
     machine.print_state()
+    if args.all:
+        return run_all(args)
     if args.score_only:
         bag = Path(args.score_only)
         sim = sim_time(bag)
@@ -205,6 +231,35 @@ def main():
         score(bag, sim)
         machine.print_load()
         return
+    one(args)
+    machine.print_load()
+
+
+def run_all(args):
+    """Every layout x mode (lockstep composed first), then the verdict of each process."""
+    verdicts = []
+    for layout, mode in (('composed', 'lockstep'), ('composed', 'realtime'),
+                         ('processes', 'realtime'), ('processes', 'lockstep')):
+        sub = argparse.Namespace(**{**vars(args), 'layout': layout, 'mode': mode,
+                                    'no_score': args.no_score or not (
+                                        args.score_all or (layout, mode) ==
+                                        ('composed', 'lockstep'))})
+        print(f'\n== {layout} / {mode}, {args.duration:g} s', flush=True)
+        machine.print_state('before')
+        verdicts += one(sub, f'{layout}/{mode}')
+        machine.print_load()
+    print(f'\nRSS flatness over {args.duration:g} s (criterion: end within 10 % of the RSS at '
+          f'60 s):')
+    print(f'  {"layout/mode":20s} {"process":34s} {"at 60 s":>8s} {"end":>8s} {"end/60s":>8s} '
+          f'{"MB/sim min":>10s} verdict')
+    for label, name, at60, end, _peak, slope in verdicts:
+        ok = abs(end / at60 - 1) <= 0.10
+        print(f'  {label:20s} {name[:34]:34s} {at60:8.1f} {end:8.1f} {end / at60:8.3f} '
+              f'{slope:10.3f} {"ok" if ok else "GROWS"}')
+
+
+def one(args, label=''):
+    """One run (and its score): prints its figures; -> report_rss's verdict rows."""
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix='eha_long_'))
     tmp.mkdir(parents=True, exist_ok=True)
     try:
@@ -215,13 +270,13 @@ def main():
         if not args.no_record:
             print(f'bag: {_size(bag) / 1e6:.0f} MB ({_size(bag) / 1e6 / args.duration * 60:.1f}'
                   f' MB per sim minute)')
-        report_rss(samples, args.duration)
+        verdicts = report_rss(samples, args.duration, label)
         if not args.no_record and not args.no_score:
             score(bag, args.duration)
     finally:
         if not args.keep:
             shutil.rmtree(tmp, ignore_errors=True)
-    machine.print_load()
+    return verdicts
 
 
 def _size(bag):

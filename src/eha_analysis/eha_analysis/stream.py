@@ -293,7 +293,7 @@ class BagStream:
             for (start, length, log), cid in zip(info[order].tolist(), which[order].tolist(),
                                                  strict=True):
                 topic, sid = channels[cid]
-                yield topic, schemas.get(sid, ''), log, records[start:start + length]
+                yield topic, schemas.get(sid, ''), log, bytes(records[start:start + length])
 
     def _own(self, located=False):
         bag = self.bag
@@ -357,7 +357,7 @@ class BagStream:
                     compression = body[32:32 + clen].decode()
                     off = 32 + clen
                     (rlen,) = struct.unpack_from('<Q', body, off)
-                    records = body[off + 8:off + 8 + rlen]
+                    records = memoryview(body)[off + 8:off + 8 + rlen]
                     if compression:
                         records = self._decompress(compression, records)
                     if start < last_end:
@@ -397,9 +397,8 @@ class BagStream:
         """{channel: (n, 3) [payload start, length, log time]} from the chunk's message
         indexes (file order), or None when they do not cover every record of the chunk
         (a chunk whose indexes a crash cut off, or one that also holds channel records)."""
-        per, total = {}, 0
         buf = np.frombuffer(records, np.uint8)
-        words = _Bytes(records)
+        cids, parts = [], []
         for cid, body in index.items():
             if cid not in channels or len(body) < 4:
                 return None
@@ -408,14 +407,23 @@ class BagStream:
             offs = pairs[:, 1].astype(np.int64)
             if offs.size and (offs.max() + 9 > len(records) or offs.min() < 0):
                 return None
-            offs = np.sort(offs)
-            if offs.size and (buf[offs] != _OP_MESSAGE).any():
-                return None
-            lens = words.u64(offs + 1).astype(np.int64)
-            logs = words.u64(offs + 15).astype(np.int64)
-            total += int((lens + 9).sum())
-            per[cid] = np.stack((offs + _MSG_HEAD, lens - 22, logs), axis=1)
-        return (per, words) if total == len(records) else None
+            cids.append(cid)
+            parts.append(np.sort(offs))
+        if not parts:
+            return None
+        offs = np.concatenate(parts)
+        if offs.size and (buf[offs] != _OP_MESSAGE).any():
+            return None
+        words = _Bytes(records)
+        head = words.rows(offs + 1, 22)             # record length u64, ..., log time u64
+        lens = head[:, :8].copy().view('<u8')[:, 0].astype(np.int64)
+        if int((lens + 9).sum()) != len(records):
+            return None
+        logs = head[:, 14:22].copy().view('<u8')[:, 0].astype(np.int64)
+        info = np.stack((offs + _MSG_HEAD, lens - 22, logs), axis=1)
+        ends = np.cumsum([p.size for p in parts])
+        per = dict(zip(cids, np.split(info, ends[:-1]), strict=True))
+        return per, words
 
     def _decode_group(self, group, schemas, channels, layouts, decoders, store, last_log):
         """Decode located chunks [(records, per, words or None)] together -> one batch."""
@@ -489,7 +497,7 @@ class BagStream:
                     dec = self._decoder(decoders, store, schemas.get(sid, ''))
                     for i, (start, ln, _log) in enumerate(info):
                         self.counts[topic] = count0 + i + 1
-                        self._generic(topic, words.data[start:start + ln], dec, [])
+                        self._generic(topic, bytes(words.data[start:start + ln]), dec, [])
                     self.counts[topic] = count0 + len(info)
                 continue
             layout = layouts[topic]
@@ -520,7 +528,7 @@ class BagStream:
                     start, ln = int(starts[i]), int(lens[i])
                     self.counts[topic] = count0 + int(i) + 1
                     rows = []
-                    self._generic(topic, words.data[start:start + ln], dec, rows)
+                    self._generic(topic, bytes(words.data[start:start + ln]), dec, rows)
                     t[i] = rows[0][0]
                     vals[i] = rows[0][1:]
                 self.counts[topic] = count0 + len(info)
