@@ -531,3 +531,37 @@ def winners(scores, window='from_1s', metric='erms'):
                 runner = ranked[1] if len(ranked) > 1 else (float('nan'), '-')
                 out.append((case, traj, ranked[0][1], ranked[0][0], runner[1], runner[0]))
     return out
+
+
+# --------------------------------------------------------------------------- twins
+
+def paired_from_bags(run_path, twin_path, t_onset, reader='stream'):
+    """eha_analysis.paired.paired_scores of a recorded run against its fault-free twin's
+    bag, both read in pieces (eha_analysis.stream.TruthErrors) and joined on t_k
+    (paired.PairedStream: memory independent of the runs' length); None when either bag
+    lacks the truth or the reference. NotStreamable / BagError as the stream raises them."""
+    from eha_analysis.paired import PairedStream
+    from eha_analysis.stream import StreamJoin, TruthErrors
+    sources = [TruthErrors(run_path, reader), TruthErrors(twin_path, reader)]
+    its = [iter(s) for s in sources]
+    last = [-math.inf, -math.inf]
+    done = [False, False]
+    j = StreamJoin(2)
+    acc = PairedStream()
+    while not all(done):
+        # read on in the one that is behind: the join holds little of the other
+        i = min((k for k in (0, 1) if not done[k]), key=lambda k: last[k])
+        piece = next(its[i], None)
+        if piece is None:
+            done[i] = True
+            continue
+        t, e = piece
+        j.add(i, t, {'t': t, 'e': e} if i == 0 else {'e': e})
+        last[i] = float(t[-1])
+        _k, got = j.pop()
+        if got is not None and got[0]['t'].size:
+            acc.add(got[0]['t'], got[0]['e'], got[1]['e'])
+    if not (sources[0].has and sources[1].has):
+        acc.close()
+        return None
+    return acc.result(t_onset)

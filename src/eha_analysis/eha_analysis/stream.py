@@ -723,3 +723,32 @@ class Envelope:
         keep = np.ones(t.size, bool)
         keep[1:] = (t[1:] != t[:-1]) | (y[1:] != y[:-1])
         return t[keep], y[keep]
+
+
+class TruthErrors:
+    """The error of the true position, e = z_true - z_d [m], on a bag's truth samples that
+    have a reference, in stamp order and in pieces: iterate for (t, e) arrays; afterwards
+    ``has`` says whether the bag had both topics. The streamed form of what
+    ``eha score --twin`` pairs (eha_bringup.commands.score._error); NotStreamable where the
+    stamps do not increase."""
+
+    def __init__(self, path, reader='stream'):
+        self.path = path
+        self.reader = reader
+        self.has = None
+
+    def __iter__(self):
+        T, R = node_io.TRUTH, node_io.REFERENCE
+        bs = BagStream(self.path, self.reader, check_counts=False)
+        j = StreamJoin(2)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', bagmod.BagWarning)
+            for batch in bs.batches():
+                if T in batch:
+                    j.add(0, batch[T]['t'], {'t': batch[T]['t'], 'z': batch[T]['z_true']})
+                if R in batch:
+                    j.add(1, batch[R]['t'], {'z_d': batch[R]['z_d']})
+                _k, got = j.pop()
+                if got is not None and got[0]['t'].size:
+                    yield got[0]['t'], got[0]['z'] - got[1]['z_d']
+        self.has = bs.counts.get(T, 0) > 0 and bs.counts.get(R, 0) > 0

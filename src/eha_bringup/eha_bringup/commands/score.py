@@ -79,6 +79,42 @@ def pair_with_twin(score, data, twin):
     fs['paired_note'] = None
 
 
+def pair_all(runs, twin_path, reader='stream'):
+    """pair_with_twin for every run with a fault, streamed (scoring.paired_from_bags:
+    memory independent of the runs' length) where both bags stream, else in memory
+    (``reader='memory'``, or a bag the stream cannot read with load_bag's semantics);
+    UsageError (one line naming the file) on a bad bag."""
+    from eha_analysis.scoring import StreamedRun, paired_from_bags
+    from eha_analysis.stream import NotStreamable
+
+    from eha_analysis import bag as bagmod
+    try:
+        bagmod.open_bag(twin_path)
+    except bagmod.BagError as exc:
+        raise UsageError(str(exc)) from None
+    twin = None                         # the twin in memory, loaded when first needed
+    for score, data in runs:
+        fs = score.get('faults')
+        if not fs or fs.get('t_fault') is None:
+            continue
+        try:
+            if reader == 'memory' or not isinstance(data, StreamedRun):
+                raise NotStreamable('in memory')
+            ps = paired_from_bags(data.path, twin_path, fs['t_fault'], reader)
+        except NotStreamable:
+            if twin is None:
+                (_twin_score, twin), = load_scores([twin_path], 'memory')
+            if isinstance(data, StreamedRun):
+                (_s, data), = load_scores([data.path], 'memory')
+            pair_with_twin(score, data, twin)
+            continue
+        except bagmod.BagError as exc:
+            raise UsageError(str(exc)) from None
+        if ps is not None:
+            fs['paired'] = ps
+            fs['paired_note'] = None
+
+
 def plots_dir(value):
     """The --plots directory, created; UsageError (one line) if it cannot be one."""
     path = Path(value)
@@ -99,13 +135,9 @@ def run(args):
 
     def warn(text):
         print(f'eha score: warning: {text}', file=sys.stderr)
-    # pairing needs every sample of both runs: --twin loads the bags in memory
-    reader = 'memory' if args.twin else args.reader
-    runs = load_scores(args.bags, reader, warn)
+    runs = load_scores(args.bags, args.reader, warn)
     if args.twin:
-        (_twin_score, twin), = load_scores([args.twin], reader)
-        for score, data in runs:
-            pair_with_twin(score, data, twin)
+        pair_all(runs, args.twin, args.reader)
     scores = [s for s, _ in runs]
     if args.json:
         sys.stdout.write(scoring.to_json(scores) + '\n')
