@@ -9,8 +9,10 @@ Prints the run's wall time, the bag's size, the wall time and peak RSS of ``eha 
 RSS of every process of the run (sampled once a second from /proc) at 60 s of sim time and
 at the end, their growth per simulated minute after the warm-up (from 60 s on, least
 squares) and the peak of each. Sim time of a sample: the messages on /eha/state in the
-bag's metadata.yaml (the recorder refreshes it 4 times a second) x 1 ms; without a bag (or
-in real time, where sim time is wall time) the wall time since the first sample.
+bag's metadata.yaml (the recorder refreshes it 4 times a second) x 1 ms (0 until the first
+is recorded); without a bag (or in real time, where sim time is wall time) the wall time
+since the first RSS sample that saw more than one process of the run (the nodes starting:
+"60 s" then includes their start-up).
 
 ``--all`` runs the four layout x mode combinations one after another (lockstep composed
 first, the only one scored unless ``--score-all``) and ends with one table: per process, its
