@@ -739,7 +739,7 @@ class TruthErrors:
 
     def __iter__(self):
         T, R = node_io.TRUTH, node_io.REFERENCE
-        bs = BagStream(self.path, self.reader, check_counts=False)
+        bs = BagStream(self.path, self.reader)
         j = StreamJoin(2)
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', bagmod.BagWarning)
