@@ -257,3 +257,26 @@ def test_zstd_chunks_stream_like_the_readers(tmp_path):
     new, _run = streamed(path)
     assert new['samples'] == 3000 and new['t_fault'] == pytest.approx(1.5)
     assert_same_scores(new, in_memory(path))
+
+
+def test_diagnostics_reader_equals_rosbags():
+    """stream.diagnostic_statuses reads what rosbags' deserializer reads (names, keys,
+    values, in order), and declines (None) what it is not sure of."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.serialization import serialize_message
+    arr = DiagnosticArray()
+    arr.header.frame_id = 'frame'
+    arr.header.stamp.sec = 12
+    arr.status = [DiagnosticStatus(level=b'\x01', name='plant: timing', message='',
+                                   hardware_id='eha',
+                                   values=[KeyValue(key='steps', value='3000'),
+                                           KeyValue(key='mode', value='lockstep'),
+                                           KeyValue(key='', value='µs ok')]),
+                  DiagnosticStatus(name='recorder', message='x' * 7, values=[])]
+    raw = serialize_message(arr)
+    got = stream.diagnostic_statuses(raw)
+    msg = bagmod._rosbags_deserialize(bagmod._typestore(), T.DIAGNOSTIC_ARRAY, raw)
+    assert got == [(s.name, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
+    assert stream.diagnostic_statuses(raw[:-9]) is None
+    assert stream.diagnostic_statuses(b'\x01\x00' + raw[2:]) is None      # big-endian
+    assert stream.diagnostic_statuses(raw + bytes(8)) is None
