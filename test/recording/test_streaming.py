@@ -198,12 +198,15 @@ def test_envelope_streamed_keeps_every_extreme_in_fixed_memory():
 def test_memory_of_a_streamed_score_does_not_grow_with_the_run(tmp_path, monkeypatch):
     """The streamed scorer's largest allocation is set by the chunks read at once
     (stream.GROUP, here made small so that both bags span several), not by the run."""
+    import gc
     import tracemalloc
     monkeypatch.setattr(stream, 'GROUP', 200_000)
     peaks = []
     for n in (4000, 16000):
         path = tmp_path / f'n{n}'
         make_bag(path, n=n, signed=True, chunk_size=100_000, t_fault=1.5)
+        streamed(path)      # warm: lazy imports and caches are not the run's memory
+        gc.collect()        # nor garbage the tests before this one left
         tracemalloc.start()
         streamed(path)
         peaks.append(tracemalloc.get_traced_memory()[1])
