@@ -95,6 +95,7 @@ def test_report_runs_and_keeps_the_hand_written_notes(tmp_path):
     assert 'Result: the actor-critic' in text and '(text: -79.8 %)' in text
     assert (out / 'erms_ideal.png').stat().st_size > 0
     assert '](results/erms_ideal.png)' in text
+    assert '\n- `tuned`: ' in text        # how the profile's gain set was tuned, from its file
     data = json.loads((out / 'report.json').read_text())
     n = len(registry.TRAJECTORIES) * len(R.MAIN_CASES)
     keys = [k for k in data['results'] if k.startswith('main|ideal|')]
@@ -106,4 +107,7 @@ def test_report_runs_and_keeps_the_hand_written_notes(tmp_path):
 def test_report_refuses_a_training_seed(tmp_path, capsys):
     from eha_bringup import cli
     assert cli.main(['report', '--out', str(tmp_path), '--seeds', '1001']) == 2
+    assert 'training seeds' in capsys.readouterr().err
+    # every seed `eha tune --draws` can take, not only the default draws
+    assert cli.main(['report', '--out', str(tmp_path), '--seeds', '1050']) == 2
     assert 'training seeds' in capsys.readouterr().err

@@ -55,6 +55,8 @@ def test_evaluation_seeds_are_not_training_seeds():
     seeds = {sweep.run_seed(0, i) for i in range(2100)}
     assert len(seeds) == 2100
     assert not seeds & {*tune.TRAIN_SEEDS, *tune.BENCH_TRAIN_SEEDS}
+    assert not seeds & tune.RESERVED_SEEDS   # every seed --draws can train on
+    assert set(tune.train_seeds('ideal', 12)) <= tune.RESERVED_SEEDS
     assert sweep.run_seed(0, 5) == 5 and sweep.run_seed(7, 3) == 7 * 100003 + 3
 
 

@@ -391,10 +391,16 @@ def document(ctx):
            f'eRMS / ea / emax in mm of the true position, 0 to the end of the '
            f'{ctx["duration"]:g} s runs. Every '
            'profile runs with its default gain set, the one the shared procedure (`eha tune`, '
-           'training worlds only: the ideal profile and three random realistic draws, vfs '
-           f'and ramp) tuned for it; the held-out trajectories ({held}) and the evaluation '
+           'training worlds only: the ideal profile and random realistic draws, or bench '
+           'draws, vfs and ramp, case1 and, where the set says so, a fault case of another '
+           f'severity) tuned for it; the held-out trajectories ({held}) and the evaluation '
            f'seed ({ctx["seed"]}) are never seen in training. A motionless piston '
-           '(z = z_d(0)) is the do-nothing reference of every table.', '']
+           '(z = z_d(0)) is the do-nothing reference of every table. How each set was '
+           'tuned (its gain file\'s description):', '']
+    for name in dict.fromkeys(gainsets.default_name(p) for p in ctx['profiles']):
+        desc = ' '.join(str(gainsets.read(name).get('description', '')).split())
+        out += [f'- `{name}`: {desc}']
+    out += ['']
     out += ['## The default comparison', '']
     for profile in ctx['profiles']:
         rows = [(t, k) for k in MAIN_CASES for t in registry.TRAJECTORIES]
@@ -503,13 +509,13 @@ def most_tolerant(path):
 def run(args):
     from eha_bringup.commands.run import check_duration
     from eha_bringup.commands.sim import motionless
-    from eha_bringup.commands.tune import BENCH_TRAIN_SEEDS, TRAIN_SEEDS
+    from eha_bringup.commands.tune import RESERVED_SEEDS
     check_duration(args.duration)
     if args.workers < 1:
         raise UsageError('--workers must be >= 1')
-    bad = sorted(set([args.seed, *args.seeds]) & {*TRAIN_SEEDS, *BENCH_TRAIN_SEEDS})
+    bad = sorted(set([args.seed, *args.seeds]) & RESERVED_SEEDS)
     if bad:
-        raise UsageError(f'seeds {bad} are training seeds (tune.TRAIN_SEEDS): evaluation '
+        raise UsageError(f'seeds {bad} are training seeds (tune.RESERVED_SEEDS): evaluation '
                          'needs others')
     for s in [args.seed, *args.seeds]:
         if not 0 <= s <= 2 ** 31 - 1:

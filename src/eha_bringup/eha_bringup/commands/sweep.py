@@ -27,10 +27,11 @@ METRICS = ('erms', 'ea', 'emax')
 
 def run_seed(seed, i):
     """The seed of run ``i`` of a sweep seeded ``seed``: never one of the training draws
-    (tune.TRAIN_SEEDS, BENCH_TRAIN_SEEDS), so a sweep evaluates on worlds tuning has not seen."""
-    from eha_bringup.commands.tune import BENCH_TRAIN_SEEDS, TRAIN_SEEDS
+    (any seed of tune.RESERVED_SEEDS, the pools ``--draws`` takes them from), so a sweep
+    evaluates on worlds tuning has not seen."""
+    from eha_bringup.commands.tune import RESERVED_SEEDS
     s = int((int(seed) * 100003 + int(i)) % (2 ** 31 - 1))
-    while s in TRAIN_SEEDS or s in BENCH_TRAIN_SEEDS:
+    while s in RESERVED_SEEDS:
         s = (s + 2 ** 30) % (2 ** 31 - 1)
     return s
 

@@ -1,17 +1,21 @@
 """Tune one controller's gains and write a gain file (``eha sim/run --gains FILE``).
 
 eha tune --controller C [--profile ideal|bench] [--out FILE] [--workers 2] [--rounds 3]
+         [--draws N] [--worst W] [--fault-cases K ...] [--start NAME|FILE]
 
 The one procedure for every controller (docs/paper-mapping.md section 9):
 - training runs (not evaluation runs): several worlds (``train_worlds``), the ideal profile
   (no mismatch, no noise) and the realistic profile with *random* mismatch draws and noise
   seeds ``TRAIN_SEEDS`` (the evaluations use the set mismatch and seed 0; ``eha sweep``
   uses ``run_seed(S, i)``, which never gives a training seed), case1, vfs and ramp (never
-  a held-out trajectory, registry.HELD_OUT_TRAJECTORIES), the first ``TRAIN_DURATION`` s;
+  a held-out trajectory, registry.HELD_OUT_TRAJECTORIES), the first ``TRAIN_DURATION`` s
+  (``--fault-cases K``: also vfs and ramp under fault case K in the same worlds, to
+  ``TRAIN_POST_FAULT`` s after its onset);
   with ``--profile bench`` the worlds are the bench random draws ``BENCH_TRAIN_SEEDS`` (the
   bench magnitudes within their tolerance ranges and the mismatch drawn per seed), the same
   runs, cost, bounds and search, started from the shipped ``tuned`` set;
-- cost: the mean over the training runs of eRMS (mm, true position), infinite if any run
+- cost: the mean over the training runs of eRMS (mm, true position), plus ``--worst W``
+  times the worst run's eRMS (the robustness term, default 0), infinite if any run
   diverges or breaks a bound on control effort and noise amplification, the same for every
   controller: RMS(u) <= ``U_RMS_MAX`` V, RMS(u_k - u_k-1) <= ``DU_RMS_MAX`` V, clamped
   steps <= 1 %; the bounds hold in every world, so a gain set that chatters (saturated
@@ -33,13 +37,21 @@ import numpy as np
 from eha_bringup.commands import UsageError
 from eha_common import registry
 
-#: realistic random draws (mismatch and noise): not 0 (the evaluations) nor run_seed(0, i)
-TRAIN_SEEDS = (1001, 1002, 1003)
+#: the seeds training draws come from (``--draws N``: the first N; at most MAX_DRAWS): never
+#: an evaluation seed (0, eha sweep's run_seed and eha report skip every one of them)
+MAX_DRAWS = 100
+TRAIN_SEED_POOL = tuple(range(1001, 1001 + MAX_DRAWS))
+BENCH_TRAIN_SEED_POOL = tuple(range(2001, 2001 + MAX_DRAWS))
+RESERVED_SEEDS = frozenset(TRAIN_SEED_POOL) | frozenset(BENCH_TRAIN_SEED_POOL)
+#: realistic random draws (mismatch and noise) of the default procedure (``--draws 3``)
+TRAIN_SEEDS = TRAIN_SEED_POOL[:3]
 TRAIN_DURATION = 6.0
 #: the training runs: never a held-out trajectory (registry.HELD_OUT_TRAJECTORIES)
 TRAIN_RUNS = (('vfs', 'case1'), ('ramp', 'case1'))
 if any(registry.held_out(traj) for traj, _ in TRAIN_RUNS):
     raise RuntimeError('tune.TRAIN_RUNS holds a held-out trajectory')
+#: a training run under a fault case (--fault-cases) lasts to this long after the onset [s]
+TRAIN_POST_FAULT = 4.0
 U_RMS_MAX = 3.0
 DU_RMS_MAX = 0.05
 TUNABLE = {
@@ -64,7 +76,15 @@ def bounds(name):
 
 #: bench random draws (every bench magnitude and the mismatch drawn): the training worlds of
 #: ``--profile bench``; not 0 (the evaluations) nor run_seed(0, i)
-BENCH_TRAIN_SEEDS = (2001, 2002, 2003, 2004)
+BENCH_TRAIN_SEEDS = BENCH_TRAIN_SEED_POOL[:4]
+
+
+def train_seeds(profile='ideal', draws=None):
+    """The random draws' seeds of ``profile``'s training worlds: TRAIN_SEEDS /
+    BENCH_TRAIN_SEEDS, or the first ``draws`` of their pool (``--draws``)."""
+    if profile == 'bench':
+        return BENCH_TRAIN_SEEDS if draws is None else BENCH_TRAIN_SEED_POOL[:int(draws)]
+    return TRAIN_SEEDS if draws is None else TRAIN_SEED_POOL[:int(draws)]
 
 
 def add_arguments(p):
@@ -75,36 +95,56 @@ def add_arguments(p):
     p.add_argument('--out', default=None, help='gain file to write (default gains_tuned_C.yaml)')
     p.add_argument('--workers', type=int, default=2)
     p.add_argument('--rounds', type=int, default=3, help='passes per step size')
+    p.add_argument('--draws', type=int, default=None,
+                   help=f'random training draws (default {len(TRAIN_SEEDS)}, bench '
+                        f'{len(BENCH_TRAIN_SEEDS)}; at most {MAX_DRAWS}): more draws, a gain '
+                        'set robust over a wider spread of worlds')
+    p.add_argument('--worst', type=float, default=0.0, metavar='W',
+                   help='robustness term: cost = mean eRMS + W x worst run eRMS (default 0)')
+    p.add_argument('--start', default=None, metavar='NAME|FILE',
+                   help='start the search from this gain set (default: the Section 4.1 '
+                        'gains; bench: the shipped tuned set)')
+    p.add_argument('--fault-cases', nargs='+', default=(), metavar='K',
+                   choices=[k for k in registry.CASE_NAMES if k != 'case1'],
+                   help='also train on vfs and ramp under these fault cases (same training '
+                        f'worlds, to {TRAIN_POST_FAULT:g} s after the onset)')
 
 
-def train_worlds(profile='ideal'):
+def train_worlds(profile='ideal', draws=None):
     """[(name, sections)]: the ideal profile and the realistic random draws TRAIN_SEEDS, or
     (``bench``) the bench random draws BENCH_TRAIN_SEEDS (each draws every bench magnitude
     within its tolerance range and the model mismatch; the evaluations use the set values
-    and seed 0)."""
+    and seed 0); ``draws``: that many draws of the pool instead (train_seeds)."""
     from eha_bringup import system
     if profile == 'bench':
         return [(f'bench draw {s}', (system.profile_sections('bench', s,
                                                              random_mismatch=True),))
-                for s in BENCH_TRAIN_SEEDS]
+                for s in train_seeds('bench', draws)]
     return [('ideal', ())] + [
         (f'draw {s}', (system.profile_sections('realistic', s, random_mismatch=True),))
-        for s in TRAIN_SEEDS]
+        for s in train_seeds(profile, draws)]
 
 
-def evaluate(controller, gains, duration=None, profile='ideal'):
-    """[(run, eRMS mm, None or the bound it breaks)] for every world x TRAIN_RUNS."""
+def train_runs(fault_cases=()):
+    """[(trajectory, case)]: TRAIN_RUNS and, per fault case, its trajectories under it."""
+    return [*TRAIN_RUNS, *((traj, k) for k in fault_cases for traj, _ in TRAIN_RUNS)]
+
+
+def evaluate(controller, gains, duration=None, profile='ideal', draws=None, fault_cases=()):
+    """[(run, eRMS mm, None or the bound it breaks)] for every world x train_runs()."""
     duration = TRAIN_DURATION if duration is None else duration
     from eha_bringup.jit_engine import run
     from eha_bringup.scenarios import get_scenario
     rows = []
-    for world, sections in train_worlds(profile):
-        for traj, case in TRAIN_RUNS:
-            where = f'{world} {traj}'
+    for world, sections in train_worlds(profile, draws):
+        for traj, case in train_runs(fault_cases):
+            where = f'{world} {traj}' + ('' if case == 'case1' else f' {case}')
+            sc = get_scenario(traj, case)
+            d = duration if sc.t_fault is None else max(duration,
+                                                        sc.t_fault + TRAIN_POST_FAULT)
             try:
                 with np.errstate(all='ignore'):
-                    r = run(controller, get_scenario(traj, case), gains, duration,
-                            sections=sections)
+                    r = run(controller, sc, gains, d, sections=sections)
                 e = float(r.metrics()['full']['erms'])
             except (ValueError, FloatingPointError, ZeroDivisionError):
                 e = math.inf
@@ -121,18 +161,25 @@ def evaluate(controller, gains, duration=None, profile='ideal'):
     return rows
 
 
-def _summary(rows):
-    """(cost, details): the mean eRMS, infinite if any run diverges or breaks a bound."""
+def combine(errs, worst=0.0):
+    """The cost of the training runs' eRMS: their mean plus ``worst`` x the largest."""
+    return float(np.mean(errs) + worst * np.max(errs)) if worst else float(np.mean(errs))
+
+
+def _summary(rows, worst=0.0):
+    """(cost, details): combine() of the eRMS, infinite if any run diverges or breaks a
+    bound."""
     bad = [f'{why} ({where})' for where, _, why in rows if why]
     if bad:
         return math.inf, '; '.join(bad)
     errs = [e for _, e, _ in rows]
-    return float(np.mean(errs)), f'ok (worst run {max(errs):.4g} mm)'
+    return combine(errs, worst), f'ok (worst run {max(errs):.4g} mm)'
 
 
-def cost(controller, gains, duration=None, profile='ideal'):
+def cost(controller, gains, duration=None, profile='ideal', draws=None, worst=0.0,
+         fault_cases=()):
     """(cost, details) of gains on the training runs."""
-    return _summary(evaluate(controller, gains, duration, profile))
+    return _summary(evaluate(controller, gains, duration, profile, draws, fault_cases), worst)
 
 
 def _eval(job):
@@ -140,17 +187,18 @@ def _eval(job):
     that from an infeasible start (the Section 4.1 gains saturate in some draws) the search
     first lowers the number of failing runs; a feasible key is (0, cost)."""
     controller, changes, *rest = job
-    profile = rest[0] if rest else 'ideal'
+    profile, draws, worst, fault_cases = (*rest, *('ideal', None, 0.0, ())[len(rest):])
     from eha_controller.gains import ControllerGains
     try:
         g = ControllerGains().replace(**changes)
     except ValueError:
         return (math.inf, math.inf)
-    rows = evaluate(controller, g, profile=profile)
-    return (sum(why is not None for _, _, why in rows), float(np.mean([e for _, e, _ in rows])))
+    rows = evaluate(controller, g, profile=profile, draws=draws, fault_cases=fault_cases)
+    return (sum(why is not None for _, _, why in rows), combine([e for _, e, _ in rows], worst))
 
 
-def tune(controller, workers=2, rounds=3, log=print, profile='ideal'):
+def tune(controller, workers=2, rounds=3, log=print, profile='ideal', draws=None, worst=0.0,
+         fault_cases=(), start=None):
     from eha_controller.gains import ControllerGains
     names = TUNABLE.get(controller)
     if names is None:
@@ -161,13 +209,16 @@ def tune(controller, workers=2, rounds=3, log=print, profile='ideal'):
         # Section 4.1 gains the proposed controller stays infeasible in the bench draws
         from eha_bringup import gainsets
         d = gainsets.load('tuned', controller)
+    if start is not None:
+        from eha_bringup import gainsets
+        d = gainsets.load(start, controller)
     cur = {n: float(getattr(d, n)) for n in names}
     pool = Pool(workers) if workers > 1 else None
     mapper = pool.map if pool else (lambda f, xs: list(map(f, xs)))
     t0 = time.monotonic()
-    best = _eval((controller, cur, profile))
+    best = _eval((controller, cur, profile, draws, worst, tuple(fault_cases)))
     evals = 1
-    log(f'start: {best[0]} failing runs, mean eRMS {best[1]:.5g} mm {cur}')
+    log(f'start: {best[0]} failing runs, cost {best[1]:.5g} mm {cur}')
     try:
         for step in STEPS:
             for _ in range(rounds):
@@ -179,13 +230,14 @@ def tune(controller, workers=2, rounds=3, log=print, profile='ideal'):
                         lo, hi = bounds(n)
                         if lo <= v <= hi:
                             cands.append({**cur, n: v})
-                    costs = mapper(_eval, [(controller, c, profile) for c in cands])
+                    costs = mapper(_eval, [(controller, c, profile, draws, worst,
+                                            tuple(fault_cases)) for c in cands])
                     evals += len(cands)
                     for c, j in zip(cands, costs, strict=True):
                         if j < best:
                             best, cur, improved = j, c, True
                     log(f'  step x{2 ** step:.3g} {n}: {best[0]} failing runs, '
-                        f'mean eRMS {best[1]:.5g} mm')
+                        f'cost {best[1]:.5g} mm')
                 if not improved:
                     break
     finally:
@@ -201,14 +253,23 @@ def tune(controller, workers=2, rounds=3, log=print, profile='ideal'):
 def run(args):
     if args.workers < 1 or args.rounds < 1:
         raise UsageError('--workers and --rounds must be >= 1')
+    if args.draws is not None and not 1 <= args.draws <= MAX_DRAWS:
+        raise UsageError(f'--draws must be in 1..{MAX_DRAWS}, got {args.draws}')
+    if not (math.isfinite(args.worst) and args.worst >= 0.0):
+        raise UsageError(f'--worst must be a finite number >= 0, got {args.worst}')
     from eha_bringup import gainsets
     cur, best, evals, wall = tune(args.controller, args.workers, args.rounds,
-                                  profile=args.profile)
+                                  profile=args.profile, draws=args.draws, worst=args.worst,
+                                  fault_cases=tuple(args.fault_cases), start=args.start)
     suffix = '_bench' if args.profile == 'bench' else ''
     out = args.out or f'gains_tuned{suffix}_{args.controller}.yaml'
     rounded = {k: float(f'{v:.4g}') for k, v in cur.items()}
+    extra = (f' --draws {args.draws}' if args.draws is not None else '') + \
+        (f' --worst {args.worst:g}' if args.worst else '') + \
+        (f' --fault-cases {" ".join(args.fault_cases)}' if args.fault_cases else '') + \
+        (f' --start {args.start}' if args.start else '')
     gainsets.write(out, f'tuned{suffix}', f'eha tune --controller {args.controller} '
-                   f'--profile {args.profile}: training cost {best:.4g} mm, {evals} '
+                   f'--profile {args.profile}{extra}: training cost {best:.4g} mm, {evals} '
                    f'evaluations, {wall:.0f} s', {args.controller: rounded})
     print(f'wrote {out}')
     return 0
