@@ -3,8 +3,10 @@ name: tuned_bench
 description: 'eha tune --controller C --profile bench (training worlds: bench random
   draws BENCH_TRAIN_SEEDS, started from the tuned set; docs/bench.md); proposed: training
   cost 0.03737 mm, 109 evaluations, 240 s; bsmcdo: training cost 0.07315 mm, 61 evaluations,
-  256 s; dbc: training cost 0.6945 mm, 25 evaluations, 217 s; pidff: training cost
-  0.0432 mm, 91 evaluations, 56 s; adrc: training cost 0.7179 mm, 50 evaluations,
+  256 s; dbc: training cost 0.6945 mm, 25 evaluations, 217 s; pidff (eha tune --controller
+  pidff --profile bench --fault-cases case2-severe, issue 19: tuned on case1 alone its force
+  integral fell to 141 1/s^2 and it lost the case2 leak): training cost 0.05433 mm (case1 and
+  case2-severe runs), 81 evaluations, 1047 s; adrc: training cost 0.7179 mm, 50 evaluations,
   38 s'
 common: {}
 controllers:
@@ -28,10 +30,10 @@ controllers:
     k3: 800.0
   pidff:
     pid_kp: 12220000.0
-    pid_ki: 72000000.0
-    pid_kd: 119.3
-    kf: 141.4
-    kf_i: 141.4
+    pid_ki: 101800000.0
+    pid_kd: 2699.0
+    kf: 200.0
+    kf_i: 2263.0
   adrc:
     adrc_wo: 848.5
     adrc_wc: 70.71
