@@ -62,10 +62,11 @@ def _sampler(name, start, seed):
 
 
 def search(controller, start, trials, sampler=None, storage=None, parallel=2, seed=0,
-           profile='ideal', log=print):
+           profile='ideal', log=print, extra=()):
     """(best gains {name: value}, best cost mm (inf: none feasible), trials run now, wall s,
     trials in the study). ``start``: the descent's start {name: value}; ``storage``: a study
-    file or None (in memory); ``sampler`` None: the resumed study's, else cmaes."""
+    file or None (in memory); ``sampler`` None: the resumed study's, else cmaes; ``extra``:
+    the descent's robustness options (draws, worst, fault cases), passed to tune._eval."""
     import warnings
 
     import optuna
@@ -114,7 +115,7 @@ def search(controller, start, trials, sampler=None, storage=None, parallel=2, se
     ran = 0
     while ran < todo:
         batch = [study.ask(dists) for _ in range(min(parallel, todo - ran))]
-        keys = map_runs(T._eval, [(controller, dict(t.params), profile) for t in batch],
+        keys = map_runs(T._eval, [(controller, dict(t.params), profile, *extra) for t in batch],
                         parallel, desc='trials')
         for trial, key in zip(batch, keys, strict=True):
             trial.set_user_attr('failing_runs', float(key[0]))
