@@ -29,7 +29,7 @@ def _composed_without(monkeypatch, name):
     """Real time that holds 1 kHz here: the composed layout (with its recorder), and the block
     ``name`` in a process of its own, as ``ros2 run`` starts it, so that it can die alone and
     its readers and writers meet it over DDS. (The processes layout does not hold 1 kHz on
-    this 2-core machine, with a recorder least of all: README, Performance.)"""
+    this 2-core machine, with a recorder least of all: docs/performance.md.)"""
     from eha_bringup import system
     from eha_common import blocks
     block = blocks.block(name)

@@ -9,7 +9,7 @@
   for every sample sent to a reliable reader, so each publication also wakes that thread.
   With 20 ms the timer runs at most 50 times a second while samples flow; a NACK for a sample
   sent less than 20 ms ago is answered after that (a repair, which shared memory on one
-  machine practically never needs, waits up to 20 ms longer). Measured (README, performance):
+  machine practically never needs, waits up to 20 ms longer). Measured (docs/performance.md):
   the processes layout in lockstep with the recorder 1.70x against 1.56x real time over
   twelve alternating pairs.
 -->

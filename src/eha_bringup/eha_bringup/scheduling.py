@@ -13,7 +13,7 @@ the process creates, Fast DDS's included, inherits it), derived from the block t
   half of the allowed CPUs; group 1, the observers, the monitor and the recorder, on the
   other). On this 2-core VM a delivery between two processes on one CPU costs about half the
   CPU of one that wakes the other CPU; ``python bench/bench_nodes.py --only
-  layout=processes,mode=lockstep [--sched normal]`` measures both (README, Performance);
+  layout=processes,mode=lockstep [--sched normal]`` measures both (docs/performance.md);
 - **lockstep, composed layout**: normal scheduling (one process; measured: SCHED_BATCH
   changes nothing there).
 

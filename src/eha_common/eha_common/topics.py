@@ -30,7 +30,7 @@ INJECT_FAULT = '/eha/plant/inject_fault'
 
 JOINT = 'piston'
 
-# Named-vector layouts: topic -> quantity names (units in the README's topic table).
+# Named-vector layouts: topic -> quantity names (units in docs/architecture.md section 6).
 LAYOUTS = {
     REFERENCE: ('z_d', 'z_d_dot', 'z_d_ddot', 'z_d_dddot'),
     # then fault_code (the bits of the fault types acting, eha_common.registry.FAULT_TYPES)
