@@ -55,7 +55,8 @@ def _rms(x):
     return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
 
 
-def _check(t, e, e_twin, t_onset):
+def _arrays(t, e, e_twin):
+    """t, e, e_twin as float arrays: 1-D of one length, t and e_twin finite (ValueError)."""
     t = np.asarray(t, float)
     e = np.asarray(e, float)
     e_twin = np.asarray(e_twin, float)
@@ -64,6 +65,11 @@ def _check(t, e, e_twin, t_onset):
                          f'{t.shape}, {e.shape}, {e_twin.shape}')
     if not (np.isfinite(t).all() and np.isfinite(e_twin).all()):
         raise ValueError('paired metrics: t and e_twin must be finite')
+    return t, e, e_twin
+
+
+def _check(t, e, e_twin, t_onset):
+    t, e, e_twin = _arrays(t, e, e_twin)
     if t_onset is None or not math.isfinite(float(t_onset)):
         raise ValueError(f'paired metrics: the onset must be a finite time, got {t_onset!r}')
     return t, e, e_twin, float(t_onset)
@@ -266,16 +272,9 @@ class PairedStream:
         self._t_last = None
 
     def add(self, t, e, e_twin):
-        t = np.asarray(t, float)
-        e = np.asarray(e, float)
-        e_twin = np.asarray(e_twin, float)
-        if t.ndim != 1 or e.shape != t.shape or e_twin.shape != t.shape:
-            raise ValueError(f'paired metrics: t, e and e_twin must be 1-D of one length, '
-                             f'got {t.shape}, {e.shape}, {e_twin.shape}')
+        t, e, e_twin = _arrays(t, e, e_twin)
         if t.size == 0:
             return
-        if not (np.isfinite(t).all() and np.isfinite(e_twin).all()):
-            raise ValueError('paired metrics: t and e_twin must be finite')
         d = np.diff(t) if self._t_last is None else np.diff(np.concatenate(([self._t_last],
                                                                              t)))
         vals, cnt = np.unique(d, return_counts=True)
