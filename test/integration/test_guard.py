@@ -115,26 +115,28 @@ def test_realtime_dead_position_loop_makes_the_valve_safe_within_two_periods(tmp
     sysm.stop()
     force_log = _lines_of((Path(sysm.log_dir) / 'system.log').read_text(), 'force_loop')
     assert 'is stale' in force_log and 'safe output' in force_log, force_log[-2000:]
-    # the kill's warning: the input was found stale when it was realtime.stale_periods old
-    # (one more on a loaded machine, where the real-time force loop may skip a state), and
-    # from that step on every command the force loop sent is the safe one
-    # (the last warning: a real-time block may also see its inputs stale for a few periods
-    # at the start, before the other blocks' first outputs arrive, and says so)
+    # the input was found stale when it was realtime.stale_periods old (one more on a
+    # loaded machine, where the real-time force loop may skip a state); a real-time block
+    # may also see an input stale for a few periods before the kill (a late position loop,
+    # or at the start), and a repeated warning is rate-limited, so the episode is dated by
+    # the bag: the position loop's last recorded output is its last step, and from
+    # stale_periods + 1 steps after it every command the force loop sent is the safe one
     found = re.findall(r'input desired \S+ is stale: (\d+) periods old at step (\d+)',
                        force_log)
     assert found, force_log[-2000:]
-    age, k_stale = (int(x) for x in found[-1])
     from eha_common.params import COMMON_PARAMS
     limit = next(p.default for p in COMMON_PARAMS if p.name == 'realtime.stale_periods')
-    assert k_stale > 500 and limit <= age <= limit + 1, found
+    assert any(limit <= int(age) <= limit + 1 for age, _ in found), found
     from eha_analysis import bag as bagmod
     from eha_common import topics as T
-    commands = []
-    for _topic, _type, _t, raw in bagmod.iter_raw(bagmod.open_bag(tmp_path / 'bag'),
-                                                  topics=[T.COMMAND]):
-        ns, values = T.decode_vector(T.COMMAND, raw)
-        commands.append((round(ns / 1e6), values[0]))
-    after = [(k, u) for k, u in commands if k >= k_stale]
+    bag = bagmod.open_bag(tmp_path / 'bag')
+    commands, desired = [], []
+    for topic, _type, _t, raw in bagmod.iter_raw(bag, topics=[T.COMMAND, T.DESIRED_FORCE]):
+        ns, values = T.decode_vector(topic, raw)
+        (commands if topic == T.COMMAND else desired).append((round(ns / 1e6), values[0]))
+    k_last = max(k for k, _ in desired)
+    assert k_last > 500, k_last                 # the loop ran well past the start-up
+    after = [(k, u) for k, u in commands if k > k_last + limit + 1]
     assert after, 'no command recorded after the position loop died'
     assert all(u == 0.0 for _, u in after), after[:10]
 
