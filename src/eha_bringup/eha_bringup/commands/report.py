@@ -298,59 +298,54 @@ def tolerance(out, log=print):
 
 # --- figures --------------------------------------------------------------------------------
 
-def figure_main(results, profile, still, path):
+def _grouped_bars(path, figsize, series, ticks, tick_size, hline, ylabel, title):
+    """One log-scale bar chart: ``series`` [(label, [y per group])] side by side per group,
+    the dashed line ``hline`` (value, label), the groups' ``ticks``."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    ctls = [c.name for c in registry.BUILTIN_CONTROLLERS]
-    groups = [(t, k) for k in MAIN_CASES for t in registry.TRAJECTORIES]
-    fig, ax = plt.subplots(figsize=(9, 3.8))
-    width = 0.8 / len(ctls)
-    for i, c in enumerate(ctls):
-        y = [_over(results.get(('main', profile, c, t, k), {}).get('erms', np.nan),
-                   still[t]['erms']) for t, k in groups]
-        ax.bar(np.arange(len(groups)) + (i - (len(ctls) - 1) / 2) * width, y, width,
-               label=registry.label(c))
-    ax.axhline(0.1, color='k', lw=0.8, ls='--', label='1/10 of a motionless piston')
+    fig, ax = plt.subplots(figsize=figsize)
+    width = 0.8 / len(series)
+    for i, (label, y) in enumerate(series):
+        ax.bar(np.arange(len(ticks)) + (i - (len(series) - 1) / 2) * width, y, width,
+               label=label)
+    ax.axhline(hline[0], color='k', lw=0.8, ls='--', label=hline[1])
     ax.set_yscale('log')
-    ax.set_xticks(range(len(groups)),
-                  [f'{t}{"*" if registry.held_out(t) else ""}\n{k}' for t, k in groups],
-                  fontsize=8)
-    ax.set_ylabel('eRMS / motionless piston')
-    ax.set_title(f'{profile}: eRMS over a motionless piston\'s (* held out of tuning)')
+    ax.set_xticks(range(len(ticks)), ticks, fontsize=tick_size)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def figure_main(results, profile, still, path):
+    groups = [(t, k) for k in MAIN_CASES for t in registry.TRAJECTORIES]
+    series = [(registry.label(c.name),
+               [_over(results.get(('main', profile, c.name, t, k), {}).get('erms', np.nan),
+                      still[t]['erms']) for t, k in groups])
+              for c in registry.BUILTIN_CONTROLLERS]
+    _grouped_bars(path, (9, 3.8), series,
+                  [f'{t}{"*" if registry.held_out(t) else ""}\n{k}' for t, k in groups], 8,
+                  (0.1, '1/10 of a motionless piston'), 'eRMS / motionless piston',
+                  f'{profile}: eRMS over a motionless piston\'s (* held out of tuning)')
 
 
 def figure_faults(results, profile, path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    ctls = [c.name for c in registry.BUILTIN_CONTROLLERS]
     groups = [(k, t) for k in fault_cases() for t in registry.PAPER_TRAJECTORIES]
-    fig, ax = plt.subplots(figsize=(10, 3.8))
-    width = 0.8 / len(ctls)
-    for i, c in enumerate(ctls):
-        y = []
-        for k, t in groups:
-            m = results.get(('main', profile, c, t, k), {})
-            twin = results.get(('main', profile, c, t, 'case1'), {})
-            y.append(m['erms_after'] / twin['erms_after']
-                     if 'erms_after' in m and 'erms_after' in twin else np.nan)
-        ax.bar(np.arange(len(groups)) + (i - (len(ctls) - 1) / 2) * width, y, width,
-               label=registry.label(c))
-    ax.axhline(2.0, color='k', lw=0.8, ls='--', label='2x')
-    ax.set_yscale('log')
-    ax.set_xticks(range(len(groups)), ['\n'.join(k.split('_')) + f'\n{t}' for k, t in groups],
-                  fontsize=7)
-    ax.set_ylabel('post-fault eRMS / fault-free twin')
-    ax.set_title(f'{profile}: degradation under each fault case')
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+
+    def degradation(c, k, t):
+        m = results.get(('main', profile, c, t, k), {})
+        twin = results.get(('main', profile, c, t, 'case1'), {})
+        return (m['erms_after'] / twin['erms_after']
+                if 'erms_after' in m and 'erms_after' in twin else np.nan)
+    series = [(registry.label(c.name), [degradation(c.name, k, t) for k, t in groups])
+              for c in registry.BUILTIN_CONTROLLERS]
+    _grouped_bars(path, (10, 3.8), series,
+                  ['\n'.join(k.split('_')) + f'\n{t}' for k, t in groups], 7,
+                  (2.0, '2x'), 'post-fault eRMS / fault-free twin',
+                  f'{profile}: degradation under each fault case')
 
 
 # --- the document ---------------------------------------------------------------------------
