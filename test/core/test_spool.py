@@ -103,3 +103,27 @@ def test_a_lagging_merge_reads_the_files_in_step(tmp_path):
         assert held <= 3000, held       # (it grew by 1.75 s of the small file per poll)
     out += merge.rest()
     assert len(out) == 60000 and [r[1] for r in out] == sorted(r[1] for r in out)
+
+
+def test_a_closed_file_says_what_its_writer_published_and_a_dead_writers_file_does_not(
+        tmp_path):
+    closed = SpoolWriter(tmp_path / 'closed.spool')
+    died = SpoolWriter(tmp_path / 'died.spool')
+    for k in range(7):
+        closed.add(node_io.STATE, k, b's')
+        if k % 2:
+            closed.add(node_io.ALARM, k, b'a')
+        died.add(node_io.SIGMA1, k, b'x')
+    closed.close()
+    died._file.flush()        # killed: what it wrote is there, no end record
+    merge = SpoolMerge(tmp_path)
+    records = merge.rest()
+    # the end record is not a sample
+    assert sorted(t for t, _, _ in records) == sorted(
+        [node_io.STATE] * 7 + [node_io.ALARM] * 3 + [node_io.SIGMA1] * 7)
+    assert merge.readers[tmp_path / 'closed.spool'].published == {
+        node_io.STATE: 7, node_io.ALARM: 3}
+    assert merge.published() is None             # the dead writer's count is unknown
+    died.close()
+    merge.rest()
+    assert merge.published() == {node_io.STATE: 7, node_io.ALARM: 3, node_io.SIGMA1: 7}

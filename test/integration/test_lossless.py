@@ -17,7 +17,7 @@ import threading
 import time
 
 import pytest
-from eha_analysis.bag import missing_samples
+from eha_analysis.bag import lost_samples, missing_samples
 from system_runs import run_system
 
 from eha_common import qos
@@ -133,4 +133,7 @@ def test_with_spools_a_recorder_stopped_for_7_s_holds_nothing_back_and_loses_no_
         assert all(n == 0 for n in missing.values()), missing
     else:          # real time: what the nodes published, all of it (the monitor: every step)
         assert missing[T.ALARM] == 0 and missing[T.STATE] == 0, missing
+        lost = lost_samples(bag)     # the bag says what was published (the spools' counts)
+        assert lost is not None and set(lost) == set(T.SAMPLED_TOPICS), lost
+        assert all(n == 0 for n in lost.values()), lost
     assert not list((tmp_path / 'logs' / 'spool').glob('*.spool'))   # merged, removed

@@ -117,6 +117,26 @@ def test_missing_samples_complete_and_with_a_gap(tmp_path):
     assert bagmod.message_counts(gap)[node_io.STATE] == 283
 
 
+
+def test_lost_samples_count_against_what_was_published_not_the_steps(tmp_path):
+    # a spooled real-time run: the nodes published 283 samples a topic (17 periods
+    # skipped) and the bag holds them, but the monitor published 286 alarms
+    published = {t: 283 for t in node_io.SAMPLED_TOPICS}
+    bag = tmp_path / 'spooled'
+    make_bag(bag, n=300, drop=range(100, 117),
+             custom_data={bagmod.PUBLISHED_KEY: json.dumps({**published,
+                                                             node_io.ALARM: 286})})
+    lost = bagmod.lost_samples(bag)
+    assert lost == {t: (3 if t == node_io.ALARM else 0) for t in node_io.SAMPLED_TOPICS}
+    assert bagmod.missing_samples(bag, 300)[node_io.STATE] == 17     # of the steps
+    # a bag that does not say what was published (not spooled): unknown, not zero
+    plain = tmp_path / 'plain'
+    make_bag(plain, n=30)
+    assert bagmod.lost_samples(plain) is None
+    bad = tmp_path / 'bad'
+    make_bag(bad, n=30, custom_data={bagmod.PUBLISHED_KEY: 'not json'})
+    assert bagmod.lost_samples(bad) is None
+
 BLOCKER = r'''
 import importlib.abc, sys
 BLOCKED = ('rclpy', 'rosidl', 'rpyutils', 'builtin_interfaces', 'ament_index_python',

@@ -3,8 +3,11 @@ in-memory scores (eha_analysis.bag.load_bag + scoring.score_data) on every bag s
 recording tests use: equal, sums to 1e-12 relative (running sums add the chunks' sums in
 another order than numpy's pairwise sum of the whole array), everything else exactly."""
 
+import json
 import math
 import shutil
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -195,22 +198,41 @@ def test_envelope_streamed_keeps_every_extreme_in_fixed_memory():
                                                     strict=True))
 
 
-def test_memory_of_a_streamed_score_does_not_grow_with_the_run(tmp_path, monkeypatch):
-    """The streamed scorer's largest allocation is set by the chunks read at once
-    (stream.GROUP, here made small so that both bags span several), not by the run."""
-    import gc
-    import tracemalloc
-    monkeypatch.setattr(stream, 'GROUP', 200_000)
-    peaks = []
-    for n in (4000, 16000):
-        path = tmp_path / f'n{n}'
-        make_bag(path, n=n, signed=True, chunk_size=100_000, t_fault=1.5)
-        streamed(path)      # warm: lazy imports and caches are not the run's memory
-        gc.collect()        # nor garbage the tests before this one left
+#: measures the streamed scorer's traced peak of each bag given, in a fresh interpreter (what
+#: earlier tests left in this one, caches and garbage, cannot enter the figure)
+PEAK_PROBE = r'''
+import gc, json, sys, tracemalloc, warnings
+from eha_analysis import bag as bagmod
+from eha_analysis import scoring, stream
+stream.GROUP = int(sys.argv[1])
+peaks = []
+for path in sys.argv[2:]:
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', bagmod.BagWarning)
+        scoring.score_stream(path)      # warm: lazy imports and caches are not the run's
+        gc.collect()
         tracemalloc.start()
-        streamed(path)
+        scoring.score_stream(path)
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
+print(json.dumps(peaks))
+'''
+
+
+def test_memory_of_a_streamed_score_does_not_grow_with_the_run(tmp_path):
+    """The streamed scorer's largest allocation is set by the chunks read at once
+    (stream.GROUP, here made small so that both bags span many groups: 4000 samples are
+    already past the size where the peak stops growing, 1.51 MB against 1.61 MB at 16000 and
+    64000), not by the run."""
+    paths = []
+    for n in (4000, 16000):
+        path = tmp_path / f'n{n}'
+        make_bag(path, n=n, signed=True, chunk_size=25_000, t_fault=1.5)
+        paths.append(str(path))
+    out = subprocess.run([sys.executable, '-c', PEAK_PROBE, '50000', *paths],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    peaks = json.loads(out.stdout.strip().splitlines()[-1])
     assert peaks[1] < 1.3 * peaks[0], peaks
 
 

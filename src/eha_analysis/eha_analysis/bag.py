@@ -49,6 +49,7 @@ from __future__ import annotations
 import errno
 import functools
 import io
+import json
 import os
 import struct
 import tempfile
@@ -687,6 +688,26 @@ def missing_samples(path, steps):
     """{sampled topic: samples missing of ``steps``} (0 for a complete recording)."""
     counts = message_counts(path)
     return {t: max(0, int(steps) - counts.get(t, 0)) for t in node_io.SAMPLED_TOPICS}
+
+
+#: custom_data key of the samples the nodes published, JSON {topic: count} (the recorder that
+#: merges spools writes it: eha_common.spool's END records)
+PUBLISHED_KEY = 'published'
+
+
+def lost_samples(path):
+    """{sampled topic: samples the nodes published that the bag lacks}, or None when the bag
+    does not say what was published (it was not recorded through spools)."""
+    bag = _as_bag(path)
+    try:
+        published = json.loads(bag.custom_data.get(PUBLISHED_KEY, ''))
+    except ValueError:
+        return None
+    if not isinstance(published, dict):
+        return None
+    counts = message_counts(bag)
+    return {t: max(0, int(published.get(t, 0)) - counts.get(t, 0))
+            for t in node_io.SAMPLED_TOPICS}
 
 
 def missing_text(missing, steps):

@@ -461,6 +461,7 @@ class System:
         self._on_line = on_line
         self.lease = None
         self.warning = ''
+        self.note = ''      # what the bag lacks that no node published (check_bag)
         self.procs = {}
         self.recorder = None
 
@@ -561,14 +562,29 @@ class System:
         return None
 
     def check_bag(self):
-        """Warning text if the finalised bag lacks samples (computed from the bag)."""
-        from eha_analysis.bag import BagError, missing_samples, missing_text
+        """Warning text if the finalised bag lacks samples (computed from the bag).
+
+        Recorded through spools, the bag says what the nodes published: then only a published
+        sample the bag lacks is a loss (warned); in real time, a step a node skipped (a late
+        period, never published) goes to ``self.note``, as the timing figures count it."""
+        from eha_analysis.bag import BagError, lost_samples, missing_samples, missing_text
         steps = int(round(self.duration / self.ts))
         try:
-            text = missing_text(missing_samples(self.bag_path, steps), steps)
+            missing = missing_samples(self.bag_path, steps)
+            lost = lost_samples(self.bag_path)
         except BagError as exc:
             return f'the bag cannot be read: {exc}'
-        return f'the bag {text}' if text else ''
+        if lost is None or self.mode != 'realtime':
+            text = missing_text(missing, steps)
+            return f'the bag {text}' if text else ''
+        unpublished = {t: n - lost[t] for t, n in missing.items()}
+        text = missing_text(unpublished, steps)
+        if text:
+            self.note = (f'the nodes skipped steps in real time: the bag {text}, none of them '
+                         'published (the bag holds every published sample)')
+        lost_parts = [f'{n} on {t}' for t, n in sorted(lost.items()) if n > 0]
+        return ('the recording lost published samples: ' + ', '.join(lost_parts)
+                if lost_parts else '')
 
     def stop(self, plant_code=None):
         """Stop in order (plant, then the other nodes, the recorder last); exit codes."""
@@ -744,6 +760,8 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='compo
         params_error = sysm.write_params()
     if sysm.warning and not recorder_error:
         out.write(f'warning: {sysm.warning}\n')
+    if sysm.note:
+        out.write(f'note: {sysm.note}\n')
     ok = all(c == 0 for c in codes.values()) and not message and not params_error
     if not ok and not message:
         bad = {k: v for k, v in codes.items() if v != 0}

@@ -35,7 +35,7 @@ import sys
 import time
 from pathlib import Path
 
-from eha_analysis.bag import BagError, BagWriter
+from eha_analysis.bag import PUBLISHED_KEY, BagError, BagWriter
 from eha_analysis.bag_process import BagProcess
 from eha_common.guard import ChainGuard
 from eha_common.intra import Writer
@@ -258,6 +258,14 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             except BagError as exc:
                 self._failed(exc)
             self.merge.close()
+            # what the nodes published (their files' END records), so that a reader of the
+            # bag tells a lost sample from a period a real-time node skipped
+            published = self.merge.published()
+            if published is not None:
+                self.writer.custom_data[PUBLISHED_KEY] = json.dumps(published, sort_keys=True)
+            else:
+                self.get_logger().warn('a spool file has no end record (its writer died or '
+                                       'failed): the published counts are not in the bag')
             if self.error is None:
                 for path in self.merge.files():
                     path.unlink(missing_ok=True)

@@ -12,7 +12,10 @@ they grow and catches up at the end. The node's memory stays flat (the data is o
 File: records of ``RECORD`` (topic index into ``TOPICS``, log time [ns], payload length)
 followed by the payload (the CDR message). The log time is the sample's stamp in lockstep
 (sim time, as the recorder's /clock-driven clock) and the system time of the publication in
-real time (as the recorder's receive time). Each file is in log-time order.
+real time (as the recorder's receive time). Each file is in log-time order. A writer that
+closes its file ends it with one ``END`` record whose payload is ``COUNTS``: how many samples
+of each topic it wrote, so the recorder can tell a sample it lost from one that was never
+published (a period a real-time node skipped); a file without it is from a writer that died.
 """
 
 import os
@@ -27,6 +30,9 @@ TOPICS = (*T.SAMPLED_TOPICS, T.CLOCK)
 INDEX = {t: i for i, t in enumerate(TOPICS)}
 RECORD = struct.Struct('<HqI')
 SUFFIX = '.spool'
+#: the topic index of the closing record (its payload: COUNTS, one count per topic in TOPICS)
+END = 0xFFFF
+COUNTS = struct.Struct('<' + 'Q' * len(TOPICS))
 #: bytes a writer buffers before it writes them to the file (a few times per second per
 #: process at 1 kHz; the recorder never waits for them: it reads what is there)
 BUFFER = 16384
@@ -52,23 +58,30 @@ class SpoolWriter:
         self._file = os.fdopen(fd, 'wb', buffering=BUFFER)
         self._pack = RECORD.pack
         self.count = 0
+        self.counts = [0] * len(TOPICS)     # samples written, per topic index
         self.error = None
 
     def add(self, topic, log_ns, data):
         if self._file is None:
             return
+        index = INDEX[topic]
         try:
-            self._file.write(self._pack(INDEX[topic], log_ns, len(data)) + data)
+            self._file.write(self._pack(index, log_ns, len(data)) + data)
         except OSError as exc:           # disk full: the recorder reports the gap
             self.error = f'{self.path}: {exc.strerror or exc}'
             self.close()
             return
         self.count += 1
+        self.counts[index] += 1
 
     def close(self):
+        """Close the file, ended by the END record (not after a write error: what the file
+        holds is then less than the counts, and the recorder reports the writer's error)."""
         if self._file is not None:
             f, self._file = self._file, None
             try:
+                if self.error is None:
+                    f.write(self._pack(END, 0, COUNTS.size) + COUNTS.pack(*self.counts))
                 f.close()
             except OSError as exc:
                 self.error = self.error or f'{self.path}: {exc.strerror or exc}'
@@ -84,6 +97,8 @@ class SpoolReader:
         self._buf = b''
         self.count = 0
         self.last_ns = None
+        #: {topic: samples the writer wrote} once its END record was read (None before)
+        self.published = None
 
     def read(self, limit=1 << 20):
         """[(topic, log ns, data)] appended since the last call (at most about ``limit``
@@ -104,7 +119,12 @@ class SpoolReader:
             end = pos + size + length
             if end > n:
                 break
-            out.append((TOPICS[index], ns, buf[pos + size:end]))
+            if index == END:
+                if length == COUNTS.size:
+                    self.published = {t: c for t, c in zip(
+                        TOPICS, COUNTS.unpack_from(buf, pos + size), strict=True) if c}
+            else:
+                out.append((TOPICS[index], ns, buf[pos + size:end]))
             pos = end
         self._buf = buf[pos:]
         if out:
@@ -202,6 +222,17 @@ class SpoolMerge:
 
     def files(self):
         return list(self.readers)
+
+    def published(self):
+        """{topic: samples the writers wrote}, summed over the files, once every file has
+        its END record (after ``rest``); None if one has not (a writer died or failed)."""
+        if any(r.published is None for r in self.readers.values()):
+            return None
+        out = {}
+        for r in self.readers.values():
+            for t, c in r.published.items():
+                out[t] = out.get(t, 0) + c
+        return out
 
     def close(self):
         for r in self.readers.values():
