@@ -55,7 +55,7 @@ from pathlib import Path
 
 import yaml
 
-from eha_bringup import scheduling, system
+from eha_bringup import netns, scheduling, system
 from eha_common import blocks
 from eha_common import topics as node_io
 
@@ -420,12 +420,25 @@ class System:
                  duration=None, bag_path=None, overrides=None, domain_id=None, log_dir=None,
                  plant_overrides=None, on_plant_line=None, sched='auto', on_line=None,
                  spool=True):
-        if layout not in ('composed', 'processes'):
-            raise ValueError(f'unknown layout {layout!r} (composed or processes)')
+        if layout not in ('composed', *system.PER_PROCESS):
+            raise ValueError(f'unknown layout {layout!r} (composed, '
+                             f'{", ".join(system.PER_PROCESS)})')
+        if layout == netns.LAYOUT:
+            problem = netns.problem()
+            if problem:
+                raise RuntimeError(problem)
         #: recording with the processes layout: every node spools what it publishes and the
         #: recorder merges the files (eha_common.spool; lossless by construction in both
-        #: modes, and eight fewer deliveries between processes per step)
+        #: modes, and eight fewer deliveries between processes per step). Never in
+        #: two-hosts: a spool is a local file, and on two real hosts the recorder could not
+        #: read host A's; its recorder subscribes to every sampled topic over DDS (host A's
+        #: across the link) and, in lockstep, the plant waits for its acknowledgements
+        #: (lossless by construction, as in the composed layout; docs/scale.md section 4)
         self.spool = spool and layout == 'processes' and bag_path is not None
+        #: two-hosts: the two network namespaces of this run (eha_bringup.netns; made by
+        #: start(), removed by stop()) and the byte counts of host A's end of the link
+        self.link = None
+        self.link_stats = {}
         #: {process name: scheduling.Sched} (eha_bringup.scheduling)
         self.scheduling = scheduling.plan(mode, layout, PROCESS_SPECS, sched, spool=self.spool)
         self.controller, self.trajectory, self.case, self.mode = controller, trajectory, case, mode
@@ -500,11 +513,26 @@ class System:
         env['PYTHONUNBUFFERED'] = '1'
         return env
 
+    def host_env(self, env, host):
+        """Two-hosts: the environment of a process on ``host`` (a netns.Host): DDS discovery
+        over the link (the SUBNET range, and the other host's address as a static peer, as
+        on two real machines where multicast may not pass), UDPv4 as the only transport (no
+        shared memory between the hosts), whatever the caller's environment says."""
+        env = dict(env)
+        env.pop('ROS_LOCALHOST_ONLY', None)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+        env['ROS_STATIC_PEERS'] = self.link.peer(host.name).address
+        env['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+        return env
+
     def start(self):
         self._shm_before = dds_shm_files()
         self.lease = DomainLease(self._domain_arg)
         self.domain_id = self.lease.domain_id
         env = self.env()
+        if self.layout == netns.LAYOUT:
+            netns.remove_stale()
+            self.link = netns.create(netns.new_link())
         recording = self.bag_path is not None
         if recording:
             # an existing empty directory is this run's claim (run_scenario, claim_bag_dir)
@@ -518,8 +546,12 @@ class System:
             else:
                 spec, log, key = blocks.block(name) if name != 'recorder' else \
                     blocks.RECORDER, f'{name}.log', name
-            proc = _Proc(spec, node_command(spec, param_files=self.param_files, args=args),
-                         env, self.log_dir / log,
+            cmd = node_command(spec, param_files=self.param_files, args=args)
+            proc_env = env
+            if self.link is not None:
+                host = self.link.hosts[system.host_of(spec.name)]
+                cmd, proc_env = netns.exec_prefix(host) + cmd, self.host_env(env, host)
+            proc = _Proc(spec, cmd, proc_env, self.log_dir / log,
                          on_line=self._line_handler(key, spec.name),
                          sched=self.scheduling.get(spec.name))
             if key == 'recorder':
@@ -587,7 +619,18 @@ class System:
                 if lost_parts else '')
 
     def stop(self, plant_code=None):
-        """Stop in order (plant, then the other nodes, the recorder last); exit codes."""
+        """Stop in order (plant, then the other nodes, the recorder last); exit codes.
+        Two-hosts: then remove both network namespaces, whatever happened before."""
+        try:
+            return self._stop(plant_code)
+        finally:
+            if self.link is not None and self.link.made:
+                self.link_stats = netns.stats(self.link.a)
+                left = netns.remove(self.link)
+                if left:
+                    self.warning = self.warning or f'could not remove {", ".join(left)}'
+
+    def _stop(self, plant_code):
         codes = {}
         plant = self.procs.get('plant')
         if plant is not None:

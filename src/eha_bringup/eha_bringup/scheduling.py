@@ -14,6 +14,8 @@ the process creates, Fast DDS's included, inherits it), derived from the block t
   other). On this 2-core VM a delivery between two processes on one CPU costs about half the
   CPU of one that wakes the other CPU; ``python bench/bench_nodes.py --only
   layout=processes,mode=lockstep [--sched normal]`` measures both (docs/performance.md);
+- **lockstep, two-hosts layout** (eha_bringup.netns): as ``processes``; its two hosts share
+  this machine's CPUs, and the recorder subscribes (no spools), so it is pinned to group 1;
 - **lockstep, composed layout**: normal scheduling (one process; measured: SCHED_BATCH
   changes nothing there).
 
@@ -106,7 +108,7 @@ def plan(mode, layout, specs, sched='auto', cpus=None, spool=False):
 def _plan(mode, layout, specs, cpus):
     if mode == 'realtime':
         return {b.name: Sched(priority=b.priority) for b in specs}
-    if layout != 'processes':
+    if layout not in ('processes', 'two-hosts'):     # two-hosts: the same processes
         return {}
     groups = cpu_groups(os.sched_getaffinity(0) if cpus is None else cpus)
     return {b.name: Sched(batch=True, cpus=groups[b.cpu_group] if groups else None)

@@ -30,6 +30,7 @@ from eha_controller.trajectory import make_trajectory
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 
+from eha_bringup import netns
 from eha_bringup.scenarios import CASES, TRAJECTORIES, get_scenario
 from eha_common import blocks
 
@@ -283,13 +284,33 @@ def gain_file_sections(path_or_name, controller):
     return gains_sections(load(path_or_name, controller))
 
 
+#: the layouts with one process per node: ``processes`` and its processes split over two
+#: hosts (``two-hosts``, ``eha run`` only: two network namespaces, eha_bringup.netns)
+PER_PROCESS = ('processes', netns.LAYOUT)
+
+
+def host_a():
+    """The blocks of host A in the two-hosts layout: the plant and the writers of what it
+    reads at step k (the force loop's u_k): the critical path (two hops per step, docs/
+    architecture.md section 2) stays on one host, and the link carries only what the
+    blocks with a whole period of slack exchange with it (the state, the command, and their
+    step k-1 outputs). Every other block and the recorder run on host B."""
+    plant = blocks.PLANT
+    return (plant.name, *(blocks.writer_of(i.topic).name for i in plant.inputs if i.lag == 0))
+
+
+def host_of(name):
+    """'a' or 'b': where the process ``name`` (a block or 'recorder') runs in two-hosts."""
+    return 'a' if name in host_a() else 'b'
+
+
 def processes(layout, record):
     """[(package, executable, node name or None, arguments)] of a run's processes, the
     recorder first (composed: one ``eha_system`` that holds every node)."""
     if layout == 'composed':
         return [('eha_bringup', 'eha_system', None, ['--record'] if record else [])]
-    if layout != 'processes':
-        raise ValueError(f'unknown layout {layout!r} (composed or processes)')
+    if layout not in PER_PROCESS:
+        raise ValueError(f'unknown layout {layout!r} (composed, {", ".join(PER_PROCESS)})')
     rec = [blocks.RECORDER] if record else []
     return [(b.package, b.executable, b.name, []) for b in (*rec, *blocks.BLOCKS)]
 

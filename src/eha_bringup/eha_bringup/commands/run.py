@@ -1,8 +1,9 @@
 """Run one scenario through the ROS 2 nodes of the block table and record it.
 
 Layouts: ``composed`` (default: every node in one process, ``eha_system``; deliveries inside
-a process cost about 15 times less) or ``processes`` (one process per node, as ``ros2 run``
-starts them). Example: eha run --controller proposed --trajectory vfs --case case2
+a process cost about 15 times less), ``processes`` (one process per node, as ``ros2 run``
+starts them) or ``two-hosts`` (root: the processes on two network namespaces joined by a
+veth pair, as on two machines; docs/scale.md). Example: eha run --controller proposed --trajectory vfs --case case2
 """
 
 
@@ -42,13 +43,19 @@ def fault_severity_rows(case, severity):
     return rows
 
 
-def add_system_arguments(p):
-    """--mode, --layout and --sched (eha run, eha compare)."""
+def add_system_arguments(p, two_hosts=False):
+    """--mode, --layout and --sched (eha run, eha compare; ``two_hosts``: the layout
+    two-hosts too, eha run only)."""
+    from eha_bringup.netns import LAYOUT
     from eha_bringup.scheduling import CHOICES
     p.add_argument('--mode', default='lockstep', choices=registry.MODES)
-    p.add_argument('--layout', default='composed', choices=registry.LAYOUTS,
+    p.add_argument('--layout', default='composed',
+                   choices=(*registry.LAYOUTS, LAYOUT) if two_hosts else registry.LAYOUTS,
                    help='composed: every node in one process (default, cheapest delivery); '
-                        'processes: one process per node')
+                        'processes: one process per node' +
+                        ('; two-hosts (root): the processes split over two network '
+                         'namespaces joined by a veth pair, DDS over UDP between them '
+                         '(docs/scale.md)' if two_hosts else ''))
     p.add_argument('--sched', default='auto', choices=CHOICES,
                    help='auto (default): real time at SCHED_FIFO where permitted; lockstep '
                         'with the processes layout at SCHED_BATCH, each process pinned to '
@@ -57,7 +64,7 @@ def add_system_arguments(p):
 
 def add_arguments(p):
     add_scenario_arguments(p)
-    add_system_arguments(p)
+    add_system_arguments(p, two_hosts=True)
     p.add_argument('--duration', type=float, help='sim seconds (default: the scenario\'s 30 s)')
     p.add_argument('--no-record', action='store_true', help='do not record a bag')
     p.add_argument('--bag', metavar='NAME', help='bag directory name under --bags-dir')
