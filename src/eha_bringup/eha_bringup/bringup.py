@@ -3,7 +3,16 @@
 - ``composed``: one process (``eha_system``) holds every block and the recorder as separate
   rclpy nodes (the default: deliveries inside one process cost about 15 times less);
 - ``processes``: one process per block, each its own executable (``ros2 run``), the
-  recorder in another.
+  recorder in another;
+- ``two-hosts`` (``eha run`` only, root): the processes of ``processes`` on two emulated
+  hosts, two network namespaces joined by a veth pair (:mod:`eha_bringup.netns`): the
+  plant and the force loop on host A, the other blocks and the recorder on host B
+  (:func:`eha_bringup.system.host_a`), each started as ``ip netns exec NS <its command>``
+  with DDS discovery over the link (``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``, the other
+  host's address in ``ROS_STATIC_PEERS``) and UDPv4 as the only transport (no shared
+  memory); the recorder subscribes (no spools: docs/scale.md section 4); both namespaces
+  are removed when the run ends, whatever happened (:meth:`System.stop`), and those of a
+  bringup killed before it could are removed by the next two-hosts run.
 
 :func:`run_scenario` is what ``eha run`` and ``eha compare`` call. It
 
@@ -233,6 +242,8 @@ class RunOutcome:
     exit_codes: dict
     log_dir: Path
     message: str = ''
+    #: two-hosts: the byte and packet counts of host A's end of the link (netns.stats)
+    link_stats: dict = dataclasses.field(default_factory=dict)
 
 
 class DomainLease:
@@ -816,4 +827,4 @@ def run_scenario(controller, trajectory, case, *, mode='lockstep', layout='compo
     rc = 0 if ok and not interrupted else (130 if interrupted else 1)
     return RunOutcome(returncode=rc, bag_path=bag_path, wall_time=time.monotonic() - t_start,
                       sim_time=state['sim'], exit_codes=codes, log_dir=sysm.log_dir,
-                      message=message)
+                      message=message, link_stats=sysm.link_stats)

@@ -3,7 +3,8 @@
 Layouts: ``composed`` (default: every node in one process, ``eha_system``; deliveries inside
 a process cost about 15 times less), ``processes`` (one process per node, as ``ros2 run``
 starts them) or ``two-hosts`` (root: the processes on two network namespaces joined by a
-veth pair, as on two machines; docs/scale.md). Example: eha run --controller proposed --trajectory vfs --case case2
+veth pair, as on two machines; docs/scale.md).
+Example: eha run --controller proposed --trajectory vfs --case case2
 """
 
 
@@ -94,15 +95,17 @@ def profile_overrides(profile, seed, gains_file, controller, compute_delay=False
 
 def with_profile(overrides, args, controller):
     """A run's overrides: ``--set`` values plus the sections of ``--profile``/``--seed``/
-    ``--gains`` (eha run, eha compare). ``--set`` wins over the gain file: flat ``/**``
-    entries are overridden by a node's own section, so a ``--set`` gain is also written into
-    its owner's section."""
+    ``--gains`` (eha run, eha compare). ``--set`` wins over the gain file and the scenario
+    file: flat ``/**`` entries are overridden by a node's own section (a gain file's, or the
+    scenario's plant section, e.g. ``fault.t0``), so a ``--set`` value is also written into
+    the section of every block that declares it."""
+    from eha_common import blocks
     nested = profile_overrides(args.profile, args.seed, args.gains, controller,
                                getattr(args, 'compute_delay', False))
     for name, value in overrides.items():
-        for section in nested.values():
-            if name in section:
-                section[name] = value
+        for b in blocks.BLOCKS:
+            if any(s.name == name for s in b.param_specs()):
+                nested.setdefault(b.name, {})[name] = value
     return {**overrides, **nested}
 
 
@@ -191,6 +194,11 @@ def check_bag_location(bag, bags_dir):
 
 def run(args):
     check_duration(args.duration)
+    from eha_bringup import netns
+    if args.layout == netns.LAYOUT:
+        problem = netns.problem()     # before anything is started or created
+        if problem:
+            raise UsageError(problem)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f'--domain-id must be in 0..232, got {args.domain_id}')
     overrides = with_profile(parse_overrides(args.set), args, args.controller)
@@ -213,6 +221,10 @@ def run(args):
     print(f'{args.controller} {args.trajectory} {args.case} ({args.mode}, {args.layout}): '
           f'{outcome.sim_time:.3f} s sim in {outcome.wall_time:.1f} s wall, exit codes '
           f'{outcome.exit_codes}')
+    if outcome.link_stats:
+        s = outcome.link_stats
+        print(f'link: host A sent {s["tx_bytes"]} bytes in {s["tx_packets"]} packets, '
+              f'received {s["rx_bytes"]} bytes in {s["rx_packets"]} packets')
     if outcome.bag_path is not None:
         print(f'bag: {outcome.bag_path}')
         if outcome.returncode == 0:
