@@ -6,6 +6,7 @@ after a failed creation; without root the layout is refused with one line.
 
 Needs root and ``ip netns`` (skipped otherwise, with the reason); CI runs as root."""
 
+import contextlib
 import os
 import re
 import signal
@@ -41,11 +42,31 @@ def eha(*args, timeout=600, **kwargs):
                             env=os.environ.copy(), start_new_session=True, **kwargs)
 
 
+def kill(proc):
+    """End a bringup that did not end by itself: SIGINT (it stops its nodes and removes its
+    namespaces), else SIGKILL, then every process left in its namespaces and the namespaces."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(90)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    for name in netns.ours(proc.pid):
+        if name.startswith('eha-'):
+            pids = subprocess.run(['ip', 'netns', 'pids', name], capture_output=True,
+                                  text=True).stdout.split()
+            for pid in map(int, pids):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+    netns.remove_stale()
+
+
 def finish(proc, timeout=600):
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
+        kill(proc)
         out, err = proc.communicate()
         pytest.fail(f'eha run did not end in {timeout} s:\n{err[-3000:]}')
     return proc.returncode, out, err
@@ -166,9 +187,7 @@ def test_every_node_on_its_host_and_an_interrupt_removes_both_namespaces(tmp_pat
         proc.send_signal(signal.SIGINT)
         code, _, err = finish(proc, timeout=180)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        kill(proc)
     assert code == 130, err[-3000:]
     assert netns.ours(proc.pid) == set()
     for node, pid in nodes.items():
