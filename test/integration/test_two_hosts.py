@@ -197,6 +197,28 @@ def test_every_node_on_its_host_and_an_interrupt_removes_both_namespaces(tmp_pat
 
 
 @needs_netns
+def test_a_node_killed_on_host_b_fails_the_run_and_removes_both_namespaces(tmp_path):
+    proc = eha('run', *SCENARIO, '--layout', netns.LAYOUT, '--duration', 30, '--quiet',
+               '--bags-dir', tmp_path, '--bag', 'failed')
+    try:
+        end = time.monotonic() + 120
+        nodes = {}
+        while time.monotonic() < end and proc.poll() is None and 'position_loop' not in nodes:
+            nodes = _node_processes(proc.pid)
+            time.sleep(0.2)
+        assert 'position_loop' in nodes, (nodes, proc.poll())
+        assert len(netns.ours(proc.pid)) == 2
+        time.sleep(2.0)
+        os.kill(nodes['position_loop'], signal.SIGKILL)
+        code, _, err = finish(proc, timeout=180)
+    finally:
+        kill(proc)
+    assert code == 1, err[-3000:]
+    assert 'position_loop exited with -9' in err, err[-3000:]
+    assert netns.ours(proc.pid) == set()
+
+
+@needs_netns
 def test_a_failed_creation_removes_what_it_made_and_nothing_else():
     link = netns.new_link()
     subprocess.run(['ip', 'netns', 'add', link.b.netns], check=True)   # not this call's
