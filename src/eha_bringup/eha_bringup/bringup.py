@@ -543,7 +543,8 @@ class System:
         env = self.env()
         if self.layout == netns.LAYOUT:
             netns.remove_stale()
-            self.link = netns.create(netns.new_link())
+            self.link = netns.new_link()    # before create: stop() removes what it made
+            netns.create(self.link)
         recording = self.bag_path is not None
         if recording:
             # an existing empty directory is this run's claim (run_scenario, claim_bag_dir)

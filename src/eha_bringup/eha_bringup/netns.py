@@ -113,9 +113,11 @@ def create(link):
             _ip('-n', h.netns, 'addr', 'add', f'{h.address}/{prefix}', 'dev', h.dev)
             _ip('-n', h.netns, 'link', 'set', h.dev, 'multicast', 'on', 'up')
             _ip('-n', h.netns, 'route', 'add', MULTICAST, 'dev', h.dev)
-    except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+    except BaseException as exc:        # KeyboardInterrupt too: nothing half-made stays
         remove(link)
-        raise RuntimeError(f'cannot create the {LAYOUT} network: {exc}') from None
+        if isinstance(exc, (RuntimeError, OSError, subprocess.SubprocessError)):
+            raise RuntimeError(f'cannot create the {LAYOUT} network: {exc}') from None
+        raise
     return link
 
 
