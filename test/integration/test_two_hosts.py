@@ -23,7 +23,7 @@ from eha_bringup import netns, system
 from eha_common import blocks
 from eha_common import topics as node_io
 
-PROBLEM = netns.problem()
+PROBLEM = netns.problem(probe=True)
 needs_netns = pytest.mark.skipif(PROBLEM is not None, reason=f'two-hosts: {PROBLEM}')
 
 DURATION = 4.0

@@ -83,8 +83,10 @@ def _ip(*args, check=True):
     return r
 
 
-def problem():
-    """Why two network namespaces cannot be made here (one line), or None."""
+def problem(probe=False):
+    """Why two network namespaces cannot be made here (one line), or None. ``probe``: also
+    make and remove a whole link (a container without CAP_SYS_ADMIN lists namespaces but
+    cannot make one)."""
     if os.geteuid() != 0:
         return (f'the {LAYOUT} layout needs root (it creates network namespaces and a veth '
                 'pair); run it as root, or use --layout processes')
@@ -93,6 +95,14 @@ def problem():
     r = subprocess.run(['ip', 'netns', 'list'], capture_output=True, text=True, timeout=30)
     if r.returncode != 0:
         return f'ip netns is not available here: {(r.stderr or r.stdout).strip()}'
+    if probe:
+        link = new_link()
+        try:
+            create(link)
+        except RuntimeError as exc:
+            return str(exc)
+        finally:
+            remove(link)
     return None
 
 
