@@ -1,8 +1,10 @@
 """Run one scenario through the ROS 2 nodes of the block table and record it.
 
 Layouts: ``composed`` (default: every node in one process, ``eha_system``; deliveries inside
-a process cost about 15 times less) or ``processes`` (one process per node, as ``ros2 run``
-starts them). Example: eha run --controller proposed --trajectory vfs --case case2
+a process cost about 15 times less), ``processes`` (one process per node, as ``ros2 run``
+starts them) or ``two-hosts`` (root: the processes on two network namespaces joined by a
+veth pair, as on two machines; docs/scale.md).
+Example: eha run --controller proposed --trajectory vfs --case case2
 """
 
 
@@ -42,13 +44,19 @@ def fault_severity_rows(case, severity):
     return rows
 
 
-def add_system_arguments(p):
-    """--mode, --layout and --sched (eha run, eha compare)."""
+def add_system_arguments(p, two_hosts=False):
+    """--mode, --layout and --sched (eha run, eha compare; ``two_hosts``: the layout
+    two-hosts too, eha run only)."""
+    from eha_bringup.netns import LAYOUT
     from eha_bringup.scheduling import CHOICES
     p.add_argument('--mode', default='lockstep', choices=registry.MODES)
-    p.add_argument('--layout', default='composed', choices=registry.LAYOUTS,
+    p.add_argument('--layout', default='composed',
+                   choices=(*registry.LAYOUTS, LAYOUT) if two_hosts else registry.LAYOUTS,
                    help='composed: every node in one process (default, cheapest delivery); '
-                        'processes: one process per node')
+                        'processes: one process per node' +
+                        ('; two-hosts (root): the processes split over two network '
+                         'namespaces joined by a veth pair, DDS over UDP between them '
+                         '(docs/scale.md)' if two_hosts else ''))
     p.add_argument('--sched', default='auto', choices=CHOICES,
                    help='auto (default): real time at SCHED_FIFO where permitted; lockstep '
                         'with the processes layout at SCHED_BATCH, each process pinned to '
@@ -57,7 +65,7 @@ def add_system_arguments(p):
 
 def add_arguments(p):
     add_scenario_arguments(p)
-    add_system_arguments(p)
+    add_system_arguments(p, two_hosts=True)
     p.add_argument('--duration', type=float, help='sim seconds (default: the scenario\'s 30 s)')
     p.add_argument('--no-record', action='store_true', help='do not record a bag')
     p.add_argument('--bag', metavar='NAME', help='bag directory name under --bags-dir')
@@ -87,15 +95,17 @@ def profile_overrides(profile, seed, gains_file, controller, compute_delay=False
 
 def with_profile(overrides, args, controller):
     """A run's overrides: ``--set`` values plus the sections of ``--profile``/``--seed``/
-    ``--gains`` (eha run, eha compare). ``--set`` wins over the gain file: flat ``/**``
-    entries are overridden by a node's own section, so a ``--set`` gain is also written into
-    its owner's section."""
+    ``--gains`` (eha run, eha compare). ``--set`` wins over the gain file and the scenario
+    file: flat ``/**`` entries are overridden by a node's own section (a gain file's, or the
+    scenario's plant section, e.g. ``fault.t0``), so a ``--set`` value is also written into
+    the section of every block that declares it."""
+    from eha_common import blocks
     nested = profile_overrides(args.profile, args.seed, args.gains, controller,
                                getattr(args, 'compute_delay', False))
     for name, value in overrides.items():
-        for section in nested.values():
-            if name in section:
-                section[name] = value
+        for b in blocks.BLOCKS:
+            if any(s.name == name for s in b.param_specs()):
+                nested.setdefault(b.name, {})[name] = value
     return {**overrides, **nested}
 
 
@@ -184,6 +194,11 @@ def check_bag_location(bag, bags_dir):
 
 def run(args):
     check_duration(args.duration)
+    from eha_bringup import netns
+    if args.layout == netns.LAYOUT:
+        problem = netns.problem()     # before anything is started or created
+        if problem:
+            raise UsageError(problem)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f'--domain-id must be in 0..232, got {args.domain_id}')
     overrides = with_profile(parse_overrides(args.set), args, args.controller)
@@ -206,6 +221,10 @@ def run(args):
     print(f'{args.controller} {args.trajectory} {args.case} ({args.mode}, {args.layout}): '
           f'{outcome.sim_time:.3f} s sim in {outcome.wall_time:.1f} s wall, exit codes '
           f'{outcome.exit_codes}')
+    if outcome.link_stats:
+        s = outcome.link_stats
+        print(f'link: host A sent {s["tx_bytes"]} bytes in {s["tx_packets"]} packets, '
+              f'received {s["rx_bytes"]} bytes in {s["rx_packets"]} packets')
     if outcome.bag_path is not None:
         print(f'bag: {outcome.bag_path}')
         if outcome.returncode == 0:
