@@ -8,7 +8,6 @@
   <license>Apache-2.0</license>
 
   <exec_depend>eha_common</exec_depend>
-  <exec_depend>eha_controller</exec_depend>
   <exec_depend>eha_plant</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>rclpy</exec_depend>

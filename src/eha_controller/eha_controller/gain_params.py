@@ -1,12 +1,14 @@
 """Parameter rows for :class:`~eha_controller.gains.ControllerGains` (``gains.<field>``).
 
 Each gain is declared on exactly the block that uses it (``OWNER``): the position loop owns the
-outer gains, the force loop the inner ones, each observer its kappa. Pure data (no ROS).
+outer gains, the force loop the inner ones, each observer its kappa (eha_observers.gains).
+Pure data (no ROS).
 """
 
 import dataclasses
 
 from eha_common.params import ParamSpec
+from eha_observers.gains import OWNER as OBSERVER
 
 from eha_controller.gains import AC_LAWS, ControllerGains
 
@@ -23,8 +25,6 @@ _DESCRIPTIONS = {
     'k3': 'Force-loop gain k3 [1/s] of eq. (33).',
     'beta_a': 'Actor learning rate beta_a of eq. (34).',
     'beta_c': 'Critic learning rate beta_c of eq. (32).',
-    'kappa1': 'Mismatched observer gain kappa1 [1/s] (its bandwidth, eq. 13-14).',
-    'kappa2': 'Matched observer gain kappa2 [1/s] (its bandwidth, eq. 20-21).',
     'n_nodes': 'RBF nodes of the actor and of the critic (eq. 28-34).',
     'centre_min': 'Lowest RBF centre (normalised input units).',
     'centre_max': 'Highest RBF centre (normalised input units).',
@@ -56,13 +56,12 @@ _DESCRIPTIONS = {
 #: which block uses each gain (the block's node declares it; no other node does)
 OUTER = ('k1', 'gamma1', 'gamma2', 'eta', 'lam', 'theta', 'eta_s', 'nu', 's_floor',
          'pid_kp', 'pid_ki', 'pid_kd', 'adrc_wo', 'adrc_wc')
-OBSERVER = {'kappa1': 'mismatched_observer', 'kappa2': 'matched_observer'}
 OWNER = {f.name: ('position_loop' if f.name in OUTER else OBSERVER.get(f.name, 'force_loop'))
          for f in dataclasses.fields(ControllerGains)}
 
 _RANGES = {'lam': (1e-6, 1.0 - 1e-6), 'theta': (1e-6, 1.0 - 1e-6), 'nu': (1e-6, 1.0 - 1e-6),
            'n_nodes': (1, 10000), 'centre_min': (-1e3, 1e3), 'centre_max': (-1e3, 1e3),
-           'wc0': (-1e6, 1e6), 'wa0': (-1e6, 1e6), 'kappa1': (1e-6, 1e5), 'kappa2': (1e-6, 1e5),
+           'wc0': (-1e6, 1e6), 'wa0': (-1e6, 1e6),
            'adrc_wo': (1e-6, 1e5), 'adrc_wc': (1e-6, 1e5), 'pid_ki': (0.0, 1e12)}
 
 _CHOICES = {'ac_law': AC_LAWS}
@@ -72,11 +71,12 @@ _READ_ONLY = {'n_nodes', 'centre_min', 'centre_max'}
 
 
 def gain_specs(block=None):
-    """The ``gains.*`` rows of ``block`` (every row if None)."""
+    """The ``gains.*`` rows of loop ``block`` (every loop's rows if None; the observers'
+    rows are eha_observers.gains.gain_specs)."""
     defaults = ControllerGains()
     specs = []
     for f in dataclasses.fields(ControllerGains):
-        if block is not None and OWNER[f.name] != block:
+        if f.name in OBSERVER or (block is not None and OWNER[f.name] != block):
             continue
         value = getattr(defaults, f.name)
         lo, hi = _RANGES.get(f.name, (0.0, 1e9))

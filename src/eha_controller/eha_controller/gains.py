@@ -6,6 +6,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from eha_observers.gains import KAPPA1, KAPPA2
+
 #: update laws of the force loop's networks (``ac_law``): see
 #: :mod:`eha_controller.actor_critic` for the equations and the reason for ``tracking``
 AC_LAWS = ('printed', 'tracking')
@@ -37,9 +39,9 @@ class ControllerGains:
     k3: float = 25.0  # [1/s]
     beta_a: float = 5.5
     beta_c: float = 23.0
-    # Disturbance observers, eq. (13), (20).
-    kappa1: float = 60.0  # [1/s]
-    kappa2: float = 5.5  # [1/s]
+    # Disturbance observers, eq. (13), (20): their gains belong to eha_observers.gains.
+    kappa1: float = KAPPA1  # [1/s]
+    kappa2: float = KAPPA2  # [1/s]
     # RBF networks: one node count for actor and critic (eq. 34 subtracts their weights).
     n_nodes: int = 25
     centre_min: float = -2.5

@@ -6,10 +6,10 @@ loop, the matched DO (eq. 20) the valve command u_{k-1}.
 """
 
 from eha_common.params import COMMON_PARAMS
-from eha_controller.gain_params import gain_specs
 from eha_plant.model_params import PLANT_MODEL_PARAMS, plant_parameters
 
 from eha_common import topics as T
+from eha_observers.gains import gain_specs
 from eha_observers.matched import MatchedObserver
 from eha_observers.mismatched import MismatchedObserver
 
