@@ -58,7 +58,7 @@ def test_the_study_is_the_same_on_the_pool_and_in_this_process(short):
         with batch.session('pool', workers=workers, progress=False):
             gains, cost, ran, _, n = optuna_search.search(
                 'dbc', tune.start_gains('dbc'), 4, 'tpe', None, parallel=2, seed=3,
-                log=lambda *_: None)
+                log=lambda *_: None, bounds=tune.bounds, evaluate=tune._eval)
         assert ran == n == 4
         return gains, cost
     assert trials(1) == trials(2)

@@ -23,6 +23,8 @@ from pathlib import Path
 import yaml
 from eha_controller.gains import ControllerGains
 
+from eha_bringup.system import DEFAULT_GAINS, FALLBACK_GAINS, config_dir, gains_sections
+
 #: the names of the Section 4.1 set as printed (``--gains printed``)
 PRINTED = ('printed', 'default')
 #: the one line every table made with the printed set carries
@@ -39,7 +41,6 @@ def is_printed(name_or_path):
 def default_name(profile):
     """The gain set of ``profile`` when no ``--gains`` is given (system.DEFAULT_GAINS),
     ``tuned`` where that profile's file is not shipped (yet)."""
-    from eha_bringup.system import DEFAULT_GAINS, FALLBACK_GAINS
     name = DEFAULT_GAINS.get(profile, FALLBACK_GAINS)
     return name if path_of(name).is_file() else FALLBACK_GAINS
 
@@ -58,7 +59,6 @@ def path_of(name_or_path):
     p = Path(name_or_path)
     if p.suffix in ('.yaml', '.yml') or p.exists():
         return p
-    from eha_bringup.system import config_dir
     return Path(config_dir()) / f'gains_{name_or_path}.yaml'
 
 
@@ -93,6 +93,11 @@ def load(name_or_path, controller, base=None):
             typed[f.name] = float(v) if isinstance(getattr(g, f.name), float) and \
                 isinstance(v, int) and not isinstance(v, bool) else v
     return g.replace(**typed)
+
+
+def sections(name_or_path, controller):
+    """The ``gains.*`` sections of a gain file (``eha sim/run --gains``) for ``controller``."""
+    return gains_sections(load(name_or_path, controller))
 
 
 def write(path, name, description, controllers, common=None):

@@ -17,8 +17,10 @@ training worlds as the coordinate descent (commands/tune.py), another search.
 
 import math
 import time
+import warnings
 
 from eha_bringup.batch import map_runs
+from eha_bringup.commands import UsageError
 
 #: a feasible cost (mean eRMS, mm) is below this; a failing run adds this much
 INFEASIBLE = 1e3
@@ -48,7 +50,6 @@ def storage_of(path):
 def _sampler(name, start, seed):
     import optuna
     if name == 'cmaes':
-        import warnings
         with warnings.catch_warnings():
             # x0 (the mean's start) is deprecated from Optuna 4.9 (removed in 6.0) without a
             # replacement but a warm start from other trials: without it the mean would
@@ -62,26 +63,24 @@ def _sampler(name, start, seed):
 
 
 def search(controller, start, trials, sampler=None, storage=None, parallel=2, seed=0,
-           profile='ideal', log=print, extra=()):
+           profile='ideal', log=print, extra=(), *, bounds, evaluate):
     """(best gains {name: value}, best cost mm (inf: none feasible), trials run now, wall s,
     trials in the study). ``start``: the descent's start {name: value}; ``storage``: a study
     file or None (in memory); ``sampler`` None: the resumed study's, else cmaes; ``extra``:
-    the descent's robustness options (draws, worst, fault cases), passed to tune._eval."""
-    import warnings
-
+    the descent's robustness options (draws, worst, fault cases), passed to ``evaluate``;
+    ``bounds(name)`` -> (lo, hi) and ``evaluate`` are the descent's (commands/tune.py:
+    bounds, _eval: a module-level function, the pool's workers import it)."""
     import optuna
 
-    from eha_bringup.commands import UsageError
-    from eha_bringup.commands import tune as T
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings('ignore', category=optuna.exceptions.ExperimentalWarning)
     if trials < 1 or parallel < 1:
         raise UsageError('--trials and the parallel trials must be >= 1')
     names = tuple(start)
-    dists = {n: optuna.distributions.FloatDistribution(*T.bounds(n), log=True)
+    dists = {n: optuna.distributions.FloatDistribution(*bounds(n), log=True)
              for n in names}
     for n, v in start.items():
-        lo, hi = T.bounds(n)
+        lo, hi = bounds(n)
         if not lo <= v <= hi:       # a start outside the bounds: the nearest bound
             start[n] = min(max(v, lo), hi)
     study_name = f'eha-tune-{controller}-{profile}'
@@ -115,7 +114,7 @@ def search(controller, start, trials, sampler=None, storage=None, parallel=2, se
     ran = 0
     while ran < todo:
         batch = [study.ask(dists) for _ in range(min(parallel, todo - ran))]
-        keys = map_runs(T._eval, [(controller, dict(t.params), profile, *extra) for t in batch],
+        keys = map_runs(evaluate, [(controller, dict(t.params), profile, *extra) for t in batch],
                         parallel, desc='trials')
         for trial, key in zip(batch, keys, strict=True):
             trial.set_user_attr('failing_runs', float(key[0]))

@@ -85,7 +85,7 @@ def run_overrides(controller, mode, *, duration, record, bag_path=None, run_info
 
     ``overrides``: {name: value} for every node (``/**``); an entry whose value is a dict
     is a whole section {name: value} for the node it names (``/**`` or a block), e.g. the
-    sections of :func:`profile_sections` or :func:`gain_file_sections`.
+    sections of :func:`profile_sections` or :func:`eha_bringup.gainsets.sections`.
 
     ``spool_dir`` (recording, processes layout): every node spools what it publishes there
     and the recorder merges the files (eha_common.spool): no node waits for the recorder."""
@@ -275,12 +275,6 @@ def monitor_sections(profile):
     if not rec:
         return {}
     return {'fault_monitor': {k: float(v) for k, v in rec['thresholds'].items()}}
-
-
-def gain_file_sections(path_or_name, controller):
-    """The ``gains.*`` sections of a gain file (``eha sim/run --gains``) for ``controller``."""
-    from eha_bringup.gainsets import load
-    return gains_sections(load(path_or_name, controller))
 
 
 def processes(layout, record):

@@ -40,6 +40,7 @@ import numpy as np
 
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
+from eha_bringup.optuna_search import SAMPLERS, search
 from eha_common import registry
 
 #: the seeds training draws come from (``--draws N``: the first N; at most MAX_DRAWS): never
@@ -103,7 +104,6 @@ def add_arguments(p):
     from eha_bringup import batch
     batch.add_arguments(p)
     p.add_argument('--rounds', type=int, default=3, help='passes per step size (descent)')
-    from eha_bringup.optuna_search import SAMPLERS
     p.add_argument('--search', default=None, choices=('descent', 'optuna'),
                    help=f'coordinate descent or an Optuna study (default: optuna when '
                         f'--trials, --study or --sampler is given, else {SEARCH}; '
@@ -289,12 +289,12 @@ def run(args):
     if args.search is None:
         args.search = 'optuna' if optuna_only else SEARCH
     if args.search == 'optuna':
-        from eha_bringup.optuna_search import search
         cur, best, evals, wall, _ = search(
             args.controller, start_gains(args.controller, args.profile, args.start),
             40 if args.trials is None else args.trials, args.sampler,
             args.study, args.workers, args.seed, args.profile,
-            extra=(args.draws, args.worst, tuple(args.fault_cases)))
+            extra=(args.draws, args.worst, tuple(args.fault_cases)), bounds=bounds,
+            evaluate=_eval)
     else:
         cur, best, evals, wall = tune(args.controller, args.workers, args.rounds,
                                       profile=args.profile, draws=args.draws,
