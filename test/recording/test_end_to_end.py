@@ -6,7 +6,7 @@ import warnings
 import pytest
 from eha_analysis.bag import load_bag
 
-from eha_analysis import scoring
+from eha_analysis import runs, scoring
 from eha_bringup import bringup, engine, scenarios
 from eha_common import topics as node_io
 
@@ -61,5 +61,5 @@ def test_recorded_bag_streams_to_the_in_memory_scores(recorded):
     test/recording/test_streaming.py)."""
     from test_streaming import assert_same_scores, in_memory
     score, run = scoring.score_stream(recorded)
-    assert isinstance(run, scoring.StreamedRun) and score['samples'] == STEPS
+    assert isinstance(run, runs.StreamedRun) and score['samples'] == STEPS
     assert_same_scores(score, in_memory(recorded))

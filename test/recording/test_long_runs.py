@@ -13,7 +13,7 @@ from conftest import eha
 from synth import make_bag
 
 from eha_analysis import bag as bagmod
-from eha_analysis import paired, scoring, stream
+from eha_analysis import paired, scoring, stream, streamed
 
 #: the keys of paired_scores summed over the window (Neumaier over pieces: 1e-12)
 SUMS = ('degradation', 'erms_post', 'erms_twin_post')
@@ -119,7 +119,7 @@ def _quiet(fn, *args, **kwargs):
 
 @pytest.mark.parametrize('shape', ['default', 'recovering', 'signed_gap'])
 def test_twin_streamed_equals_in_memory(tmp_path, shape, monkeypatch):
-    """scoring.paired_from_bags (both bags streamed) against eha score --twin's in-memory
+    """streamed.paired_from_bags (both bags streamed) against eha score --twin's in-memory
     pairing, whole (bit for bit) and in pieces of a few hundred samples (1e-12)."""
     from eha_bringup.commands import score as score_cmd
     kw = {'default': {}, 'recovering': {'error': _recovering, 'n': 6000},
@@ -133,11 +133,11 @@ def test_twin_streamed_equals_in_memory(tmp_path, shape, monkeypatch):
     score_cmd.pair_with_twin(s_mem, data, twin_data)
     ref = s_mem['faults']['paired']
     assert ref is not None
-    got = _quiet(scoring.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
+    got = _quiet(streamed.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
     assert got == ref
     monkeypatch.setattr(stream, 'GROUP', 1)
     monkeypatch.setattr(paired, 'IN_MEMORY', 300)
-    got = _quiet(scoring.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
+    got = _quiet(streamed.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
     assert_same_paired(got, ref)
 
 
@@ -174,7 +174,7 @@ def test_memory_of_twin_pairing_and_replay_does_not_grow(tmp_path, monkeypatch):
         run, twin = tmp_path / f'run{n}', tmp_path / f'twin{n}'
         make_bag(run, n=n, signed=True, chunk_size=100_000, t_fault=1.5)
         make_bag(twin, n=n, signed=True, chunk_size=100_000, t_fault=None, error=_twin_error)
-        pair.append(_peak(lambda r=run, w=twin: _quiet(scoring.paired_from_bags, r, w, 1.5)))
+        pair.append(_peak(lambda r=run, w=twin: _quiet(streamed.paired_from_bags, r, w, 1.5)))
         msgs = Messages(run)
         play.append(_peak(lambda m=msgs: sum(1 for _ in m)))
     assert pair[1] < 1.3 * pair[0], pair

@@ -15,7 +15,7 @@ import pytest
 from synth import make_bag
 
 from eha_analysis import bag as bagmod
-from eha_analysis import scoring, stream
+from eha_analysis import mcap_records, runs, scoring, series, stream
 from eha_common import topics as T
 
 
@@ -92,7 +92,7 @@ def test_streamed_scores_equal_the_in_memory_scores(tmp_path, shape):
     path = tmp_path / shape
     make_bag(path, **SHAPES[shape])
     new, run = streamed(path)
-    assert isinstance(run, scoring.StreamedRun)
+    assert isinstance(run, runs.StreamedRun)
     old = in_memory(path)
     assert_same_scores(new, old)
     # read in many small groups of chunks (a long run's case: the onset, the windows and
@@ -160,7 +160,7 @@ def test_stream_join_matches_intersect():
     rng = np.random.default_rng(1)
     a = np.sort(rng.choice(5000, 3000, replace=False)) * 1e-3
     b = np.sort(rng.choice(5000, 3500, replace=False)) * 1e-3
-    j = stream.StreamJoin(2)
+    j = series.StreamJoin(2)
     got_a, got_b = [], []
     ia = ib = 0
     while ia < a.size or ib < b.size:
@@ -174,7 +174,7 @@ def test_stream_join_matches_intersect():
         if out is not None:
             got_a.append(out[0]['v'])
             got_b.append(out[1]['v'])
-    ia_ref, (vb,) = scoring.join({'t': a}, {'t': b, 'v': -b}, 'v')
+    ia_ref, (vb,) = series.join({'t': a}, {'t': b, 'v': -b}, 'v')
     assert np.array_equal(np.concatenate(got_a), a[ia_ref])
     assert np.array_equal(np.concatenate(got_b), vb)
 
@@ -185,14 +185,14 @@ def test_envelope_streamed_keeps_every_extreme_in_fixed_memory():
     y = np.sin(t) + 1e-3 * np.random.default_rng(2).standard_normal(t.size)
     y[123_457] = 5.0
     y[77_777] = -5.0
-    env = stream.Envelope()
+    env = series.Envelope()
     for i in range(0, t.size, 7919):
         env.add(t[i:i + 7919], y[i:i + 7919])
     et, ey = env.curve()
     assert et.size <= 4 * env.pairs + 4 and np.all(np.diff(et) >= 0)
     assert ey.max() == 5.0 and ey.min() == -5.0
     assert (et[0], et[-1]) == (t[0], t[-1])
-    short = stream.Envelope()
+    short = series.Envelope()
     short.add(t[:3000], y[:3000])
     assert all(np.array_equal(u, v) for u, v in zip(short.curve(), envelope(t[:3000], y[:3000]),
                                                     strict=True))
@@ -285,7 +285,7 @@ def test_zstd_chunks_stream_like_the_readers(tmp_path):
 
 
 def test_diagnostics_reader_equals_rosbags():
-    """stream.diagnostic_statuses reads what rosbags' deserializer reads (names, keys,
+    """mcap_records.diagnostic_statuses reads what rosbags' deserializer reads (names, keys,
     values, in order), and declines (None) what it is not sure of."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.serialization import serialize_message
@@ -299,9 +299,9 @@ def test_diagnostics_reader_equals_rosbags():
                                            KeyValue(key='', value='µs ok')]),
                   DiagnosticStatus(name='recorder', message='x' * 7, values=[])]
     raw = serialize_message(arr)
-    got = stream.diagnostic_statuses(raw)
+    got = mcap_records.diagnostic_statuses(raw)
     msg = bagmod._rosbags_deserialize(bagmod._typestore(), T.DIAGNOSTIC_ARRAY, raw)
     assert got == [(s.name, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
-    assert stream.diagnostic_statuses(raw[:-9]) is None
-    assert stream.diagnostic_statuses(b'\x01\x00' + raw[2:]) is None      # big-endian
-    assert stream.diagnostic_statuses(raw + bytes(8)) is None
+    assert mcap_records.diagnostic_statuses(raw[:-9]) is None
+    assert mcap_records.diagnostic_statuses(b'\x01\x00' + raw[2:]) is None      # big-endian
+    assert mcap_records.diagnostic_statuses(raw + bytes(8)) is None

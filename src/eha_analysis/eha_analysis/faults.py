@@ -26,7 +26,8 @@ import math
 import numpy as np
 
 from eha_analysis import paired
-from eha_analysis.metrics import tracking_metrics
+from eha_analysis.metrics import RunningStats, TrackingAccumulator, tracking_metrics
+from eha_analysis.series import NotStreamable
 from eha_common import registry
 
 SETTLE = 1.0             # s after the onset before cf_hat is scored
@@ -161,62 +162,6 @@ def markdown(scores):
     return '\n'.join(lines) + '\n'
 
 
-def write_fault_report(runs, out_dir):
-    """faults.md, faults.csv and figures/faults/<label>.png (error with the onset and the
-    alarm marked) for [(score, BagData or scoring.StreamedRun)]; returns the paths written."""
-    import csv
-    import io
-    from pathlib import Path
-
-    out = Path(out_dir)
-    (out / 'figures' / 'faults').mkdir(parents=True, exist_ok=True)
-    scores = [s for s, _ in runs]
-    paths = [out / 'faults.md']
-    (out / 'faults.md').write_text('# Faults: detection, estimation, recovery\n\n'
-                                   'Definitions: docs/faults.md.\n\n' + markdown(scores))
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator='\n')
-    w.writerow(['bag', 'controller', 'trajectory', 'quantity', 'value'])
-    for s in scores:
-        for q, v in rows(s.get('faults')):
-            w.writerow([s['label'], s['controller'], s['trajectory'], q,
-                        '' if v is None else v])
-    (out / 'faults.csv').write_text(buf.getvalue())
-    paths.append(out / 'faults.csv')
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    from eha_analysis.plots import curves
-    for s, data in runs:
-        c, _nz = curves(data)
-        if 'e_true' not in c:
-            continue
-        fig, ax = plt.subplots(figsize=(8, 3.2))
-        ax.plot(*c['e_true'], lw=0.8, label='e (true position)')
-        fs = s.get('faults') or {}
-        if fs.get('t_fault') is not None:
-            ax.axvline(fs['t_fault'], color='k', ls='--', lw=0.9, label='fault onset')
-        if fs.get('t_alarm') is not None:
-            ax.axvline(fs['t_alarm'], color='tab:red', ls=':', lw=1.2,
-                       label=f'alarm ({fs.get("isolated") or "?"})')
-        ax.set_xlabel('t [s]')
-        ax.set_ylabel('e [mm]')
-        ax.set_title(f'{s["label"]}: {",".join(fs.get("fault_types") or []) or "no fault"}')
-        ax.legend(loc='upper right', fontsize=8)
-        fig.tight_layout()
-        p = out / 'figures' / 'faults' / f'{s["label"]}.png'
-        fig.savefig(p, dpi=100)
-        plt.close(fig)
-        paths.append(p)
-    figs = [p for p in paths if p.suffix == '.png']
-    if figs:
-        with open(out / 'faults.md', 'a') as f:
-            f.write('\n## Figures\n\n' + ''.join(
-                f'![{p.stem}](figures/faults/{p.name})\n' for p in figs))
-    return paths
-
-
 class FaultAccumulator:
     """:func:`fault_scores` of samples arriving in pieces in stamp order, in fixed memory.
 
@@ -228,11 +173,10 @@ class FaultAccumulator:
     RMS sums the window directly instead of differencing one cumulative sum (the same to
     rounding). It needs the sample period (the median step) before the onset: if the whole
     run's median step gives another window, ``result`` raises
-    :class:`eha_analysis.stream.NotStreamable`.
+    :class:`eha_analysis.series.NotStreamable`.
     """
 
     def __init__(self):
-        from eha_analysis.metrics import RunningStats, TrackingAccumulator
         self._rs = RunningStats
         self.tracking = TrackingAccumulator()
         self.pre_from_1s = RunningStats()
@@ -269,7 +213,6 @@ class FaultAccumulator:
         for v, c in zip(vals.tolist(), cnt.tolist(), strict=True):
             self.diffs[v] = self.diffs.get(v, 0) + c
         if len(self.diffs) > 100_000:
-            from eha_analysis.stream import NotStreamable
             raise NotStreamable('too many different sample steps')
         self.t_last = float(t[-1])
         self.n += t.size
@@ -392,15 +335,13 @@ class FaultAccumulator:
                 out['cf_final'] = float(self.last[2])
         if self.has_e and t_f is not None:
             if self.n < 2 or self._win is None or self._win > 4097:
-                from eha_analysis.stream import NotStreamable
-                raise NotStreamable('recovery time of a run this short or this fast')
+                    raise NotStreamable('recovery time of a run this short or this fast')
             tm = self.tracking.result(t_f)
             out['pre_fault'] = self.pre_from_1s.result() if self.pre_from_1s.n \
                 else tm['pre_fault']
             out['post_fault'] = tm['post_fault']
             if self._win is not None and self._window() != self._win:
-                from eha_analysis.stream import NotStreamable
-                raise NotStreamable('the sample step after the onset differs from before')
+                    raise NotStreamable('the sample step after the onset differs from before')
             if not self._post:
                 rt = None
             elif not self._any_outside:

@@ -15,7 +15,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from eha_analysis.scoring import join  # noqa: E402
+from eha_analysis.runs import CURVES, StreamedRun  # noqa: E402
+from eha_analysis.series import join  # noqa: E402
 from eha_common import registry  # noqa: E402
 from eha_common import topics as node_io  # noqa: E402
 
@@ -55,10 +56,9 @@ def envelope(t, y, pairs=ENVELOPE):
 
 def curves(data):
     """({name: (t, y)} thinned for drawing, {name: not all zero}) of a run: the names of
-    :data:`eha_analysis.scoring.CURVES` whose topic the run has, 'e' (z - z_d, mm) and
-    'e_true' (z_true - z_d, mm). A streamed run (scoring.StreamedRun) brings its own
+    :data:`eha_analysis.runs.CURVES` whose topic the run has, 'e' (z - z_d, mm) and
+    'e_true' (z_true - z_d, mm). A streamed run (runs.StreamedRun) brings its own
     envelopes; an in-memory one (BagData) is thinned here with :func:`envelope`."""
-    from eha_analysis.scoring import CURVES, StreamedRun
     if isinstance(data, StreamedRun):
         has = data.topics
         names = [n for n, (tp, _f, _s) in CURVES.items() if tp in has]
@@ -196,7 +196,7 @@ FIGURES = (('response', fig_response), ('error', fig_error), ('observers', fig_o
 
 
 def write_plots(runs, out_dir):
-    """runs: [(score dict, BagData or scoring.StreamedRun)]; writes PNGs per (trajectory,
+    """runs: [(score dict, BagData or runs.StreamedRun)]; writes PNGs per (trajectory,
     case); returns the paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

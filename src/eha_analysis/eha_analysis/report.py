@@ -6,15 +6,19 @@ Layout of a report directory:
   links to the figures, failed runs if any;
 - ``table.csv``: the side-by-side tables (case, trajectory, metric, one column per controller);
 - ``scores.csv`` / ``scores.json``: every quantity of every run;
-- ``figures/*.png``: per (trajectory, case) response, error, observers, weights.
+- ``figures/*.png``: per (trajectory, case) response, error, observers, weights;
+- with faults (:func:`write_fault_report`, ``eha compare --faults``): ``faults.md``,
+  ``faults.csv`` and ``figures/faults/<label>.png``.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 from pathlib import Path
 
-from eha_analysis import paper_tables, scoring
+from eha_analysis import faults, paper_tables, scoring
 
 
 def summary_lines(scores, window='from_1s'):
@@ -86,3 +90,55 @@ def write_report(runs, out_dir, *, failures=(), title='EHA controller comparison
     path = out / 'report.md'
     path.write_text('\n'.join(md) + '\n')
     return path
+
+
+def write_fault_report(runs, out_dir):
+    """faults.md, faults.csv and figures/faults/<label>.png (error with the onset and the
+    alarm marked) for [(score, BagData or runs.StreamedRun)]; returns the paths written."""
+    out = Path(out_dir)
+    (out / 'figures' / 'faults').mkdir(parents=True, exist_ok=True)
+    scores = [s for s, _ in runs]
+    paths = [out / 'faults.md']
+    (out / 'faults.md').write_text('# Faults: detection, estimation, recovery\n\n'
+                                   'Definitions: docs/faults.md.\n\n' + faults.markdown(scores))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator='\n')
+    w.writerow(['bag', 'controller', 'trajectory', 'quantity', 'value'])
+    for s in scores:
+        for q, v in faults.rows(s.get('faults')):
+            w.writerow([s['label'], s['controller'], s['trajectory'], q,
+                        '' if v is None else v])
+    (out / 'faults.csv').write_text(buf.getvalue())
+    paths.append(out / 'faults.csv')
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from eha_analysis.plots import curves
+    for s, data in runs:
+        c, _nz = curves(data)
+        if 'e_true' not in c:
+            continue
+        fig, ax = plt.subplots(figsize=(8, 3.2))
+        ax.plot(*c['e_true'], lw=0.8, label='e (true position)')
+        fs = s.get('faults') or {}
+        if fs.get('t_fault') is not None:
+            ax.axvline(fs['t_fault'], color='k', ls='--', lw=0.9, label='fault onset')
+        if fs.get('t_alarm') is not None:
+            ax.axvline(fs['t_alarm'], color='tab:red', ls=':', lw=1.2,
+                       label=f'alarm ({fs.get("isolated") or "?"})')
+        ax.set_xlabel('t [s]')
+        ax.set_ylabel('e [mm]')
+        ax.set_title(f'{s["label"]}: {",".join(fs.get("fault_types") or []) or "no fault"}')
+        ax.legend(loc='upper right', fontsize=8)
+        fig.tight_layout()
+        p = out / 'figures' / 'faults' / f'{s["label"]}.png'
+        fig.savefig(p, dpi=100)
+        plt.close(fig)
+        paths.append(p)
+    figs = [p for p in paths if p.suffix == '.png']
+    if figs:
+        with open(out / 'faults.md', 'a') as f:
+            f.write('\n## Figures\n\n' + ''.join(
+                f'![{p.stem}](figures/faults/{p.name})\n' for p in figs))
+    return paths

@@ -25,146 +25,18 @@ open): the caller then falls back to the in-memory path.
 
 from __future__ import annotations
 
-import re
 import struct
 import warnings
 
 import numpy as np
 
 from eha_analysis import bag as bagmod
+from eha_analysis import mcap_records as mr
+from eha_analysis.series import NotStreamable
 from eha_common import topics as node_io
 
 BATCH = 20000                   # messages per batch with the rosbags / mcap readers
 GROUP = 8 * 1024 * 1024         # bytes of chunks decoded together by the own reader
-_REC = struct.Struct('<BQ')
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_MESSAGE_INDEX = 0x03, 0x04, 0x05, 0x06, 0x07
-_MSG_HEAD = 31                  # opcode, length, channel, sequence, log time, publish time
-
-
-class NotStreamable(Exception):
-    """This bag cannot be streamed with ``load_bag``'s exact semantics (use ``load_bag``)."""
-
-
-def _layout(topic):
-    """(size, pad, (word columns, masks, expected words), value offsets [(offset, n)]) of
-    the nodes' fixed layout of ``topic`` (eha_common.cdr.Encoder), or None. A message is
-    read as the 8-byte words of its ``pad`` preceding bytes (pad + size a multiple of 8)
-    and its own; the checks cover the encapsulation, the frame_id's length, the names and
-    the counts: every byte but the stamp, the tag, the padding and the values."""
-    enc = node_io._CODECS.get(topic)
-    if enc is None:
-        return None
-    checks = [(0, b'\x00\x01'), (12, enc._head), (enc._rest_at, enc._rest)]
-    values = []
-    off = enc._end
-    sizes = iter(enc._sizes)
-    for num, code in re.findall(r'(\d*)([xId])', enc._tail.format.lstrip('<')):
-        n = int(num) if num else 1
-        if code == 'x':
-            off += n
-        elif code == 'I':
-            checks.append((off, struct.pack('<I', next(sizes))))
-            off += 4
-        else:
-            values.append((off, n))
-            off += 8 * n
-    size = enc.size
-    pad = -size % 8
-    mask, expect = bytearray(pad + size), bytearray(pad + size)
-    for o, b in checks:
-        mask[pad + o:pad + o + len(b)] = b'\xff' * len(b)
-        expect[pad + o:pad + o + len(b)] = b
-    m = np.frombuffer(bytes(mask), '<u8')
-    cols = np.nonzero(m)[0]
-    return size, pad, (cols, m[cols].copy(), np.frombuffer(bytes(expect), '<u8')[cols].copy()), \
-        [(pad + off, n) for off, n in values]
-
-
-class _Bytes:
-    """A bytes buffer whose runs of ``size`` bytes at many offsets are gathered by numpy in
-    one call (a sliding-window view indexed by the offsets: one index per run, not per
-    byte, nor a Python slice per run)."""
-
-    def __init__(self, buf):
-        self.data = buf
-        self._u8 = np.frombuffer(buf, np.uint8)
-        self._win = {}
-
-    def rows(self, pos, size):
-        """(n, size) uint8: buf[p:p + size] for each p of ``pos``; IndexError past the end."""
-        win = self._win.get(size)
-        if win is None:
-            u8 = self._u8
-            win = self._win[size] = np.lib.stride_tricks.as_strided(
-                u8, shape=(max(u8.size - size + 1, 0), size), strides=(1, 1), writeable=False)
-        return win[pos]
-
-    def u64(self, pos):
-        """The little-endian uint64 at each offset of ``pos``."""
-        return self.rows(pos, 8).view('<u8')[:, 0]
-
-
-def _decode_fixed(buf, starts, layout):
-    """Vectorized decode of the messages at ``starts`` (payload offsets into the
-    :class:`_Bytes` ``buf``) that have ``layout``: (ok mask, t [s], values [n, fields]), as
-    eha_common.cdr.Encoder.decode reads them one by one."""
-    size, pad, (cols, mask, expect), values = layout
-    rows = buf.rows(starts - pad, pad + size)               # (n, pad + size), one copy
-    ok = (((rows.view('<u8')[:, cols] ^ expect) & mask) == 0).all(axis=1)
-    sec = rows[:, pad + 4:pad + 8].copy().view('<i4')[:, 0].astype(np.int64)
-    nsec = rows[:, pad + 8:pad + 12].copy().view('<u4')[:, 0].astype(np.int64)
-    t = (sec * 1_000_000_000 + nsec).astype(np.float64) / 1e9
-    cols = [rows[:, off:off + 8 * n].copy().view('<f8') for off, n in values]
-    return ok, t, np.concatenate(cols, axis=1) if len(cols) > 1 else cols[0]
-
-
-_U32 = struct.Struct('<I')
-
-
-def _cdr_string(raw, pos):
-    """(text, end) of the CDR string at ``pos`` (aligned to 4 from the body's start)."""
-    pos += -(pos - 4) % 4
-    (n,) = _U32.unpack_from(raw, pos)
-    pos += 4
-    if n == 0 or pos + n > len(raw) or raw[pos + n - 1] != 0:
-        raise ValueError('not a CDR string')
-    return raw[pos:pos + n - 1].decode(), pos + n
-
-
-def diagnostic_statuses(raw):
-    """[(name, [(key, value)])] of a diagnostic_msgs/DiagnosticArray in little-endian CDR
-    (header, then per status: level, name, message, hardware_id, values), or None wherever
-    this short reader is not sure (another encapsulation, more than 3 trailing bytes,
-    anything malformed): the caller then decodes with rosbags, whose values these are
-    (tested). The diagnostics are most of the messages a recording has besides the
-    samples; rosbags' typestore alone takes 0.5 s to build."""
-    try:
-        if raw[:2] != b'\x00\x01':
-            return None
-        _frame, pos = _cdr_string(raw, 12)
-        pos += -(pos - 4) % 4
-        (count,) = _U32.unpack_from(raw, pos)
-        pos += 4
-        out = []
-        for _ in range(count):
-            if pos >= len(raw):
-                return None
-            pos += 1                                    # level (octet)
-            name, pos = _cdr_string(raw, pos)
-            _msg, pos = _cdr_string(raw, pos)
-            _hw, pos = _cdr_string(raw, pos)
-            pos += -(pos - 4) % 4
-            (nkv,) = _U32.unpack_from(raw, pos)
-            pos += 4
-            kvs = []
-            for _ in range(nkv):
-                key, pos = _cdr_string(raw, pos)
-                value, pos = _cdr_string(raw, pos)
-                kvs.append((key, value))
-            out.append((name, kvs))
-    except (struct.error, ValueError, IndexError):
-        return None
-    return out if len(raw) - pos <= 3 else None
 
 
 class BagStream:
@@ -233,7 +105,7 @@ class BagStream:
     def _generic(self, topic, raw, decode, rows):
         n = self.counts.get(topic, 0)
         if topic == node_io.DIAGNOSTICS:
-            got = diagnostic_statuses(raw)
+            got = mr.diagnostic_statuses(raw)
             if got is not None:
                 for name, kvs in got:
                     self.diagnostics[name] = {k: bagmod._diag_value(v) for k, v in kvs}
@@ -301,7 +173,7 @@ class BagStream:
         store = None                    # rosbags' typestore: made when first needed
         channels = {}                   # id -> (topic, msgtype)
         schemas = {}                    # id -> name
-        layouts = {t: _layout(t) for t in node_io.FIELDS}
+        layouts = {t: mr.chunk_layout(t) for t in node_io.FIELDS}
         decoders = {}
         last_end = -1
         last_log = {}
@@ -320,10 +192,10 @@ class BagStream:
                 op = None
                 if pos + 9 <= size:
                     head = f.read(9)
-                    op, length = _REC.unpack(head)
+                    op, length = mr.REC.unpack(head)
                     if pos + 9 + length > size:
                         op = None
-                if op == _OP_MESSAGE_INDEX:
+                if op == mr.OP_MESSAGE_INDEX:
                     body = f.read(length)
                     pos += 9 + length
                     if pending is not None:
@@ -347,11 +219,11 @@ class BagStream:
                     break
                 body = f.read(length)
                 pos += 9 + length
-                if op == _OP_SCHEMA or op == _OP_CHANNEL:
-                    self._meta(op, body, 0, len(body), schemas, channels)
-                elif op == _OP_MESSAGE:
+                if op == mr.OP_SCHEMA or op == mr.OP_CHANNEL:
+                    mr.meta_record(op, body, 0, len(body), schemas, channels)
+                elif op == mr.OP_MESSAGE:
                     raise NotStreamable('a message outside the chunks')
-                elif op == _OP_CHUNK:
+                elif op == mr.OP_CHUNK:
                     start, end, _usize, _crc = struct.unpack_from('<QQQI', body, 0)
                     (clen,) = struct.unpack_from('<I', body, 28)
                     compression = body[32:32 + clen].decode()
@@ -382,57 +254,15 @@ class BagStream:
             return zstandard.ZstdDecompressor().decompressobj().decompress(data)
         raise NotStreamable(f'chunk compression {compression!r}')
 
-    @staticmethod
-    def _meta(op, buf, pos, end, schemas, channels):
-        if op == _OP_SCHEMA:
-            sid, n = struct.unpack_from('<HI', buf, pos)
-            schemas[sid] = bytes(buf[pos + 6:pos + 6 + n]).decode()
-        else:
-            cid, sid, n = struct.unpack_from('<HHI', buf, pos)
-            topic = bytes(buf[pos + 8:pos + 8 + n]).decode()
-            channels[cid] = (topic, sid)
-
-    @staticmethod
-    def _indexed(records, index, channels):
-        """{channel: (n, 3) [payload start, length, log time]} from the chunk's message
-        indexes (file order), or None when they do not cover every record of the chunk
-        (a chunk whose indexes a crash cut off, or one that also holds channel records)."""
-        buf = np.frombuffer(records, np.uint8)
-        cids, parts = [], []
-        for cid, body in index.items():
-            if cid not in channels or len(body) < 4:
-                return None
-            (nbytes,) = struct.unpack_from('<I', body, 0)
-            pairs = np.frombuffer(body, '<u8', count=nbytes // 8, offset=4).reshape(-1, 2)
-            offs = pairs[:, 1].astype(np.int64)
-            if offs.size and (offs.max() + 9 > len(records) or offs.min() < 0):
-                return None
-            cids.append(cid)
-            parts.append(np.sort(offs))
-        if not parts:
-            return None
-        offs = np.concatenate(parts)
-        if offs.size and (buf[offs] != _OP_MESSAGE).any():
-            return None
-        words = _Bytes(records)
-        head = words.rows(offs + 1, 22)             # record length u64, ..., log time u64
-        lens = head[:, :8].copy().view('<u8')[:, 0].astype(np.int64)
-        if int((lens + 9).sum()) != len(records):
-            return None
-        logs = head[:, 14:22].copy().view('<u8')[:, 0].astype(np.int64)
-        info = np.stack((offs + _MSG_HEAD, lens - 22, logs), axis=1)
-        ends = np.cumsum([p.size for p in parts])
-        per = dict(zip(cids, np.split(info, ends[:-1]), strict=True))
-        return per, words
 
     def _decode_group(self, group, schemas, channels, layouts, decoders, store, last_log):
         """Decode located chunks [(records, per, words or None)] together -> one batch."""
         if len(group) == 1:
             records, per, words = group[0]
             if words is None:
-                words = _Bytes(records)
+                words = mr.Bytes(records)
         else:
-            words = _Bytes(b''.join([r for r, _p, _w in group]))
+            words = mr.Bytes(b''.join([r for r, _p, _w in group]))
             records = None
             per, shift = {}, 0
             parts = {}
@@ -449,25 +279,25 @@ class BagStream:
 
     def _locate(self, records, index, schemas, channels):
         """({channel: (n, 3) [payload start, length, log time]} of one chunk's messages, in
-        file order: from its message indexes, else by walking its records; its _Bytes or
+        file order: from its message indexes, else by walking its records; its mcap_records.Bytes or
         None)."""
-        got = self._indexed(records, index, channels) if index else None
+        got = mr.message_index(records, index, channels) if index else None
         if got is not None:
             return got
-        unpack = _REC.unpack_from
+        unpack = mr.REC.unpack_from
         msg = struct.Struct('<HIQ').unpack_from
         lists = {}                  # channel id -> [payload start, length, log time, ...]
         pos, n = 0, len(records)
         while pos + 9 <= n:
             op, length = unpack(records, pos)
-            if op == _OP_MESSAGE:
+            if op == mr.OP_MESSAGE:
                 cid, _seq, log = msg(records, pos + 9)
                 lst = lists.get(cid)
                 if lst is None:
                     lst = lists[cid] = []
-                lst += (pos + _MSG_HEAD, length - 22, log)
-            elif op == _OP_SCHEMA or op == _OP_CHANNEL:
-                self._meta(op, records, pos + 9, pos + 9 + length, schemas, channels)
+                lst += (pos + mr.MSG_HEAD, length - 22, log)
+            elif op == mr.OP_SCHEMA or op == mr.OP_CHANNEL:
+                mr.meta_record(op, records, pos + 9, pos + 9 + length, schemas, channels)
             pos += 9 + length
         per = {cid: np.asarray(lst, dtype=np.int64).reshape(-1, 3)
                for cid, lst in lists.items()}
@@ -507,7 +337,7 @@ class BagStream:
             t = np.empty(len(info))
             vals = np.empty((len(info), nf))
             if layout is not None and (lens == layout[0]).all():
-                okf, tf, vf = _decode_fixed(words, starts, layout)
+                okf, tf, vf = mr.decode_fixed(words, starts, layout)
                 if okf.all():                       # every sample in the nodes' layout
                     cols = {'t': tf}
                     for j, name in enumerate(node_io.FIELDS[topic]):
@@ -517,7 +347,7 @@ class BagStream:
             if layout is not None:
                 fit = lens == layout[0]
                 if fit.any():
-                    okf, tf, vf = _decode_fixed(words, starts[fit], layout)
+                    okf, tf, vf = mr.decode_fixed(words, starts[fit], layout)
                     idx = np.nonzero(fit)[0][okf]
                     ok[idx] = True
                     t[idx] = tf[okf]
@@ -546,209 +376,3 @@ class BagStream:
                 return bagmod._rosbags_deserialize(store or bagmod._typestore(), msgtype, raw)
             decoders[msgtype] = dec
         return dec
-
-
-def stamps_ns(t):
-    """header.stamp [ns] of t [s], as eha_analysis.scoring.join matches them."""
-    return np.round(np.asarray(t) * 1e9).astype(np.int64)
-
-
-class StreamJoin:
-    """:func:`eha_analysis.scoring.join` of n series that arrive in pieces: the samples whose
-    stamp every series has, in stamp order, each series' columns at them.
-
-    Every series' stamps must increase strictly (as a recorded run's do); otherwise
-    :class:`NotStreamable`. Held: per series, the samples that may still find their partners
-    (those past the last stamp another series has shown); at most ``limit`` of them, else
-    :class:`NotStreamable` (one series lagging by more than that)."""
-
-    def __init__(self, n, limit=400_000):
-        self.n = n
-        self.limit = limit
-        self._keys = [np.empty(0, np.int64) for _ in range(n)]
-        self._cols = [None] * n
-        self._last = [None] * n
-
-    def add(self, i, t, cols):
-        """Series i's next samples: stamps t [s], cols {name: array}."""
-        keys = stamps_ns(t)
-        if keys.size == 0:
-            return
-        if (keys.size > 1 and (np.diff(keys) <= 0).any()) or \
-                (self._last[i] is not None and keys[0] <= self._last[i]):
-            raise NotStreamable('stamps not strictly increasing')
-        self._last[i] = int(keys[-1])
-        if self._cols[i] is None or self._keys[i].size == 0:
-            self._keys[i], self._cols[i] = keys, dict(cols)
-        else:
-            self._keys[i] = np.concatenate((self._keys[i], keys))
-            self._cols[i] = {k: np.concatenate((self._cols[i][k], v)) for k, v in cols.items()}
-        if self._keys[i].size > self.limit:
-            raise NotStreamable('a series lags the others too far')
-
-    def pop(self):
-        """(stamps [ns], [cols of series i at them]) matched so far (may be empty)."""
-        if any(c is None for c in self._cols):
-            return np.empty(0, np.int64), None
-        fast = self._prefix()
-        if fast is not None:
-            return fast
-        common = self._keys[0]
-        for k in self._keys[1:]:
-            common = np.intersect1d(common, k, assume_unique=True)
-        out = []
-        for i in range(self.n):
-            keys = self._keys[i]
-            hit = np.isin(keys, common, assume_unique=True)
-            out.append({k: v[hit] for k, v in self._cols[i].items()})
-            # keep what may still match: past every other series' last stamp, or held by
-            # every other series that has already passed it
-            keep = ~hit
-            for j in range(self.n):
-                if j != i:
-                    keep &= (keys > self._last[j]) | np.isin(keys, self._keys[j],
-                                                             assume_unique=True)
-            self._keys[i] = keys[keep]
-            self._cols[i] = {k: v[keep] for k, v in self._cols[i].items()}
-        return common, out
-
-
-    def _prefix(self):
-        """pop() where the series held agree on their first m stamps (m: the shortest) and
-        at most one holds more (the case of a recorded run: every topic stamped alike):
-        the same result without the set operations; None otherwise."""
-        keys = self._keys
-        m = min(k.size for k in keys)
-        longer = [i for i, k in enumerate(keys) if k.size > m]
-        if len(longer) > 1:
-            return None
-        k0 = keys[longer[0] if longer else 0][:m]
-        if any(not np.array_equal(k[:m], k0) for k in keys):
-            return None
-        out = [{c: v[:m] for c, v in cols.items()} for cols in self._cols]
-        for i in range(self.n):
-            if i in longer:
-                rest = keys[i][m:]
-                keep = np.ones(rest.size, bool)
-                for j in range(self.n):
-                    if j != i:     # as pop: past every other series' last stamp (none holds it)
-                        keep &= rest > self._last[j]
-                self._keys[i] = rest[keep]
-                self._cols[i] = {c: v[m:][keep] for c, v in self._cols[i].items()}
-            else:
-                self._keys[i] = keys[i][:0]
-                self._cols[i] = {c: v[:0] for c, v in self._cols[i].items()}
-        return k0, out
-
-
-class Envelope:
-    """:func:`eha_analysis.plots.envelope` of a series arriving in pieces, in fixed memory.
-
-    Up to ``4 * pairs`` samples: every sample (the figure is today's). Beyond: the minimum
-    and maximum of each bucket of b consecutive samples (b doubles, merging neighbours,
-    whenever there would be more than 2 * pairs buckets), and the first and last sample."""
-
-    def __init__(self, pairs=1000):
-        self.pairs = pairs
-        self._t, self._y = [], []          # raw pieces while short
-        self._raw = 0
-        self.b = None                      # samples per bucket once long
-        self._bk = None                    # (tmin, ymin, tmax, ymax) arrays
-        self._carry = (np.empty(0), np.empty(0))
-        self.first = self.last = None
-        self.nonzero = False
-
-    def add(self, t, y):
-        t, y = np.asarray(t, float), np.asarray(y, float)
-        if y.size == 0:
-            return
-        self.nonzero = self.nonzero or bool(np.any(y != 0))
-        if self.first is None:
-            self.first = (t[0], y[0])
-        self.last = (t[-1], y[-1])
-        if self.b is None:
-            self._t.append(t)
-            self._y.append(y)
-            self._raw += y.size
-            if self._raw <= 4 * self.pairs:
-                return
-            t, y = np.concatenate(self._t), np.concatenate(self._y)
-            self._t = self._y = None
-            self.b = 1
-            self._bk = (np.empty(0),) * 4
-        ct, cy = self._carry
-        t, y = np.concatenate((ct, t)), np.concatenate((cy, y))
-        full = (y.size // self.b) * self.b
-        if full:
-            tt, yy = t[:full].reshape(-1, self.b), y[:full].reshape(-1, self.b)
-            rows = np.arange(tt.shape[0])
-            lo, hi = np.argmin(yy, axis=1), np.argmax(yy, axis=1)
-            new = (tt[rows, lo], yy[rows, lo], tt[rows, hi], yy[rows, hi])
-            self._bk = tuple(np.concatenate((a, b)) for a, b in zip(self._bk, new,
-                                                                      strict=True))
-        self._carry = (t[full:], y[full:])
-        while self._bk[0].size > 2 * self.pairs:
-            self._merge()
-
-    def _merge(self):
-        m = (self._bk[0].size // 2) * 2
-        tmin, ymin, tmax, ymax = (a[:m].reshape(-1, 2) for a in self._bk)
-        rest = tuple(a[m:] for a in self._bk)
-        lo = np.where(ymin[:, 1] < ymin[:, 0], 1, 0)
-        hi = np.where(ymax[:, 1] > ymax[:, 0], 1, 0)
-        r = np.arange(tmin.shape[0])
-        merged = (tmin[r, lo], ymin[r, lo], tmax[r, hi], ymax[r, hi])
-        self.b *= 2
-        # an odd last bucket goes back to the carry's front: its samples are gone, so keep
-        # it as its two extremes (at most two samples, still within one bucket)
-        if rest[0].size:
-            ct, cy = self._carry
-            pts = sorted({(rest[0][0], rest[1][0]), (rest[2][0], rest[3][0])})
-            self._carry = (np.concatenate(([p[0] for p in pts], ct)),
-                           np.concatenate(([p[1] for p in pts], cy)))
-        self._bk = merged
-
-    def curve(self):
-        """(t, y) to draw."""
-        if self.b is None:
-            if not self._t:
-                return np.empty(0), np.empty(0)
-            return np.concatenate(self._t), np.concatenate(self._y)
-        tmin, ymin, tmax, ymax = self._bk
-        ct, cy = self._carry
-        t = np.concatenate((tmin, tmax, ct, [self.first[0], self.last[0]]))
-        y = np.concatenate((ymin, ymax, cy, [self.first[1], self.last[1]]))
-        order = np.argsort(t, kind='stable')
-        t, y = t[order], y[order]
-        keep = np.ones(t.size, bool)
-        keep[1:] = (t[1:] != t[:-1]) | (y[1:] != y[:-1])
-        return t[keep], y[keep]
-
-
-class TruthErrors:
-    """The error of the true position, e = z_true - z_d [m], on a bag's truth samples that
-    have a reference, in stamp order and in pieces: iterate for (t, e) arrays; afterwards
-    ``has`` says whether the bag had both topics. The streamed form of what
-    ``eha score --twin`` pairs (eha_bringup.commands.score._error); NotStreamable where the
-    stamps do not increase."""
-
-    def __init__(self, path, reader='stream'):
-        self.path = path
-        self.reader = reader
-        self.has = None
-
-    def __iter__(self):
-        T, R = node_io.TRUTH, node_io.REFERENCE
-        bs = BagStream(self.path, self.reader)
-        j = StreamJoin(2)
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', bagmod.BagWarning)
-            for batch in bs.batches():
-                if T in batch:
-                    j.add(0, batch[T]['t'], {'t': batch[T]['t'], 'z': batch[T]['z_true']})
-                if R in batch:
-                    j.add(1, batch[R]['t'], {'z_d': batch[R]['z_d']})
-                _k, got = j.pop()
-                if got is not None and got[0]['t'].size:
-                    yield got[0]['t'], got[0]['z'] - got[1]['z_d']
-        self.has = bs.counts.get(T, 0) > 0 and bs.counts.get(R, 0) > 0

@@ -255,7 +255,7 @@ def run(args):
     path = write_report(runs, out, failures=failures, notes=notes)
     print(f'eha compare: report written to {path}', file=sys.stderr)
     if args.faults or any(s.get('faults') for s, _ in runs):
-        from eha_analysis.faults import write_fault_report
+        from eha_analysis.report import write_fault_report
         written = write_fault_report(runs, out)
         print(f'eha compare: fault report written to {written[0]}', file=sys.stderr)
     for name, message in failures:

@@ -36,7 +36,7 @@ def add_arguments(parser):
 
 
 def load_scores(paths, reader='stream', warn=None):
-    """[(score, run)] for each path (run: scoring.StreamedRun, or BagData in memory);
+    """[(score, run)] for each path (run: runs.StreamedRun, or BagData in memory);
     UsageError (one line naming the file) on a bad bag."""
     from eha_analysis.bag import BagError
     from eha_analysis.scoring import score_bag
@@ -55,7 +55,7 @@ def load_scores(paths, reader='stream', warn=None):
 
 def _error(data):
     """(t, e = z_true - z_d) of a bag on its truth's samples, or None."""
-    from eha_analysis.scoring import join
+    from eha_analysis.series import join
 
     from eha_common import topics as T
     truth, ref = data.series.get(T.TRUTH), data.series.get(T.REFERENCE)
@@ -69,7 +69,7 @@ def pair_with_twin(score, data, twin):
     """Put the paired scores of a run with a fault against ``twin`` (BagData) into
     score['faults']['paired'] (eha_analysis.paired, on the samples both have)."""
     from eha_analysis.paired import paired_scores
-    from eha_analysis.scoring import join
+    from eha_analysis.series import join
     fs = score.get('faults')
     run, ref = _error(data), _error(twin)
     if not fs or fs.get('t_fault') is None or run is None or ref is None:
@@ -80,12 +80,13 @@ def pair_with_twin(score, data, twin):
 
 
 def pair_all(runs, twin_path, reader='stream'):
-    """pair_with_twin for every run with a fault, streamed (scoring.paired_from_bags:
+    """pair_with_twin for every run with a fault, streamed (streamed.paired_from_bags:
     memory independent of the runs' length) where both bags stream, else in memory
     (``reader='memory'``, or a bag the stream cannot read with load_bag's semantics);
     UsageError (one line naming the file) on a bad bag."""
-    from eha_analysis.scoring import StreamedRun, paired_from_bags
-    from eha_analysis.stream import NotStreamable
+    from eha_analysis.runs import StreamedRun
+    from eha_analysis.series import NotStreamable
+    from eha_analysis.streamed import paired_from_bags
 
     from eha_analysis import bag as bagmod
     try:

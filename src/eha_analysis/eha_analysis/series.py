@@ -1,0 +1,199 @@
+"""Series on the plant's stamps t_k: joined on header.stamp in memory (:func:`join`) and in
+pieces (:class:`StreamJoin`), and the min/max envelope of a series arriving in pieces
+(:class:`Envelope`). A series is a dict of equal-length arrays with ``'t'`` [s].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class NotStreamable(Exception):
+    """This bag cannot be streamed with ``load_bag``'s exact semantics (use ``load_bag``):
+    raised by the readers in pieces (eha_analysis.stream) and by :class:`StreamJoin`."""
+
+def stamps_ns(t):
+    """header.stamp [ns] of t [s], as :func:`join` matches them."""
+    return np.round(np.asarray(t) * 1e9).astype(np.int64)
+
+
+
+def join(a, b, *fields_b):
+    """Values of ``fields_b`` of series b at the samples of series a (matched on t_k)."""
+    ka, kb = stamps_ns(a['t']), stamps_ns(b['t'])
+    _, ia, ib = np.intersect1d(ka, kb, assume_unique=False, return_indices=True)
+    return ia, [b[f][ib] for f in fields_b]
+
+
+
+class StreamJoin:
+    """:func:`join` of n series that arrive in pieces: the samples whose
+    stamp every series has, in stamp order, each series' columns at them.
+
+    Every series' stamps must increase strictly (as a recorded run's do); otherwise
+    :class:`NotStreamable`. Held: per series, the samples that may still find their partners
+    (those past the last stamp another series has shown); at most ``limit`` of them, else
+    :class:`NotStreamable` (one series lagging by more than that)."""
+
+    def __init__(self, n, limit=400_000):
+        self.n = n
+        self.limit = limit
+        self._keys = [np.empty(0, np.int64) for _ in range(n)]
+        self._cols = [None] * n
+        self._last = [None] * n
+
+    def add(self, i, t, cols):
+        """Series i's next samples: stamps t [s], cols {name: array}."""
+        keys = stamps_ns(t)
+        if keys.size == 0:
+            return
+        if (keys.size > 1 and (np.diff(keys) <= 0).any()) or \
+                (self._last[i] is not None and keys[0] <= self._last[i]):
+            raise NotStreamable('stamps not strictly increasing')
+        self._last[i] = int(keys[-1])
+        if self._cols[i] is None or self._keys[i].size == 0:
+            self._keys[i], self._cols[i] = keys, dict(cols)
+        else:
+            self._keys[i] = np.concatenate((self._keys[i], keys))
+            self._cols[i] = {k: np.concatenate((self._cols[i][k], v)) for k, v in cols.items()}
+        if self._keys[i].size > self.limit:
+            raise NotStreamable('a series lags the others too far')
+
+    def pop(self):
+        """(stamps [ns], [cols of series i at them]) matched so far (may be empty)."""
+        if any(c is None for c in self._cols):
+            return np.empty(0, np.int64), None
+        fast = self._prefix()
+        if fast is not None:
+            return fast
+        common = self._keys[0]
+        for k in self._keys[1:]:
+            common = np.intersect1d(common, k, assume_unique=True)
+        out = []
+        for i in range(self.n):
+            keys = self._keys[i]
+            hit = np.isin(keys, common, assume_unique=True)
+            out.append({k: v[hit] for k, v in self._cols[i].items()})
+            # keep what may still match: past every other series' last stamp, or held by
+            # every other series that has already passed it
+            keep = ~hit
+            for j in range(self.n):
+                if j != i:
+                    keep &= (keys > self._last[j]) | np.isin(keys, self._keys[j],
+                                                             assume_unique=True)
+            self._keys[i] = keys[keep]
+            self._cols[i] = {k: v[keep] for k, v in self._cols[i].items()}
+        return common, out
+
+
+    def _prefix(self):
+        """pop() where the series held agree on their first m stamps (m: the shortest) and
+        at most one holds more (the case of a recorded run: every topic stamped alike):
+        the same result without the set operations; None otherwise."""
+        keys = self._keys
+        m = min(k.size for k in keys)
+        longer = [i for i, k in enumerate(keys) if k.size > m]
+        if len(longer) > 1:
+            return None
+        k0 = keys[longer[0] if longer else 0][:m]
+        if any(not np.array_equal(k[:m], k0) for k in keys):
+            return None
+        out = [{c: v[:m] for c, v in cols.items()} for cols in self._cols]
+        for i in range(self.n):
+            if i in longer:
+                rest = keys[i][m:]
+                keep = np.ones(rest.size, bool)
+                for j in range(self.n):
+                    if j != i:     # as pop: past every other series' last stamp (none holds it)
+                        keep &= rest > self._last[j]
+                self._keys[i] = rest[keep]
+                self._cols[i] = {c: v[m:][keep] for c, v in self._cols[i].items()}
+            else:
+                self._keys[i] = keys[i][:0]
+                self._cols[i] = {c: v[:0] for c, v in self._cols[i].items()}
+        return k0, out
+
+
+
+class Envelope:
+    """:func:`eha_analysis.plots.envelope` of a series arriving in pieces, in fixed memory.
+
+    Up to ``4 * pairs`` samples: every sample (the figure is today's). Beyond: the minimum
+    and maximum of each bucket of b consecutive samples (b doubles, merging neighbours,
+    whenever there would be more than 2 * pairs buckets), and the first and last sample."""
+
+    def __init__(self, pairs=1000):
+        self.pairs = pairs
+        self._t, self._y = [], []          # raw pieces while short
+        self._raw = 0
+        self.b = None                      # samples per bucket once long
+        self._bk = None                    # (tmin, ymin, tmax, ymax) arrays
+        self._carry = (np.empty(0), np.empty(0))
+        self.first = self.last = None
+        self.nonzero = False
+
+    def add(self, t, y):
+        t, y = np.asarray(t, float), np.asarray(y, float)
+        if y.size == 0:
+            return
+        self.nonzero = self.nonzero or bool(np.any(y != 0))
+        if self.first is None:
+            self.first = (t[0], y[0])
+        self.last = (t[-1], y[-1])
+        if self.b is None:
+            self._t.append(t)
+            self._y.append(y)
+            self._raw += y.size
+            if self._raw <= 4 * self.pairs:
+                return
+            t, y = np.concatenate(self._t), np.concatenate(self._y)
+            self._t = self._y = None
+            self.b = 1
+            self._bk = (np.empty(0),) * 4
+        ct, cy = self._carry
+        t, y = np.concatenate((ct, t)), np.concatenate((cy, y))
+        full = (y.size // self.b) * self.b
+        if full:
+            tt, yy = t[:full].reshape(-1, self.b), y[:full].reshape(-1, self.b)
+            rows = np.arange(tt.shape[0])
+            lo, hi = np.argmin(yy, axis=1), np.argmax(yy, axis=1)
+            new = (tt[rows, lo], yy[rows, lo], tt[rows, hi], yy[rows, hi])
+            self._bk = tuple(np.concatenate((a, b)) for a, b in zip(self._bk, new,
+                                                                      strict=True))
+        self._carry = (t[full:], y[full:])
+        while self._bk[0].size > 2 * self.pairs:
+            self._merge()
+
+    def _merge(self):
+        m = (self._bk[0].size // 2) * 2
+        tmin, ymin, tmax, ymax = (a[:m].reshape(-1, 2) for a in self._bk)
+        rest = tuple(a[m:] for a in self._bk)
+        lo = np.where(ymin[:, 1] < ymin[:, 0], 1, 0)
+        hi = np.where(ymax[:, 1] > ymax[:, 0], 1, 0)
+        r = np.arange(tmin.shape[0])
+        merged = (tmin[r, lo], ymin[r, lo], tmax[r, hi], ymax[r, hi])
+        self.b *= 2
+        # an odd last bucket goes back to the carry's front: its samples are gone, so keep
+        # it as its two extremes (at most two samples, still within one bucket)
+        if rest[0].size:
+            ct, cy = self._carry
+            pts = sorted({(rest[0][0], rest[1][0]), (rest[2][0], rest[3][0])})
+            self._carry = (np.concatenate(([p[0] for p in pts], ct)),
+                           np.concatenate(([p[1] for p in pts], cy)))
+        self._bk = merged
+
+    def curve(self):
+        """(t, y) to draw."""
+        if self.b is None:
+            if not self._t:
+                return np.empty(0), np.empty(0)
+            return np.concatenate(self._t), np.concatenate(self._y)
+        tmin, ymin, tmax, ymax = self._bk
+        ct, cy = self._carry
+        t = np.concatenate((tmin, tmax, ct, [self.first[0], self.last[0]]))
+        y = np.concatenate((ymin, ymax, cy, [self.first[1], self.last[1]]))
+        order = np.argsort(t, kind='stable')
+        t, y = t[order], y[order]
+        keep = np.ones(t.size, bool)
+        keep[1:] = (t[1:] != t[:-1]) | (y[1:] != y[:-1])
+        return t[keep], y[keep]
