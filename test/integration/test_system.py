@@ -351,7 +351,7 @@ def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system
     # exit 3: a foreign writer (the probe) touched the command topic, and it says so
     assert plant.wait(20) == 3
     log = Path(plant.log_path).read_text()
-    assert 'dropped command' in log, log
+    assert 'dropped message on /eha/force_loop/command' in log, log
     assert 'non-finite' in log
     assert 'foreign writer on /eha/force_loop/command: test_probe' in log, log
     assert 'not signed' in log or 'unsigned' in log, log

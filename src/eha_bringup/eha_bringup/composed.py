@@ -23,8 +23,9 @@ import sys
 
 from eha_analysis.bag import BagError
 from eha_common.intra import IntraProcess
+from eha_common.node_process import run
 from eha_common.params import ParameterError
-from eha_common.sampled_node import SampledNode, run
+from eha_common.sampled_node import SampledNode
 from eha_plant.plant_node import PlantNode
 from rclpy.utilities import remove_ros_args
 

@@ -39,9 +39,9 @@ from eha_analysis.bag import PUBLISHED_KEY, BagError, BagWriter
 from eha_analysis.bag_process import BagProcess
 from eha_common.guard import ChainGuard
 from eha_common.intra import Writer
+from eha_common.node_process import run
 from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
 from eha_common.ros_params import NamedUndeclared, declare
-from eha_common.sampled_node import run
 from eha_common.spool import INDEX as SPOOL_INDEX
 from eha_common.spool import SpoolMerge
 from rclpy.node import Node

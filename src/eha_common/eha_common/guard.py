@@ -8,6 +8,10 @@ these wheels): the :class:`ChainGuard` mixin of every node that reads chain topi
 - **Foreign samples.** With a run key (``EHA_RUN_KEY``, see ``eha_common.topics``) every
   sample is signed; a sample that is not signed with the key is refused, counted and
   reported, whoever sent it.
+- **Malformed and non-finite samples** (a message that does not decode, a value that is not
+  finite) are dropped, counted (``dropped``) and warned about through the node's
+  rate-limited ``log`` (:meth:`ChainGuard.receive`, :meth:`ChainGuard.receive_values`: the
+  one place every node handles what arrives on a chain topic).
 - A lockstep node whose inputs were touched (a foreign writer seen, or a foreign sample
   refused) ends with exit code 3 and says so; a realtime node reports it within a second
   and ends with 3 too.
@@ -19,6 +23,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
 from eha_common import blocks
 from eha_common import topics as T
+from eha_common.intra import finite
 
 TOUCHED_EXIT = 3
 
@@ -32,6 +37,7 @@ class ChainGuard:
         self._counts = {t: 1 for t in topics}
         self.foreign_writers = {}       # topic -> sorted node names of unexpected writers
         self.foreign_samples = 0
+        self.dropped = 0                # malformed or non-finite samples
         self._ever_foreign = False
         self.create_timer(period, self._check_writers)
 
@@ -66,6 +72,34 @@ class ChainGuard:
         self.foreign_samples += 1
         self.get_logger().error(f'{exc} ({self.foreign_samples} foreign samples so far)',
                                 throttle_duration_sec=1.0)
+
+    def receive(self, topic, data, handle):
+        """A raw CDR sample of ``topic`` over DDS: decoded (checked against the run key) and
+        handed to ``handle(ns, values)``; a foreign sample is refused, a malformed one
+        dropped."""
+        try:
+            ns, values = (T.decode_state(data, self.key) if topic == T.STATE
+                          else T.decode_vector(topic, data, self.key))
+        except T.ForeignSample as exc:
+            self.refuse_foreign(topic, exc)
+            return
+        except T.BadMessage as exc:
+            self.drop(topic, exc)
+            return
+        handle(ns, values)
+
+    def receive_values(self, topic, ns, values, handle):
+        """A sample delivered in-process (eha_common.intra: the values as published): handed
+        to ``handle(ns, values)`` unless a value is not finite (dropped)."""
+        if not finite(values):
+            self.drop(topic, 'non-finite value')
+            return
+        handle(ns, values)
+
+    def drop(self, topic, reason):
+        self.dropped += 1
+        self.log(('drop', topic), f'dropped message on {topic}: {reason} ({self.dropped} so '
+                 f'far)')
 
     def guard_status(self):
         """A DiagnosticStatus when the chain was touched, else None."""

@@ -12,28 +12,19 @@ Malformed or non-finite messages are dropped, counted and warned about (throttle
 exception in ``compute`` is logged and counted and never kills the node.
 """
 
-import gc
-import os
-import signal
-import sys
+import functools
 import time
-import traceback
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from eha_common import blocks, qos
 from eha_common import topics as T
 from eha_common.guard import ChainGuard
-from eha_common.hot_loop import HotLoop
-from eha_common.intra import Writer, finite, subscribe
-from eha_common.params import ParameterError
+from eha_common.intra import Writer, subscribe
+from eha_common.node_process import close_spool, open_spool, run
 from eha_common.ros_params import NamedUndeclared, declare, validator
-from eha_common.spool import SpoolWriter
-from eha_common.spool import path_of as spool_path
 from eha_common.step_sync import StepSync
 
 #: real time: the depth of the readers of a block off the critical path (1 s at 1 kHz)
@@ -82,7 +73,6 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                              every_state=self.off_path)
         self.guard_init([i.topic for i in b.inputs])
         self._stale = {}                # input name -> age when first reported stale
-        self.dropped = 0
         self.compute_errors = 0
         self.exit_code = 0
         self.done = False
@@ -98,14 +88,17 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         # raw: the nodes decode and encode the CDR themselves (eha_common.cdr), several
         # times cheaper than rclpy's message objects at 1 kHz
         self._ts_ns = int(round(self.ts * 1e9))
-        subs = [subscribe(self, intra, JointState, T.STATE, self._on_state,
-                          self._on_state_values, read_profile, b.priority)]
+        subs = [subscribe(self, intra, JointState, T.STATE,
+                          lambda data: self.receive(T.STATE, data, self._state),
+                          lambda ns, v: self.receive_values(T.STATE, ns, v, self._state),
+                          read_profile, b.priority)]
         lagged_subs = []
         for i in lagged:
+            handle = functools.partial(self._input, i.name, i.topic)
             lagged_subs.append(subscribe(
                 self, intra, JointState, i.topic,
-                lambda data, n=i.name, t=i.topic: self._on_input(n, t, data),
-                lambda ns, values, n=i.name, t=i.topic: self._on_input_values(n, t, ns, values),
+                lambda data, t=i.topic, h=handle: self.receive(t, data, h),
+                lambda ns, v, t=i.topic, h=handle: self.receive_values(t, ns, v, h),
                 read_profile, b.priority))
         lagged_subs = [sub for sub in lagged_subs if sub is not None]
         #: real time: the inputs of step k-1 are read when the state of step k arrives (they
@@ -124,11 +117,6 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.params = values
         self.core.apply(values)
 
-    def _drop(self, topic, reason):
-        self.dropped += 1
-        self.log(('drop', topic), f'dropped message on {topic}: {reason} ({self.dropped} so '
-                 f'far)')
-
     def _poll_inputs(self):
         """Real time: take what the lagged inputs' readers hold (before a state is used)."""
         for sub in self.polled_subscriptions:
@@ -140,24 +128,6 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                     break
                 callback(taken[0])
 
-    def _on_state(self, data):
-        try:
-            ns, state = T.decode_state(data, self.key)
-        except T.ForeignSample as exc:
-            self.refuse_foreign(T.STATE, exc)
-            return
-        except T.BadMessage as exc:
-            self._drop(T.STATE, exc)
-            return
-        self._state(ns, state)
-
-    def _on_state_values(self, ns, state):
-        """In-process delivery (eha_common.intra): the values as published."""
-        if not finite(state):
-            self._drop(T.STATE, f'non-finite value on {T.STATE}')
-            return
-        self._state(ns, state)
-
     def _state(self, ns, state):
         if self.polled_subscriptions:       # (the state came over DDS or in-process)
             self._poll_inputs()
@@ -166,23 +136,6 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
             self._refused_stamp(T.STATE, k)
             return
         self._release()
-
-    def _on_input(self, name, topic, data):
-        try:
-            ns, values = T.decode_vector(topic, data, self.key)
-        except T.ForeignSample as exc:
-            self.refuse_foreign(topic, exc)
-            return
-        except T.BadMessage as exc:
-            self._drop(topic, exc)
-            return
-        self._input(name, topic, ns, values)
-
-    def _on_input_values(self, name, topic, ns, values):
-        if not finite(values):
-            self._drop(topic, f'non-finite value on {topic}')
-            return
-        self._input(name, topic, ns, values)
 
     def _input(self, name, topic, ns, values):
         k = round(ns / self._ts_ns)
@@ -318,64 +271,6 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         return ()
 
 
-#: how the nodes of one process are spun: ``hot`` (HotLoop: a lean wait set on the chain's
-#: subscriptions; the default) or ``events`` (rclpy's EventsExecutor). In a two-node ping-pong
-#: the EventsExecutor is cheaper (bench/bench_delivery.py), but for the whole composed system
-#: in lockstep with the recorder it cost more CPU per step than the hot loop, in every pair of
-#: runs measured (/tmp harness, 8 s: 3.6-4.6 s CPU against 2.4-3.5 s), so ``hot`` stays.
-EXECUTORS = ('hot', 'events')
-
-
-def spin(nodes, until=None, executor=None):
-    """Spin ``nodes`` (one process: one node, or the composed system) until ``until()``
-    (default: any node is done). ``executor``: see EXECUTORS (default: $EHA_EXECUTOR, else
-    ``hot``)."""
-    if until is None:
-        def until():
-            return any(getattr(n, 'done', False) for n in nodes)
-    executor = executor or os.environ.get('EHA_EXECUTOR') or 'hot'
-    if executor not in EXECUTORS:
-        raise ValueError(f'unknown executor {executor!r} (choose from {EXECUTORS})')
-    timers = [t for n in nodes for t in n.hot_timers()]
-    intra = next((n.intra for n in nodes if getattr(n, 'intra', None) is not None), None)
-    if executor == 'hot':
-        subs = [s for n in nodes for s in getattr(n, 'hot_subscriptions', ())]
-        realtime = any(getattr(n, 'lockstep', True) is False for n in nodes)
-        HotLoop(nodes, subs, timers=[(due, fire) for due, fire, _ in timers],
-                intra=intra, realtime=realtime).spin(until=until)
-        return
-    from rclpy.clock import Clock, ClockType
-    from rclpy.experimental import EventsExecutor
-    steady = Clock(clock_type=ClockType.STEADY_TIME)
-    made = []
-    for (due, fire, period), owner in [(t, n) for n in nodes for t in n.hot_timers()]:
-        def poll(due=due, fire=fire):
-            d = due()
-            if d is not None and time.monotonic() >= d:
-                fire()
-        # steady clock: a node on sim time (lockstep) must not freeze its own schedule
-        made.append((owner, owner.create_timer(period, poll, clock=steady)))
-    ex = EventsExecutor(context=nodes[0].context)
-    for n in nodes:
-        ex.add_node(n)
-    context = nodes[0].context
-    try:
-        while rclpy.ok(context=context) and not until():
-            if intra is not None and intra.queue:
-                intra.drain(time.monotonic() + 1e-3)
-                ex.spin_once(timeout_sec=0.0)
-            else:
-                ex.spin_once(timeout_sec=0.05)
-    except ExternalShutdownException:
-        pass
-    finally:
-        for owner, timer in made:
-            owner.destroy_timer(timer)
-        for n in nodes:
-            ex.remove_node(n)
-        ex.shutdown(timeout_sec=0.0)
-
-
 class RateLimitedLog:
     """A repeated log line, limited before rclpy is called: at most one per key and
     ``period`` seconds, the next one saying how many were left out.
@@ -410,106 +305,6 @@ class RateLimitedLog:
         else:
             self.logger.warn(text)
         return True
-
-
-def open_spool(params, node_name, intra=None):
-    """This process's spool writer (eha_common.spool) when ``record.spool_dir`` is set and
-    the node publishes over DDS only (processes layout), else None."""
-    spool_dir = params['record.spool_dir']
-    if not spool_dir or intra is not None:
-        return None
-    return SpoolWriter(spool_path(spool_dir, node_name))
-
-
-def close_spool(node):
-    spool = getattr(node, 'spool', None)
-    if spool is None:
-        return
-    spool.close()
-    if spool.error:
-        node.get_logger().error(f'recording: {spool.error}')
-    else:
-        node.get_logger().info(f'spool {spool.path}: {spool.count} samples')
-
-
-def report_cpu(name, wall0, process0, thread0):
-    """One line (stdout, the process's log): the CPU the process and its main thread used
-    while spinning, and its resident memory now (bench/bench_nodes.py reads it)."""
-    wall = time.monotonic() - wall0
-    rss = 0
-    try:
-        with open('/proc/self/statm') as f:
-            rss = int(f.read().split()[1]) * os.sysconf('SC_PAGE_SIZE')
-    except (OSError, ValueError, IndexError):
-        pass
-    print(f'[{name}] cpu: wall={wall:.3f} process={time.process_time() - process0:.3f} '
-          f'main_thread={time.thread_time() - thread0:.3f} rss_mb={rss / 2 ** 20:.1f}',
-          flush=True)
-
-
-def freeze_heap():
-    """Move every object alive now (modules, nodes, cores: some 115000 with rclpy and the
-    jitted laws loaded) out of the garbage collector's reach (``gc.freeze``), so that a
-    full collection, which the run's surviving allocations trigger from time to time, scans
-    only what was allocated since: 0.00 ms instead of 179 ms for the force loop's process
-    (``gc.collect(2)``, measured), a pause of many periods in real time."""
-    gc.collect()
-    gc.freeze()
-
-
-def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
-    """``main`` of an executable (the ros2/examples pattern): create the node(s) that
-    ``make_nodes()`` returns (one node or a list: the composed layout), spin them until one
-    is done or SIGINT/SIGTERM, let each finish (last created first: the recorder drains and
-    finalises its bag before the plant says goodbye) and return the highest exit code
-    (2: a bad parameter or another ``startup_errors`` at start-up, one line).
-
-    With ``EHA_PROFILE_DIR`` set in the environment, the spinning is profiled (cProfile on
-    the main thread's CPU time) into ``<dir>/<name>.prof`` (how the logger's cost was
-    found); the process's CPU and RSS are logged at the end either way (``report_cpu``)."""
-    code = 0
-    nodes = []
-    stop = {'flag': False}
-
-    def on_signal(_signum, _frame):
-        stop['flag'] = True
-    try:
-        # own signal handling: the loop ends at the next wake-up and every node finishes
-        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
-        try:
-            made = make_nodes()
-            nodes = list(made) if isinstance(made, (list, tuple)) else [made]
-            freeze_heap()
-            cpu0 = (time.monotonic(), time.process_time(), time.thread_time())
-            if os.environ.get('EHA_PROFILE_DIR'):
-                import cProfile
-                prof = cProfile.Profile(time.thread_time)
-                prof.enable()
-            spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))
-            if os.environ.get('EHA_PROFILE_DIR'):
-                prof.disable()
-                prof.dump_stats(os.path.join(os.environ['EHA_PROFILE_DIR'], name + '.prof'))
-            report_cpu(name, *cpu0)
-            for node in reversed(nodes):
-                if hasattr(node, 'finish'):
-                    node.finish()
-            code = max((n.exit_status() if hasattr(n, 'exit_status') else
-                        getattr(n, 'exit_code', 0) for n in nodes), default=0)
-        except startup_errors as exc:
-            print(f'[{name}] error: {exc}', file=sys.stderr)
-            code = 2
-        finally:
-            for node in nodes:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        traceback.print_exc()
-        code = 1
-    return code
 
 
 def block_main(block_name):

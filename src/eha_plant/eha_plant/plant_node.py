@@ -33,10 +33,11 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eha_common.guard import ChainGuard
-from eha_common.intra import Writer, finite, subscribe
+from eha_common.intra import Writer, subscribe
+from eha_common.node_process import close_spool, open_spool, run
 from eha_common.registry import FAULT_TYPES
 from eha_common.ros_params import NamedUndeclared, declare, validator
-from eha_common.sampled_node import RateLimitedLog, close_spool, open_spool, run
+from eha_common.sampled_node import RateLimitedLog
 from eha_common.spool import clock_message
 from eha_common.timing_stats import TimingStats
 from rclpy.node import Node
@@ -47,11 +48,12 @@ from std_srvs.srv import SetBool
 from eha_common import blocks, qos
 from eha_common import topics as T
 from eha_plant.block import check
+from eha_plant.start_barrier import StartBarrier
 
 BLOCK = blocks.PLANT
 
 
-class PlantNode(NamedUndeclared, ChainGuard, Node):
+class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
 
     def __init__(self, intra=None, **node_kwargs):
         super().__init__(BLOCK.name, **node_kwargs)
@@ -70,7 +72,6 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self.u_step = -1           # step index of the command in use
         self.done = False
         self.exit_code = 0
-        self.dropped = 0
         self.rejected_stamps = 0
         self.watchdog_trips = 0
         self.stats = TimingStats(self.ts)
@@ -89,8 +90,11 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self.clock_pub = (self.create_publisher(Clock, T.CLOCK, qos.CLOCK_QOS)
                           if self.lockstep and p['publish_clock'] else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
-        self.command_sub = subscribe(self, intra, JointState, T.COMMAND, self._on_command,
-                                     self._on_command_values, profile, BLOCK.priority)
+        self.command_sub = subscribe(
+            self, intra, JointState, T.COMMAND,
+            lambda data: self.receive(T.COMMAND, data, self._command),
+            lambda ns, v: self.receive_values(T.COMMAND, ns, v, self._command),
+            profile, BLOCK.priority)
         subs = [self.command_sub]
         if self.wait_recorder:
             subs.append(subscribe(self, intra, JointState, T.RECORDER_PROGRESS,
@@ -120,57 +124,7 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         self.params = values
         self.core.apply(values)
 
-    # -- start-up: wait until every block of the control chain is there ------------------
-    def _writer_count(self, topic):
-        """Writers of ``topic`` in the graph, or in this process (composed layout)."""
-        if self.intra is not None and topic in self.intra:
-            return len(self.intra.writers(topic))
-        return self.count_publishers(topic)
-
-    def _reader_names(self, topic):
-        """Readers of ``topic`` in the graph and, composed, in this process."""
-        names = [i.node_name for i in self.get_subscriptions_info_by_topic(topic)]
-        return names + (self.intra.readers(topic) if self.intra is not None else [])
-    def _expected_readers(self, topic):
-        names = [b.name for b in blocks.readers_of(topic)]
-        return names + ['recorder'] * self.params['startup.extra_subscribers']
-
-    def _graph_missing(self):
-        """What the block table expects and the graph does not show yet (named)."""
-        missing = []
-        for topic, pub in self._pubs.items():
-            want = len(self._expected_readers(topic))
-            if pub.get_subscription_count() < want:
-                missing.append(self._missing_readers(topic))
-        if (self.command_sub.get_publisher_count() if self.command_sub is not None
-                else self._writer_count(T.COMMAND)) < 1:
-            missing.append(f'writer {blocks.writer_of(T.COMMAND).name} of {T.COMMAND}')
-        for topic in blocks.chain_topics():
-            if topic in self._pubs:
-                continue
-            if self._writer_count(topic) < 1:
-                missing.append(f'writer {blocks.writer_of(topic).name} of {topic}')
-            if len(self._reader_names(topic)) < len(self._expected_readers(topic)):
-                missing.append(self._missing_readers(topic))
-        if self.clock_pub is not None:
-            want = sum(b.sim_time for b in blocks.BLOCKS) + \
-                self.params['startup.extra_subscribers']
-            if self.clock_pub.get_subscription_count() < want:
-                missing.append(f'{want - self.clock_pub.get_subscription_count()} of {want} '
-                               f'readers of {T.CLOCK}')
-        return [m for m in missing if m]
-
-    def _missing_readers(self, topic):
-        want = self._expected_readers(topic)
-        have = self._reader_names(topic)
-        gone = list(want)
-        for name in have:
-            if name in gone:
-                gone.remove(name)
-        if not gone:  # present in the graph, not matched yet
-            return f'readers of {topic} not matched yet'
-        return f'reader{"s" if len(gone) > 1 else ""} {", ".join(gone)} of {topic}'
-
+    # -- start-up: wait until every block of the control chain is there (StartBarrier) ---
     def _startup_check(self):
         if self.started:
             return
@@ -273,26 +227,6 @@ class PlantNode(NamedUndeclared, ChainGuard, Node):
         elif self.waiting == 'recorder at the end' and self.acked >= self.k - 1:
             self.waiting = None
             self._finish()
-
-    def _on_command(self, data):
-        try:
-            ns, values = T.decode_vector(T.COMMAND, data, self.key)
-        except T.ForeignSample as exc:
-            self.refuse_foreign(T.COMMAND, exc)
-            return
-        except T.BadMessage as exc:
-            self.dropped += 1
-            self.log('drop', f'dropped command: {exc} ({self.dropped} so far)')
-            return
-        self._command(ns, values)
-
-    def _on_command_values(self, ns, values):
-        """In-process delivery (eha_common.intra): the values as published."""
-        if not finite(values):
-            self.dropped += 1
-            self.log('drop', f'dropped command: non-finite value ({self.dropped} so far)')
-            return
-        self._command(ns, values)
 
     def _command(self, ns, values):
         u = values[0]
