@@ -7,6 +7,7 @@ import math
 import pytest
 from eha_bringup.commands import report as R
 
+from eha_bringup import comparison as C
 from eha_common import registry
 
 CTLS = tuple(c.name for c in registry.BUILTIN_CONTROLLERS)
@@ -26,19 +27,19 @@ def _still():
 def test_main_table_has_every_trajectory_the_motionless_piston_and_the_order():
     res = {}
     for t in registry.TRAJECTORIES:
-        for k in R.MAIN_CASES:
+        for k in C.MAIN_CASES:
             for c in CTLS:
                 res[('main', 'ideal', c, t, k)] = _m(ERMS[c])
-    md = R.main_table(res, 'ideal', _still())
-    assert md.count('\n') == 2 + len(registry.TRAJECTORIES) * len(R.MAIN_CASES)
+    md = C.main_table(res, 'ideal', _still())
+    assert md.count('\n') == 2 + len(registry.TRAJECTORIES) * len(C.MAIN_CASES)
     assert '| multisine (held out) | case1 | 0.3000 / 0.1500 / 0.9000 |' in md
     assert '| 10.0000 / 8.0000 / 20.0000 | 0.04 | 0.2 | PID-FF < Proposed < BSMCDO < DBC < ' \
         'ADRC |' in md
-    assert R.paper_order_holds({c: res[('main', 'ideal', c, 'vfs', 'case1')] for c in CTLS})
+    assert C.paper_order_holds({c: res[('main', 'ideal', c, 'vfs', 'case1')] for c in CTLS})
     res[('main', 'ideal', 'proposed', 'vfs', 'case1')] = {'diverged': 'x'}
     row = {c: res[('main', 'ideal', c, 'vfs', 'case1')] for c in CTLS}
-    assert R.ordering(row)[-1] == 'proposed' and not R.paper_order_holds(row)
-    assert 'diverged' in R.main_table(res, 'ideal', _still())
+    assert C.ordering(row)[-1] == 'proposed' and not C.paper_order_holds(row)
+    assert 'diverged' in C.main_table(res, 'ideal', _still())
 
 
 def test_fault_table_pairs_each_run_with_its_twin():
@@ -48,10 +49,10 @@ def test_fault_table_pairs_each_run_with_its_twin():
         after = {'dbc': 0.15, 'bsmcdo': 0.04, 'proposed': 0.09, 'pidff': 0.05, 'adrc': 0.2}
         for c in CTLS:
             res[('main', 'ideal', c, t, 'case1')] = _m(twins[c], twins[c])
-            for k in R.fault_cases():
+            for k in C.fault_cases():
                 res[('main', 'ideal', c, t, k)] = _m(1.0, after[c])
-    md, best = R.fault_table(res, 'ideal')
-    assert len(best) == len(R.fault_cases()) * len(registry.PAPER_TRAJECTORIES)
+    md, best = C.fault_table(res, 'ideal')
+    assert len(best) == len(C.fault_cases()) * len(registry.PAPER_TRAJECTORIES)
     # DBC degrades least (x1.5) though BSMCDO has the lowest post-fault error
     assert all(b[0] == 'dbc' and b[1] == pytest.approx(1.5) and b[2] == 'bsmcdo'
                for b in best.values())
@@ -59,11 +60,11 @@ def test_fault_table_pairs_each_run_with_its_twin():
 
 
 def test_fault_cases_and_onsets():
-    cases = R.fault_cases()
+    cases = C.fault_cases()
     assert 'case1' not in cases and 'case2' not in cases and len(cases) >= 5
-    assert R.onset_of('case1') == R.onset_of('case2') == 10.0
-    assert R.ablation_profile(['ideal', 'realistic']) == 'realistic'
-    assert R.ablation_profile(['ideal', 'realistic', 'bench']) == 'bench'
+    assert C.onset_of('case1') == C.onset_of('case2') == 10.0
+    assert C.ablation_profile(['ideal', 'realistic']) == 'realistic'
+    assert C.ablation_profile(['ideal', 'realistic', 'bench']) == 'bench'
 
 
 @pytest.mark.parametrize('on, off, word', [(0.5, 1.0, 'helps'), (1.5, 1.0, 'hurts'),
@@ -71,13 +72,13 @@ def test_fault_cases_and_onsets():
 def test_ablation_verdict(on, off, word):
     res = {}
     for t in registry.TRAJECTORIES:
-        for k in R.MAIN_CASES:
+        for k in C.MAIN_CASES:
             for s, d in ((0, 0.0), (1, 0.01)):
                 res[('ablation', 'realistic', 'AC on', t, k, s)] = _m(on + d)
                 res[('ablation', 'realistic', 'AC off', t, k, s)] = _m(off + d)
-    md, verdict = R.ablation_summary(res, 'realistic', (0, 1))
+    md, verdict = C.ablation_summary(res, 'realistic', (0, 1))
     assert verdict.startswith(f'the actor-critic {word}')
-    assert md.count('\n') == 2 + len(registry.TRAJECTORIES) * len(R.MAIN_CASES)
+    assert md.count('\n') == 2 + len(registry.TRAJECTORIES) * len(C.MAIN_CASES)
 
 
 def test_report_runs_and_keeps_the_hand_written_notes(tmp_path):
@@ -97,7 +98,7 @@ def test_report_runs_and_keeps_the_hand_written_notes(tmp_path):
     assert '](results/erms_ideal.png)' in text
     assert '\n- `tuned`: ' in text        # how the profile's gain set was tuned, from its file
     data = json.loads((out / 'report.json').read_text())
-    n = len(registry.TRAJECTORIES) * len(R.MAIN_CASES)
+    n = len(registry.TRAJECTORIES) * len(C.MAIN_CASES)
     keys = [k for k in data['results'] if k.startswith('main|ideal|')]
     assert all(math.isfinite(data['results'][k]['erms']) for k in keys)
     assert len([k for k in data['results'] if k.startswith('printed|')]) == 12

@@ -19,8 +19,9 @@ default gain set (the one ``eha tune`` tuned for it, gainsets.default_name):
   :func:`tolerance`), its figures and margins under DIR/tolerance.
 
 Writes DIR (default docs/results): report.json, tables_<profile>.md, erms_<profile>.png,
-faults_<profile>.png; and FILE (default docs/comparison.md), whose text below the marker
-line ``MARKER`` (hand-written notes) it keeps.
+faults_<profile>.png (the tables and figures of eha_bringup.comparison); and FILE (default
+docs/comparison.md), whose text below the marker line ``MARKER`` (hand-written notes) it
+keeps.
 """
 
 import json
@@ -34,16 +35,24 @@ import numpy as np
 
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
+from eha_bringup.comparison import (
+    ABLATION,
+    MAIN_CASES,
+    ablation_profile,
+    ablation_summary,
+    fault_cases,
+    fault_table,
+    figure_faults,
+    figure_main,
+    main_table,
+    onset_of,
+    over_still,
+    paper_order_holds,
+)
 from eha_common import registry
 
-#: the paper's two cases: the main tables
-MAIN_CASES = ('case1', 'case2')
 #: the text below this line of the document is hand-written and kept by ``eha report``
 MARKER = '<!-- hand-written notes below: kept by `eha report` -->'
-#: the paper's ordering of Tables 2-3 (best first)
-PAPER_ORDER = ('proposed', 'bsmcdo', 'dbc')
-#: the ablation's variants of the proposed controller: (label, gain changes)
-ABLATION = (('AC on', {}), ('AC off', {'use_actor_critic': False}))
 
 
 def add_arguments(p):
@@ -100,26 +109,6 @@ def _map(jobs, workers):
     return dict(map_runs(_job, jobs, workers))
 
 
-def fault_cases():
-    """The cases with a fault, but case2 (in the main tables): paired with case1."""
-    return tuple(k for k in registry.CASE_NAMES
-                 if registry.CASES[k].fault is not None and k not in MAIN_CASES)
-
-
-def onset_of(case):
-    """The fault onset [s] of ``case``'s fault, or that of case2 for case1 (its twin)."""
-    c = registry.CASES[case]
-    return float(c.t0) if c.t0 is not None else float(registry.CASES['case2'].t0)
-
-
-def ablation_profile(profiles):
-    """The most physical profile of ``profiles``: bench, else realistic, else the last."""
-    for p in ('bench', 'realistic'):
-        if p in profiles:
-            return p
-    return profiles[-1]
-
-
 def plan(profiles, duration=None, seed=0, seeds=(0, 1, 2), faults=True, ablation=True):
     """[(section, job)] of every run of the report."""
     from eha_bringup import gainsets
@@ -153,130 +142,6 @@ def plan(profiles, duration=None, seed=0, seeds=(0, 1, 2), faults=True, ablation
     return jobs
 
 
-# --- what the runs say ----------------------------------------------------------------------
-
-def _fmt(m, keys=('erms', 'ea', 'emax')):
-    if m is None:
-        return '-'
-    if 'diverged' in m:
-        return 'diverged'
-    return ' / '.join(f'{m[k]:.4f}' for k in keys)
-
-
-def _over(e, ref):
-    """e / ref, NaN where the reference is 0 (a trajectory that has not moved yet)."""
-    return e / ref if ref > 0.0 else math.nan
-
-
-def ordering(row):
-    """Controllers by eRMS, best first ({controller: metrics}); diverged runs last."""
-    return sorted(row, key=lambda c: row[c].get('erms', math.inf))
-
-
-def paper_order_holds(row):
-    order = [c for c in ordering(row) if c in PAPER_ORDER]
-    return tuple(order) == PAPER_ORDER
-
-
-def main_table(results, profile, still):
-    """Markdown: one row per trajectory x case, eRMS / ea / emax per controller (mm), the
-    motionless piston's, the worst ratio to it and the largest |u|."""
-    ctls = [c.name for c in registry.BUILTIN_CONTROLLERS]
-    lines = ['| trajectory | case | ' + ' | '.join(registry.label(c) for c in ctls)
-             + ' | motionless piston | worst eRMS / motionless | max abs(u) [V] | order '
-             '(best first) |', '|---|---|' + '---|' * (len(ctls) + 4)]
-    for case in MAIN_CASES:
-        for traj in registry.TRAJECTORIES:
-            row = {c: results.get(('main', profile, c, traj, case)) for c in ctls}
-            if any(v is None for v in row.values()):
-                continue
-            ratios = [_over(v['erms'], still[traj]['erms']) if 'erms' in v else math.inf
-                      for v in row.values()]
-            worst = max((r for r in ratios if not math.isnan(r)), default=math.nan)
-            umax = max(v.get('u_max', math.inf) for v in row.values())
-            order = ' < '.join(registry.label(c) for c in ordering(row))
-            label = f'{traj} (held out)' if registry.held_out(traj) else traj
-            lines.append(f'| {label} | {case} | ' + ' | '.join(_fmt(v) for v in row.values())
-                         + f' | {_fmt(still[traj])} | {worst:.2g} | {umax:.3g} | '
-                         f'{order} |')
-    return '\n'.join(lines) + '\n'
-
-
-def fault_table(results, profile):
-    """Markdown: per fault case and trajectory, each controller's post-fault eRMS (mm) and
-    its ratio to the fault-free twin's on the same window; who degrades least."""
-    ctls = [c.name for c in registry.BUILTIN_CONTROLLERS]
-    lines = ['| case | trajectory | ' + ' | '.join(registry.label(c) for c in ctls)
-             + ' | least degraded | lowest post-fault eRMS |', '|---|---|'
-             + '---|' * (len(ctls) + 2)]
-    best = {}
-    for case in fault_cases():
-        for traj in registry.PAPER_TRAJECTORIES:
-            cells, ratio, after = [], {}, {}
-            for c in ctls:
-                m = results.get(('main', profile, c, traj, case))
-                twin = results.get(('main', profile, c, traj, 'case1'))
-                if m is None or twin is None:
-                    cells.append('-')
-                    continue
-                if 'diverged' in m or 'diverged' in twin:
-                    cells.append('diverged')
-                    ratio[c] = after[c] = math.inf
-                    continue
-                ratio[c] = m['erms_after'] / twin['erms_after']
-                after[c] = m['erms_after']
-                cells.append(f'{m["erms_after"]:.4f} (x{ratio[c]:.3g})')
-            if not ratio:
-                continue
-            least = min(ratio, key=ratio.get)
-            lowest = min(after, key=after.get)
-            best[(case, traj)] = (least, ratio[least], lowest, after[lowest])
-            lines.append(f'| {case} | {traj} | ' + ' | '.join(cells)
-                         + f' | {registry.label(least)} (x{ratio[least]:.3g}) | '
-                         f'{registry.label(lowest)} ({after[lowest]:.4f}) |')
-    return '\n'.join(lines) + '\n', best
-
-
-def ablation_summary(results, profile, seeds):
-    """(markdown, verdict): AC on and off per run, mean over the seeds and the spread (max -
-    min), the change; the verdict says whether the actor-critic helps beyond the spread."""
-    lines = ['| run | AC on eRMS (mean, spread) | AC off eRMS (mean, spread) | change with AC '
-             '| beyond the spread |', '|---|---|---|---|---|']
-    helps = hurts = same = 0
-    for case in MAIN_CASES:
-        for traj in registry.TRAJECTORIES:
-            vals = {}
-            for label, _ in ABLATION:
-                e = [results.get(('ablation', profile, label, traj, case, s), {})
-                     .get('erms', math.inf) for s in seeds]
-                vals[label] = (float(np.mean(e)), float(np.max(e) - np.min(e)))
-            (on, s_on), (off, s_off) = vals['AC on'], vals['AC off']
-            if not (math.isfinite(on) and math.isfinite(off)):
-                lines.append(f'| {traj} {case} | {on:.5f} | {off:.5f} | - | - |')
-                continue
-            change = 100.0 * (on - off) / off
-            beyond = abs(on - off) > max(s_on, s_off)
-            if beyond and on < off:
-                helps += 1
-            elif beyond:
-                hurts += 1
-            else:
-                same += 1
-            lines.append(f'| {traj} {case} | {on:.5f} ({s_on:.5f}) | {off:.5f} ({s_off:.5f}) | '
-                         f'{change:+.1f} % | {"yes" if beyond else "no"} |')
-    n = helps + hurts + same
-    if helps > n / 2:
-        verdict = f'the actor-critic helps: it lowers eRMS beyond the seeds\' spread in ' \
-                  f'{helps} of {n} runs'
-    elif hurts > n / 2:
-        verdict = f'the actor-critic hurts: it raises eRMS beyond the seeds\' spread in ' \
-                  f'{hurts} of {n} runs'
-    else:
-        verdict = f'the actor-critic does not help measurably: lower beyond the seeds\' ' \
-                  f'spread in {helps} of {n} runs, higher in {hurts}, within it in {same}'
-    return '\n'.join(lines) + '\n', verdict
-
-
 # --- the hook for eha tolerance -------------------------------------------------------------
 
 def tolerance(out, log=print):
@@ -294,58 +159,6 @@ def tolerance(out, log=print):
     if rc != 0:
         raise UsageError(f'eha tolerance --out {out} exited {rc}')
     return sorted(out.glob('*.md')), sorted(out.rglob('*.png'))
-
-
-# --- figures --------------------------------------------------------------------------------
-
-def _grouped_bars(path, figsize, series, ticks, tick_size, hline, ylabel, title):
-    """One log-scale bar chart: ``series`` [(label, [y per group])] side by side per group,
-    the dashed line ``hline`` (value, label), the groups' ``ticks``."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=figsize)
-    width = 0.8 / len(series)
-    for i, (label, y) in enumerate(series):
-        ax.bar(np.arange(len(ticks)) + (i - (len(series) - 1) / 2) * width, y, width,
-               label=label)
-    ax.axhline(hline[0], color='k', lw=0.8, ls='--', label=hline[1])
-    ax.set_yscale('log')
-    ax.set_xticks(range(len(ticks)), ticks, fontsize=tick_size)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def figure_main(results, profile, still, path):
-    groups = [(t, k) for k in MAIN_CASES for t in registry.TRAJECTORIES]
-    series = [(registry.label(c.name),
-               [_over(results.get(('main', profile, c.name, t, k), {}).get('erms', np.nan),
-                      still[t]['erms']) for t, k in groups])
-              for c in registry.BUILTIN_CONTROLLERS]
-    _grouped_bars(path, (9, 3.8), series,
-                  [f'{t}{"*" if registry.held_out(t) else ""}\n{k}' for t, k in groups], 8,
-                  (0.1, '1/10 of a motionless piston'), 'eRMS / motionless piston',
-                  f'{profile}: eRMS over a motionless piston\'s (* held out of tuning)')
-
-
-def figure_faults(results, profile, path):
-    groups = [(k, t) for k in fault_cases() for t in registry.PAPER_TRAJECTORIES]
-
-    def degradation(c, k, t):
-        m = results.get(('main', profile, c, t, k), {})
-        twin = results.get(('main', profile, c, t, 'case1'), {})
-        return (m['erms_after'] / twin['erms_after']
-                if 'erms_after' in m and 'erms_after' in twin else np.nan)
-    series = [(registry.label(c.name), [degradation(c.name, k, t) for k, t in groups])
-              for c in registry.BUILTIN_CONTROLLERS]
-    _grouped_bars(path, (10, 3.8), series,
-                  ['\n'.join(k.split('_')) + f'\n{t}' for k, t in groups], 7,
-                  (2.0, '2x'), 'post-fault eRMS / fault-free twin',
-                  f'{profile}: degradation under each fault case')
 
 
 # --- the document ---------------------------------------------------------------------------
@@ -406,7 +219,7 @@ def document(ctx):
             row = {c: res.get(('main', profile, c, t, k), {}) for c in ctls}
             diverged += sum('diverged' in v for v in row.values())
             worst = max([worst] + [r for v in row.values() if 'erms' in v
-                                   for r in [_over(v['erms'], ctx['still'][t]['erms'])]
+                                   for r in [over_still(v['erms'], ctx['still'][t]['erms'])]
                                    if not math.isnan(r)])
             holds += paper_order_holds(row)
             n += 1
