@@ -37,7 +37,7 @@ KNOWN_CYCLES = {
 MAX_LOCAL_PROJECT_IMPORTS = 154
 # Function-level imports of anything else (the standard library, rclpy, numpy...): not
 # allowed; the ones still there, a ceiling that may only go down.
-MAX_LOCAL_OTHER_IMPORTS = 25
+MAX_LOCAL_OTHER_IMPORTS = 24
 
 MAX_LINES = 400
 # Modules not yet split (issue 22), with their current length as a ceiling: other helpers
@@ -46,7 +46,6 @@ LONG_MODULES = {
     'eha_analysis.bag': 845,
     'eha_bringup.bringup': 776,
     'eha_observers.monitor': 501,
-    'eha_analysis.paired': 411,
     'eha_bringup.system': 407,
 }
 

@@ -1,5 +1,5 @@
 """Long runs in bounded memory (issue 24): the paired (twin) scores streamed against the
-in-memory ones, the exact percentile and moving RMS of eha_analysis.paired.PairedStream, and
+in-memory ones, the exact percentile and moving RMS of eha_analysis.paired_stream.PairedStream, and
 the memory of the twin pairing and of replay's message stream not growing with the run."""
 
 import json
@@ -13,7 +13,7 @@ from conftest import eha
 from synth import make_bag
 
 from eha_analysis import bag as bagmod
-from eha_analysis import paired, scoring, stream, streamed
+from eha_analysis import paired, paired_stream, scoring, stream, streamed
 
 #: the keys of paired_scores summed over the window (Neumaier over pieces: 1e-12)
 SUMS = ('degradation', 'erms_post', 'erms_twin_post')
@@ -43,21 +43,21 @@ def test_percentile_ranks_are_numpys():
     rng = np.random.default_rng(4)
     for n in (1, 2, 3, 20, 21, 101, 4099, 65537):
         x = rng.standard_normal(n) ** 2
-        lo, hi, g = paired._percentile_ranks(n)
+        lo, hi, g = paired_stream._percentile_ranks(n)
         s = np.sort(x)
-        assert paired._lerp(s[lo], s[hi], g) == float(np.percentile(x, paired.QUANTILE)), n
+        assert paired_stream._lerp(s[lo], s[hi], g) == float(np.percentile(x, paired.QUANTILE)), n
 
 
 def test_kth_by_histogram_passes():
     rng = np.random.default_rng(5)
-    sp = paired._Spill(1)
+    sp = paired_stream._Spill(1)
     x = np.concatenate((rng.random(3000) * 1e-4, np.full(500, 2.5e-5), [0.0, np.inf]))
     rng.shuffle(x)
     for i in range(0, x.size, 777):
         sp.add(x[i:i + 777])
     s = np.sort(x)
     for k in (0, 1, 500, 1750, 2999, x.size - 2, x.size - 1):
-        assert paired._kth(sp, 0, k, 64) == s[k], k
+        assert paired_stream._kth(sp, 0, k, 64) == s[k], k
     sp.close()
 
 
@@ -77,7 +77,7 @@ def test_paired_stream_equals_paired_scores(piece):
         t0 = 0.5 if trial % 3 else float(rng.uniform(0.0, t[-1] + 0.1))
         ref = paired.paired_scores(t, e, et, t0)
         recovered += ref['recovered']
-        ps = paired.PairedStream(piece)
+        ps = paired_stream.PairedStream(piece)
         _feed(ps, t, e, et, rng)
         assert_same_paired(ps.result(t0), ref)
     assert 0 < recovered < 12                    # both outcomes were compared
@@ -88,13 +88,13 @@ def test_paired_stream_short_is_paired_scores_itself():
     t = np.arange(3000) * 1e-3
     et = 1e-4 * rng.standard_normal(t.size)
     e = et + (t >= 1.0) * 2e-3
-    ps = paired.PairedStream()
+    ps = paired_stream.PairedStream()
     _feed(ps, t, e, et, rng)
     assert ps.result(1.0) == paired.paired_scores(t, e, et, 1.0)
 
 
 def test_paired_stream_bad_input():
-    ps = paired.PairedStream(10)
+    ps = paired_stream.PairedStream(10)
     with pytest.raises(ValueError, match='must be finite'):
         ps.add(np.arange(3.0), np.zeros(3), np.array([0.0, np.nan, 0.0]))
     with pytest.raises(ValueError, match='one length'):

@@ -13,7 +13,7 @@ import numpy as np
 from eha_analysis import bag as bagmod
 from eha_analysis.faults import FaultAccumulator, fault_scores
 from eha_analysis.metrics import RunningStats, TrackingAccumulator
-from eha_analysis.paired import PairedStream
+from eha_analysis.paired_stream import PairedStream
 from eha_analysis.runs import CURVES, StreamedRun, plant_timing, run_info
 from eha_analysis.series import Envelope, NotStreamable, StreamJoin
 from eha_analysis.stream import BagStream
@@ -212,7 +212,7 @@ class TruthErrors:
 def paired_from_bags(run_path, twin_path, t_onset, reader='stream'):
     """eha_analysis.paired.paired_scores of a recorded run against its fault-free twin's
     bag, both read in pieces (:class:`TruthErrors`) and joined on t_k
-    (paired.PairedStream: memory independent of the runs' length); None when either bag
+    (paired_stream.PairedStream: memory independent of the runs' length); None when either bag
     lacks the truth or the reference. NotStreamable / BagError as the stream raises them."""
     sources = [TruthErrors(run_path, reader), TruthErrors(twin_path, reader)]
     its = [iter(s) for s in sources]
