@@ -27,7 +27,7 @@ import numpy as np
 
 from eha_analysis import paired
 from eha_analysis.metrics import RunningStats, TrackingAccumulator, tracking_metrics
-from eha_analysis.series import NotStreamable
+from eha_analysis.series import NotStreamable, SampleSteps
 from eha_common import registry
 
 SETTLE = 1.0             # s after the onset before cf_hat is scored
@@ -189,8 +189,7 @@ class FaultAccumulator:
         self.cf_err = RunningStats()
         self.monitor = None
         self.has_e = None
-        self.t_last = None
-        self.diffs = {}
+        self.steps = SampleSteps()
         self.n = 0
         self._pre = (np.empty(0), np.empty(0))  # last 2 s of (t, e) before the onset
         self._win = None              # moving-RMS window length [samples]
@@ -208,13 +207,8 @@ class FaultAccumulator:
         self.monitor = alarm is not None
         self.has_e = e is not None
         # median step (over the run's t, as np.diff + np.median of fault_scores)
-        d = np.diff(t) if self.t_last is None else np.diff(np.concatenate(([self.t_last], t)))
-        vals, cnt = np.unique(d, return_counts=True)
-        for v, c in zip(vals.tolist(), cnt.tolist(), strict=True):
-            self.diffs[v] = self.diffs.get(v, 0) + c
-        if len(self.diffs) > 100_000:
+        if not self.steps.add(t):
             raise NotStreamable('too many different sample steps')
-        self.t_last = float(t[-1])
         self.n += t.size
         active = np.asarray(truth['fault_active'], float) >= 0.5
         codes = np.asarray(truth.get('fault_code', active.astype(float)), float)
@@ -279,20 +273,8 @@ class FaultAccumulator:
         self._tail = ee[-(n - 1):] if n > 1 else ee[:0]
 
     def _window(self):
-        vals = sorted(self.diffs)
-        total = sum(self.diffs.values())
-        if total == 0:
-            return None
-        want = [(total - 1) // 2, total // 2]
-        got, acc = [], 0
-        for v in vals:
-            c = self.diffs[v]
-            while want and want[0] < acc + c:
-                got.append(v)
-                want.pop(0)
-            acc += c
-        med = (got[0] + got[1]) / 2 if total % 2 == 0 else got[0]
-        return max(1, int(round(RECOVERY_WINDOW / float(med))))
+        med = self.steps.median()
+        return None if med is None else max(1, int(round(RECOVERY_WINDOW / float(med))))
 
     def _onset(self):
         t_f = self.t_f

@@ -11,15 +11,8 @@ import tempfile
 
 import numpy as np
 
-from eha_analysis.paired import (
-    BAND_FACTOR,
-    BAND_MIN,
-    HOLD,
-    QUANTILE,
-    WINDOW,
-    as_arrays,
-    paired_scores,
-)
+from eha_analysis import paired as P
+from eha_analysis.series import SampleSteps
 
 #: samples held in memory by :class:`PairedStream`: a run up to this long is scored by
 #: :func:`paired_scores` itself (bit for bit); a longer one in pieces of this many
@@ -28,9 +21,9 @@ IN_MEMORY = 1 << 18
 
 
 def _percentile_ranks(n):
-    """(lower rank, upper rank, weight) of np.percentile(x, QUANTILE) of n values
+    """(lower rank, upper rank, weight) of np.percentile(x, paired.QUANTILE) of n values
     ('linear': numpy's virtual index, its floor and the next, clipped as numpy clips)."""
-    vi = np.float64(n - 1) * np.true_divide(QUANTILE, 100)
+    vi = np.float64(n - 1) * np.true_divide(P.QUANTILE, 100)
     if vi >= n - 1:                         # numpy: both the last, weight vi - (-1)
         return n - 1, n - 1, np.float64(vi + 1)
     lo = math.floor(vi)
@@ -140,21 +133,14 @@ class PairedStream:
     def __init__(self, piece=None):
         self.piece = int(piece if piece is not None else IN_MEMORY)
         self._spill = _Spill(3)
-        self._diffs = {}
-        self._t_last = None
+        self._steps = SampleSteps()
 
     def add(self, t, e, e_twin):
-        t, e, e_twin = as_arrays(t, e, e_twin)
+        t, e, e_twin = P.as_arrays(t, e, e_twin)
         if t.size == 0:
             return
-        d = np.diff(t) if self._t_last is None else np.diff(np.concatenate(([self._t_last],
-                                                                             t)))
-        vals, cnt = np.unique(d, return_counts=True)
-        for v, c in zip(vals.tolist(), cnt.tolist(), strict=True):
-            self._diffs[v] = self._diffs.get(v, 0) + c
-        if len(self._diffs) > 100_000:
+        if not self._steps.add(t):
             raise ValueError('paired metrics: too many different sample steps to stream')
-        self._t_last = float(t[-1])
         self._spill.add(t, e, e_twin)
 
     @property
@@ -165,25 +151,12 @@ class PairedStream:
         """Drop the samples (the temporary file) without a result."""
         self._spill.close()
 
-    def _median_step(self):
-        total = sum(self._diffs.values())
-        want = sorted({(total - 1) // 2, total // 2})
-        got, acc = {}, 0
-        for v in sorted(self._diffs):
-            c = self._diffs[v]
-            for w in want:
-                if w not in got and w < acc + c:
-                    got[w] = v
-            acc += c
-        return (got[(total - 1) // 2] + got[total // 2]) / 2 if total % 2 == 0 \
-            else got[total // 2]
-
     def result(self, t_onset, t_end=None):
         try:
             if self.n <= self.piece:
                 rows = np.concatenate([r for _s, r in self._spill.pieces(self.piece)]) \
                     if self.n else np.empty((0, 3))
-                return paired_scores(rows[:, 0], rows[:, 1], rows[:, 2], t_onset, t_end)
+                return P.paired_scores(rows[:, 0], rows[:, 1], rows[:, 2], t_onset, t_end)
             return self._pieces(t_onset, t_end)
         finally:
             self._spill.close()
@@ -193,8 +166,8 @@ class PairedStream:
             raise ValueError(f'paired metrics: the onset must be a finite time, got '
                              f'{t_onset!r}')
         t0 = float(t_onset)
-        med = np.float64(self._median_step())
-        n = max(1, int(round(WINDOW / float(med))))
+        med = np.float64(self._steps.median())
+        n = max(1, int(round(P.WINDOW / float(med))))
         win = _Spill(3)                 # (t, moving RMS of e_twin, of e - e_twin) over W
         sums = {'e': [0.0, 0.0], 'tw': [0.0, 0.0]}
 
@@ -249,11 +222,11 @@ class PairedStream:
         else:
             degr = a / b
         if not nw:
-            floor, band, rt = 0.0, BAND_MIN, None
+            floor, band, rt = 0.0, P.BAND_MIN, None
         else:
             k_lo, k_hi, g = _percentile_ranks(nw)
             floor = _lerp(_kth(win, 1, k_lo, self.piece), _kth(win, 1, k_hi, self.piece), g)
-            band = max(BAND_FACTOR * floor, BAND_MIN)
+            band = max(P.BAND_FACTOR * floor, P.BAND_MIN)
             last, t_after, t_lastw = None, None, None
             pending = False             # the previous piece ended outside the band
             for start, rows in win.pieces(self.piece):
@@ -271,7 +244,7 @@ class PairedStream:
                 t_lastw = float(t[-1])
             if last is None:
                 rt = 0.0
-            elif last >= nw - 1 or t_lastw - t_after < HOLD - 1e-9:
+            elif last >= nw - 1 or t_lastw - t_after < P.HOLD - 1e-9:
                 rt = None
             else:
                 rt = float(t_after - t0)

@@ -197,3 +197,40 @@ class Envelope:
         keep = np.ones(t.size, bool)
         keep[1:] = (t[1:] != t[:-1]) | (y[1:] != y[:-1])
         return t[keep], y[keep]
+
+
+class SampleSteps:
+    """The sample steps t[i+1] - t[i] of a series arriving in pieces, counted per value (a
+    recorded run has few distinct ones): their median as ``np.median(np.diff(t))`` gives it,
+    in memory independent of the run's length."""
+
+    LIMIT = 100_000                # distinct steps at the most
+
+    def __init__(self):
+        self.counts = {}
+        self.t_last = None
+
+    def add(self, t):
+        """Count the steps of the (non-empty) piece ``t``; False once there are more than
+        ``LIMIT`` distinct ones (the caller cannot stream the series)."""
+        d = np.diff(t) if self.t_last is None else np.diff(np.concatenate(([self.t_last], t)))
+        vals, cnt = np.unique(d, return_counts=True)
+        for v, c in zip(vals.tolist(), cnt.tolist(), strict=True):
+            self.counts[v] = self.counts.get(v, 0) + c
+        self.t_last = float(t[-1])
+        return len(self.counts) <= self.LIMIT
+
+    def median(self):
+        """The median step [s] (None before the second sample)."""
+        total = sum(self.counts.values())
+        if total == 0:
+            return None
+        want = [(total - 1) // 2, total // 2]
+        got, acc = [], 0
+        for v in sorted(self.counts):
+            c = self.counts[v]
+            while want and want[0] < acc + c:
+                got.append(v)
+                want.pop(0)
+            acc += c
+        return (got[0] + got[1]) / 2 if total % 2 == 0 else got[0]
