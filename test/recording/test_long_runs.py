@@ -136,7 +136,7 @@ def test_twin_streamed_equals_in_memory(tmp_path, shape, monkeypatch):
     got = _quiet(streamed.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
     assert got == ref
     monkeypatch.setattr(stream, 'GROUP', 1)
-    monkeypatch.setattr(paired, 'IN_MEMORY', 300)
+    monkeypatch.setattr(paired_stream, 'IN_MEMORY', 300)
     got = _quiet(streamed.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
     assert_same_paired(got, ref)
 
@@ -168,7 +168,7 @@ def test_memory_of_twin_pairing_and_replay_does_not_grow(tmp_path, monkeypatch):
     is set by the pieces (here made small), not by the run: 4x the run, < 1.3x the peak."""
     from eha_bringup.replay import Messages
     monkeypatch.setattr(stream, 'GROUP', 200_000)
-    monkeypatch.setattr(paired, 'IN_MEMORY', 2000)
+    monkeypatch.setattr(paired_stream, 'IN_MEMORY', 2000)
     pair, play = [], []
     for n in (4000, 16000):
         run, twin = tmp_path / f'run{n}', tmp_path / f'twin{n}'
