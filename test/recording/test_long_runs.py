@@ -1,5 +1,5 @@
 """Long runs in bounded memory (issue 24): the paired (twin) scores streamed against the
-in-memory ones, the exact percentile and moving RMS of eha_analysis.paired.PairedStream, and
+in-memory ones, the exact percentile and moving RMS of eha_analysis.paired_stream.PairedStream, and
 the memory of the twin pairing and of replay's message stream not growing with the run."""
 
 import json
@@ -13,7 +13,7 @@ from conftest import eha
 from synth import make_bag
 
 from eha_analysis import bag as bagmod
-from eha_analysis import paired, scoring, stream
+from eha_analysis import paired, paired_stream, scoring, stream, streamed
 
 #: the keys of paired_scores summed over the window (Neumaier over pieces: 1e-12)
 SUMS = ('degradation', 'erms_post', 'erms_twin_post')
@@ -43,21 +43,21 @@ def test_percentile_ranks_are_numpys():
     rng = np.random.default_rng(4)
     for n in (1, 2, 3, 20, 21, 101, 4099, 65537):
         x = rng.standard_normal(n) ** 2
-        lo, hi, g = paired._percentile_ranks(n)
+        lo, hi, g = paired_stream._percentile_ranks(n)
         s = np.sort(x)
-        assert paired._lerp(s[lo], s[hi], g) == float(np.percentile(x, paired.QUANTILE)), n
+        assert paired_stream._lerp(s[lo], s[hi], g) == float(np.percentile(x, paired.QUANTILE)), n
 
 
 def test_kth_by_histogram_passes():
     rng = np.random.default_rng(5)
-    sp = paired._Spill(1)
+    sp = paired_stream._Spill(1)
     x = np.concatenate((rng.random(3000) * 1e-4, np.full(500, 2.5e-5), [0.0, np.inf]))
     rng.shuffle(x)
     for i in range(0, x.size, 777):
         sp.add(x[i:i + 777])
     s = np.sort(x)
     for k in (0, 1, 500, 1750, 2999, x.size - 2, x.size - 1):
-        assert paired._kth(sp, 0, k, 64) == s[k], k
+        assert paired_stream._kth(sp, 0, k, 64) == s[k], k
     sp.close()
 
 
@@ -77,7 +77,7 @@ def test_paired_stream_equals_paired_scores(piece):
         t0 = 0.5 if trial % 3 else float(rng.uniform(0.0, t[-1] + 0.1))
         ref = paired.paired_scores(t, e, et, t0)
         recovered += ref['recovered']
-        ps = paired.PairedStream(piece)
+        ps = paired_stream.PairedStream(piece)
         _feed(ps, t, e, et, rng)
         assert_same_paired(ps.result(t0), ref)
     assert 0 < recovered < 12                    # both outcomes were compared
@@ -88,13 +88,13 @@ def test_paired_stream_short_is_paired_scores_itself():
     t = np.arange(3000) * 1e-3
     et = 1e-4 * rng.standard_normal(t.size)
     e = et + (t >= 1.0) * 2e-3
-    ps = paired.PairedStream()
+    ps = paired_stream.PairedStream()
     _feed(ps, t, e, et, rng)
     assert ps.result(1.0) == paired.paired_scores(t, e, et, 1.0)
 
 
 def test_paired_stream_bad_input():
-    ps = paired.PairedStream(10)
+    ps = paired_stream.PairedStream(10)
     with pytest.raises(ValueError, match='must be finite'):
         ps.add(np.arange(3.0), np.zeros(3), np.array([0.0, np.nan, 0.0]))
     with pytest.raises(ValueError, match='one length'):
@@ -119,7 +119,7 @@ def _quiet(fn, *args, **kwargs):
 
 @pytest.mark.parametrize('shape', ['default', 'recovering', 'signed_gap'])
 def test_twin_streamed_equals_in_memory(tmp_path, shape, monkeypatch):
-    """scoring.paired_from_bags (both bags streamed) against eha score --twin's in-memory
+    """streamed.paired_from_bags (both bags streamed) against eha score --twin's in-memory
     pairing, whole (bit for bit) and in pieces of a few hundred samples (1e-12)."""
     from eha_bringup.commands import score as score_cmd
     kw = {'default': {}, 'recovering': {'error': _recovering, 'n': 6000},
@@ -133,11 +133,11 @@ def test_twin_streamed_equals_in_memory(tmp_path, shape, monkeypatch):
     score_cmd.pair_with_twin(s_mem, data, twin_data)
     ref = s_mem['faults']['paired']
     assert ref is not None
-    got = _quiet(scoring.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
+    got = _quiet(streamed.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
     assert got == ref
     monkeypatch.setattr(stream, 'GROUP', 1)
-    monkeypatch.setattr(paired, 'IN_MEMORY', 300)
-    got = _quiet(scoring.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
+    monkeypatch.setattr(paired_stream, 'IN_MEMORY', 300)
+    got = _quiet(streamed.paired_from_bags, run, twin, s_mem['faults']['t_fault'])
     assert_same_paired(got, ref)
 
 
@@ -168,13 +168,13 @@ def test_memory_of_twin_pairing_and_replay_does_not_grow(tmp_path, monkeypatch):
     is set by the pieces (here made small), not by the run: 4x the run, < 1.3x the peak."""
     from eha_bringup.replay import Messages
     monkeypatch.setattr(stream, 'GROUP', 200_000)
-    monkeypatch.setattr(paired, 'IN_MEMORY', 2000)
+    monkeypatch.setattr(paired_stream, 'IN_MEMORY', 2000)
     pair, play = [], []
     for n in (4000, 16000):
         run, twin = tmp_path / f'run{n}', tmp_path / f'twin{n}'
         make_bag(run, n=n, signed=True, chunk_size=100_000, t_fault=1.5)
         make_bag(twin, n=n, signed=True, chunk_size=100_000, t_fault=None, error=_twin_error)
-        pair.append(_peak(lambda r=run, w=twin: _quiet(scoring.paired_from_bags, r, w, 1.5)))
+        pair.append(_peak(lambda r=run, w=twin: _quiet(streamed.paired_from_bags, r, w, 1.5)))
         msgs = Messages(run)
         play.append(_peak(lambda m=msgs: sum(1 for _ in m)))
     assert pair[1] < 1.3 * pair[0], pair
