@@ -63,6 +63,7 @@ import time
 from pathlib import Path
 
 import yaml
+from eha_analysis.bag import BagError, lost_samples, missing_samples, missing_text
 
 from eha_bringup import netns, scheduling, system
 from eha_common import blocks
@@ -611,7 +612,6 @@ class System:
         Recorded through spools, the bag says what the nodes published: then only a published
         sample the bag lacks is a loss (warned); in real time, a step a node skipped (a late
         period, never published) goes to ``self.note``, as the timing figures count it."""
-        from eha_analysis.bag import BagError, lost_samples, missing_samples, missing_text
         steps = int(round(self.duration / self.ts))
         try:
             missing = missing_samples(self.bag_path, steps)
