@@ -25,9 +25,11 @@ functions as the node's core). Outputs: t, z_d, z_true, u (the metrics, ``eha tu
 """
 
 import math
+import os
 from collections import namedtuple
 from dataclasses import fields
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from eha_common.registry import controller as controller_entry
@@ -54,7 +56,7 @@ from eha_plant.block import valve_clamp
 from eha_plant.fault import profile_level, profile_on
 from eha_plant.faults import kernel_config as fault_kernel_config
 from eha_plant.faults import loe_rho, pressure_reading
-from eha_plant.jit import njit
+from eha_plant.jit import SOURCE_CACHE, njit
 from eha_plant.parameters import PlantParameters
 from eha_plant.plant import NO_MECHANICS, _rk4, _rk4x, next_time
 from eha_plant.realism import (
@@ -228,12 +230,32 @@ def _kernel(n, ts, outer_law, inner_law, uses_obs,
 
 
 @lru_cache(maxsize=8)
-def _reference(name, n, ts):
-    """(n, 4) z_d and its derivatives at t_k = k Ts, by the position loop's trajectory (read
-    only: a sweep's runs share it)."""
+def reference(name, n, ts):
+    """(n, 4) z_d and its first three derivatives [m, m/s, m/s^2, m/s^3] at t_k = k Ts, by
+    the position loop's trajectory (read only: a sweep's runs share it). Computed once per
+    source state (30 s: 0.06-0.1 s of Python) and kept beside the kernels in
+    ``eha_plant.jit.SOURCE_CACHE``, whose name changes with trajectory.py."""
+    path = None
+    if SOURCE_CACHE is not None:
+        path = Path(SOURCE_CACHE) / f'reference-{name}-{n}-{float(ts).hex()}.npy'
+        try:
+            ref = np.load(path, allow_pickle=False)
+            if ref.shape == (n, 4) and ref.dtype == np.float64:
+                ref.setflags(write=False)
+                return ref
+        except (OSError, ValueError):
+            pass
     trajectory = make_trajectory(name)
     ref = np.array([tuple(trajectory(k * ts)) for k in range(n)], dtype=float).reshape(n, 4)
     ref.setflags(write=False)
+    if path is not None:
+        tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
+        try:
+            with open(tmp, 'wb') as f:
+                np.save(f, ref, allow_pickle=False)
+            os.replace(tmp, path)           # whole or absent for a concurrent reader
+        except OSError:
+            tmp.unlink(missing_ok=True)
     return ref
 
 
@@ -277,7 +299,7 @@ def _kernel_args(values, n, ts):
     sens = sensors[0] if sensors else None
     # the plant's own generator, drawn up front in the sensor stage's order
     noise = plant.rng.standard_normal((n, sens.draws() if sens else 0))
-    ref = _reference(pos.trajectory.name, n, float(ts))
+    ref = reference(pos.trajectory.name, n, float(ts))
     outer, inner = pos.law, force.law
     mf = outer.manifold if isinstance(outer, NTSMCOuter) else None
     k1s, k2s = (mf.k1s, mf.k2s) if mf else (0.0, 0.0)

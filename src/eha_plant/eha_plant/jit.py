@@ -21,6 +21,7 @@ import hashlib
 import os
 import re
 import shutil
+import sys
 from pathlib import Path
 
 #: the packages whose functions the kernels compile (their sources name the cache)
@@ -73,19 +74,63 @@ def _identity(*args, **kwargs):
     return lambda f: f
 
 
+def _import_numba():
+    """numba, imported without its coverage support when no coverage measurement runs here
+    (``numba.misc.coverage_support`` imports coverage.py, 0.05-0.1 s, only to report jitted
+    lines to an active measurement; one that runs has imported coverage already)."""
+    block = 'coverage' not in sys.modules
+    if block:
+        sys.modules['coverage'] = None        # `import coverage` raises ImportError
+    try:
+        import numba
+    finally:
+        if block and sys.modules.get('coverage', 0) is None:
+            del sys.modules['coverage']
+    return numba
+
+
+def _load_cached_without_refresh():
+    """A kernel loaded from the on-disk cache without numba's context refresh: numba's
+    ``Cache.load_overload`` first refreshes the target context, which imports and registers
+    every typing and lowering registry (0.2-0.4 s of CPU, the largest part of a cached
+    start-up) although loading machine code needs only the runtime (NRT) the code calls. A
+    compile (a cache miss) still refreshes the contexts itself (``CompilerBase.__init__``).
+    numba is pinned (requirements.lock); another version without these hooks keeps numba's
+    own load."""
+    from numba.core import caching
+    from numba.core.runtime import nrt
+    cache = caching.Cache
+    if not (hasattr(cache, '_guard_against_spurious_io_errors')
+            and hasattr(cache, '_load_overload') and hasattr(nrt, 'rtsys')):
+        return
+
+    def load_overload(self, sig, target_context):
+        nrt.rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    cache.load_overload = load_overload
+
+
+#: the cache directory named by the numerical core's sources (the kernels', and data derived
+#: from those sources only, e.g. jit_engine.reference); None without JIT, with
+#: NUMBA_CACHE_DIR set (not named by the sources) or when it cannot be written
+SOURCE_CACHE = None
+
 if os.environ.get('EHA_NO_JIT') == '1':
     njit = jitable = _identity
     JIT = False
 else:
     try:
-        import numba
+        numba = _import_numba()
+        _load_cached_without_refresh()
         from numba import njit
         from numba.extending import register_jitable as jitable
         JIT = True
         if not os.environ.get('NUMBA_CACHE_DIR'):
             _dir = _cache_dir()
             if _dir:
-                numba.config.CACHE_DIR = _dir
+                numba.config.CACHE_DIR = SOURCE_CACHE = _dir
     except ImportError:  # pragma: no cover - numba is pinned in requirements.lock
         njit = jitable = _identity
         JIT = False

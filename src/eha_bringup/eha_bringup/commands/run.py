@@ -7,44 +7,30 @@ starts them). Example: eha run --controller proposed --trajectory vfs --case cas
 
 
 import difflib
-import math
 import sys
 
 import yaml
+from eha_analysis.bag import BagError
 from eha_controller.gains import split_assignment
 
+from eha_analysis import scoring
+from eha_bringup import gainsets, system
+from eha_bringup.bringup import bag_name_problem, bags_dir_problem, run_scenario
 from eha_bringup.commands import UsageError
-from eha_common import registry
-
-
-def add_scenario_arguments(p):
-    """--controller, --trajectory, --case with the registry's choices."""
-    p.add_argument('--controller', default=registry.DEFAULT_CONTROLLER,
-                   choices=registry.controller_names())
-    p.add_argument('--trajectory', default=registry.DEFAULT_TRAJECTORY,
-                   choices=registry.TRAJECTORIES)
-    p.add_argument('--case', default=registry.DEFAULT_CASE, choices=registry.CASE_NAMES)
-    p.add_argument('--fault-severity', type=float, default=1.0, metavar='X',
-                   help="factor on the case's fault magnitudes (docs/faults.md; 0: the "
-                        'fault-free twin of the same run, default 1)')
-
-
-def fault_severity_rows(case, severity):
-    """The plant rows that put ``case``'s fault at ``severity`` over the case's scenario file
-    (0: the fault unscheduled); UsageError for a bad severity."""
-    try:
-        rows = registry.fault_rows(case, severity)
-    except ValueError as exc:
-        raise UsageError(f'--fault-severity: {exc}') from None
-    fault = registry.CASES[case].fault
-    if not rows and fault is not None:
-        rows = {registry.fault_type(fault).param('t0'): -1.0}
-    return rows
+from eha_bringup.commands.options import (
+    add_profile_arguments,
+    add_scenario_arguments,
+    check_duration,
+    fault_severity_rows,
+    load_gains,
+    profile_sections,
+)
+from eha_bringup.scheduling import CHOICES
+from eha_common import blocks, registry
 
 
 def add_system_arguments(p):
     """--mode, --layout and --sched (eha run, eha compare)."""
-    from eha_bringup.scheduling import CHOICES
     p.add_argument('--mode', default='lockstep', choices=registry.MODES)
     p.add_argument('--layout', default='composed', choices=registry.LAYOUTS,
                    help='composed: every node in one process (default, cheapest delivery); '
@@ -66,7 +52,6 @@ def add_arguments(p):
     p.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                    help='override a node parameter, e.g. gains.k1=40 (repeatable)')
     p.add_argument('--quiet', action='store_true', help='no progress display')
-    from eha_bringup.commands.sim import add_profile_arguments
     add_profile_arguments(p)
 
 
@@ -74,8 +59,6 @@ def profile_overrides(profile, seed, gains_file, controller, compute_delay=False
     """The sections ``--profile``/``--seed``/``--gains`` add to a run's overrides (nested:
     system.run_overrides puts each under its node), exactly those the engine applies; no
     ``--gains`` (None): the set tuned for the profile (gainsets.default_name)."""
-    from eha_bringup import gainsets, system
-    from eha_bringup.commands.sim import load_gains, profile_sections
     out = {}
     gains_file = gainsets.resolve(gains_file, profile)
     for key, section in system.gains_sections(load_gains(gains_file, controller)).items():
@@ -101,7 +84,6 @@ def with_profile(overrides, args, controller):
 
 def known_parameters():
     """{name: ParamSpec} of every block's parameter (for checking --set before starting)."""
-    from eha_common import blocks
     return {s.name: s for b in blocks.BLOCKS for s in b.param_specs()}
 
 
@@ -157,23 +139,8 @@ def parse_overrides(pairs):
     return out
 
 
-def check_duration(value, option='--duration'):
-    """UsageError unless ``value`` is a positive duration the plant's ``duration`` row
-    accepts (eha_common.blocks.PLANT), so that nothing is started with one it refuses."""
-    if value is None:
-        return
-    from eha_common import blocks
-    if not (math.isfinite(value) and value > 0):
-        raise UsageError(f'{option} must be a positive number of seconds, got {value}')
-    spec = next(s for s in blocks.PLANT.param_specs() if s.name == 'duration')
-    reason = spec.check(float(value))
-    if reason:
-        raise UsageError(f'{option}: {reason}')
-
-
 def check_bag_location(bag, bags_dir):
     """UsageError unless ``--bag`` stays inside ``--bags-dir`` and that can hold it."""
-    from eha_bringup.bringup import bag_name_problem, bags_dir_problem
     problem = bag_name_problem(bag) if bag is not None else None
     if problem:
         raise UsageError(f'--bag: {problem}')
@@ -193,7 +160,6 @@ def run(args):
         overrides['plant'] = plant
     if not args.no_record:
         check_bag_location(args.bag, args.bags_dir)
-    from eha_bringup.bringup import run_scenario
     try:
         outcome = run_scenario(args.controller, args.trajectory, args.case, mode=args.mode,
                                layout=args.layout,
@@ -209,9 +175,6 @@ def run(args):
     if outcome.bag_path is not None:
         print(f'bag: {outcome.bag_path}')
         if outcome.returncode == 0:
-            from eha_analysis.bag import BagError
-
-            from eha_analysis import scoring
             try:
                 score, _ = scoring.score_bag(outcome.bag_path)
             except BagError as exc:

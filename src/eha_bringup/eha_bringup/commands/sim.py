@@ -17,9 +17,24 @@ eha sim --vs-paper   the paper's Tables 2-3 next to ours for the sets ideal (Sec
 import json
 import math
 
-from eha_bringup.batch import map_runs
+import numpy as np
+from eha_analysis.metrics import tracking_metrics
+from eha_analysis.paired import rows as paired_rows
+
+from eha_analysis import paper_tables
+from eha_bringup import batch, gainsets, system
 from eha_bringup.commands import UsageError
-from eha_bringup.commands.run import add_scenario_arguments
+from eha_bringup.commands.options import (
+    add_profile_arguments,
+    add_scenario_arguments,
+    check_duration,
+    fault_severity_rows,
+    load_gains,
+    profile_sections,
+    resolve_gains,
+)
+from eha_bringup.scenarios import get_scenario
+from eha_bringup.twin import run_with_twin
 from eha_common import registry
 
 
@@ -31,60 +46,11 @@ def add_arguments(parser):
                         help='override a controller gain (repeatable)')
     parser.add_argument('--table', action='store_true',
                         help='run every controller x trajectory x case and print tables')
-    from eha_bringup import batch
     batch.add_arguments(parser)
     parser.add_argument('--vs-paper', action='store_true',
                         help="the paper's Tables 2-3 next to ours for every shipped gain set "
                              'and profile (case1, case2; eRMS, ea, emax)')
     add_profile_arguments(parser)
-
-
-def add_profile_arguments(parser):
-    """--profile, --seed, --gains (eha sim, eha run)."""
-    from eha_bringup.system import PROFILES
-    parser.add_argument('--profile', default='ideal', choices=PROFILES,
-                        help='ideal (canonical, default), realistic (sensor noise and '
-                             'quantisation, servo-valve dynamics, model mismatch) or bench '
-                             '(realistic plus a physical test bench: seal friction, load, '
-                             'end stops, computation delay, valve nonlinearity, DAC, '
-                             'pressure-sensor errors; docs/bench.md)')
-    parser.add_argument('--seed', type=int, default=0,
-                        help='seed of the realistic profile\'s noise (default 0)')
-    parser.add_argument('--compute-delay', action='store_true',
-                        help='one control period of computation delay (sensed at k, applied '
-                             'at k+1) in any profile (bench has it)')
-    parser.add_argument('--gains', default=None, metavar='NAME|FILE',
-                        help='gain set or gain file (eha tune); default: the set tuned for '
-                             'the profile (tuned; bench: tuned_bench), printed: the Section '
-                             '4.1 gains; --set wins')
-
-
-def profile_sections(profile, seed, compute_delay=False):
-    from eha_bringup import system
-    if not 0 <= seed <= 2 ** 31 - 1:
-        raise UsageError(f'--seed must be in 0..2^31-1, got {seed}')
-    return system.profile_sections(profile, seed, compute_delay=compute_delay)
-
-
-def resolve_gains(args):
-    """``args.gains`` resolved: as given, or the set tuned for ``args.profile`` (gainsets);
-    UsageError for a gain file that does not load."""
-    from eha_bringup import gainsets
-    name = gainsets.resolve(args.gains, args.profile)
-    try:
-        gainsets.read(name)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    return name
-
-
-def load_gains(gains_file, controller, pairs=()):
-    """ControllerGains of a controller: a gain file (or the defaults), then --set."""
-    from eha_bringup import gainsets
-    try:
-        return gainsets.load(gains_file, controller).with_overrides(pairs)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
 
 
 def _duration(text):
@@ -96,14 +62,12 @@ def _duration(text):
         raise UsageError(f'--duration must be a number, got {text!r}') from None
     if not math.isfinite(d) or d <= 0:
         raise UsageError(f'--duration must be finite and > 0, got {text!r}')
-    from eha_bringup.commands.run import check_duration
     check_duration(d)       # the plant's duration row: the range the nodes accept
     return d
 
 
 def _run_one(job):
-    from eha_bringup.jit_engine import run
-    from eha_bringup.scenarios import get_scenario
+    from eha_bringup.jit_engine import run  # numba: only the commands that run it
     controller, trajectory, case, gains, duration, *rest = job
     sections = (rest[0],) if rest and rest[0] else ()
     severity = rest[1] if len(rest) > 1 else 1.0
@@ -116,16 +80,14 @@ def _run_one(job):
 
 def motionless(trajectory, duration=None, ts=1e-3):
     """The tracking metrics (mm, full window) of a piston that never leaves z_d(0) on
-    ``trajectory`` over a run of ``duration`` s (default: the scenario's 30 s)."""
-    import numpy as np
-    from eha_analysis.metrics import tracking_metrics
-    from eha_controller.trajectory import motionless_error
-
-    from eha_bringup.scenarios import get_scenario
+    ``trajectory`` over a run of ``duration`` s (default: the scenario's 30 s): the error
+    z_d(0) - z_d(t_k) of ``eha_controller.trajectory.motionless_error``, from the reference
+    samples the jitted engine uses (``jit_engine.reference``, the same values)."""
+    from eha_bringup.jit_engine import reference  # numba: only the commands that run it
     sc = get_scenario(trajectory, 'case1')
     n = sc.steps if duration is None else int(round(float(duration) / ts))
-    t = np.arange(n) * ts
-    return tracking_metrics(t, np.asarray(motionless_error(trajectory, t)))['full']
+    z_d = reference(trajectory, n, float(ts))[:, 0]
+    return tracking_metrics(np.arange(n) * ts, z_d[0] - z_d)['full']
 
 
 def trajectory_label(trajectory):
@@ -139,7 +101,6 @@ def format_tables(results, window='full', gains=None, duration=None, still=None,
     per case, the held-out trajectories beside vfs/ramp, and a last column with a motionless
     piston's error (``still``: {trajectory: metrics}, computed when not given). ``gains``:
     the set's name; the printed set's tables carry its one-line note (gainsets)."""
-    from eha_bringup import gainsets
     controllers = [c for c in registry.controller_names()
                    if any(k[0] == c for k in results)]
     cases = [k for k in (cases or registry.CASE_NAMES) if any(r[2] == k for r in results)]
@@ -187,13 +148,12 @@ def run_table(gains, duration, workers=2, sections=None, cases=None, trajectorie
     jobs = [(c, t, k, gains, duration, sections) for k in (cases or registry.CASE_NAMES)
             for t in (trajectories or registry.TRAJECTORIES)
             for c in (controllers or registry.controller_names())]
-    return dict(map_runs(_run_one, jobs, workers, chunksize=None))
+    return dict(batch.map_runs(_run_one, jobs, workers, chunksize=None))
 
 
 def paper_sets(seed=0, profiles=None):
     """[(name, gain set, profile)] of ``--vs-paper``: the Section 4.1 set (ideal), then each
     profile's default set (gainsets.default_name)."""
-    from eha_bringup import gainsets, system
     sets = [('ideal, Section 4.1 gains', 'printed', 'ideal')]
     for profile in (profiles or system.PROFILES):
         name = gainsets.default_name(profile)
@@ -204,7 +164,6 @@ def paper_sets(seed=0, profiles=None):
 
 def vs_paper(duration, workers, seed=0):
     """Markdown of the paper's Tables 2-3 next to ours (eha_analysis.paper_tables)."""
-    from eha_analysis import paper_tables
     names, jobs = [], []
     for name, gains_file, profile in paper_sets(seed):
         for (k, t) in paper_tables.TABLES:
@@ -212,11 +171,10 @@ def vs_paper(duration, workers, seed=0):
                 names.append(name)
                 jobs.append((c, t, k, GainsOf(gains_file), duration,
                              profile_sections(profile, seed)))
-    out = map_runs(_run_one, jobs, workers, chunksize=None)     # one pool for every set
+    out = batch.map_runs(_run_one, jobs, workers, chunksize=None)     # one pool for every set
     sets = {name: {} for name in names}
     for name, (key, m) in zip(names, out, strict=True):
         sets[name][key] = m['full']
-    from eha_bringup import gainsets
     still = {t: motionless(t, duration) for t in {t for _, t in paper_tables.TABLES}}
     text = [f'Set "ideal, Section 4.1 gains": {gainsets.PRINTED_NOTE}', '']
     for metric, label in (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax')):
@@ -250,9 +208,7 @@ def run(args):
             print(f'profile {args.profile}, seed {args.seed}')
             print(format_tables(results, gains=name, duration=duration))
         return 0
-    from eha_bringup.commands.run import fault_severity_rows
     fault_severity_rows(args.case, args.fault_severity)     # refuse a bad severity first
-    from eha_bringup.twin import run_with_twin
     if callable(gains):
         gains = gains(args.controller)
     result, paired = run_with_twin(args.controller, args.trajectory, args.case,
@@ -260,22 +216,19 @@ def run(args):
                                    (sections,) if sections else ())
     metrics = result.metrics()
     if args.json:
-        from eha_bringup import gainsets
         print(json.dumps({'controller': args.controller, 'trajectory': args.trajectory,
                           'case': args.case, 'fault_severity': args.fault_severity,
                           'profile': args.profile, 'gains': gainsets.describe(name),
                           'metrics': metrics, 'paired': paired,
                           'motionless': motionless(args.trajectory, duration)}, indent=1))
     else:
-        from eha_bringup import gainsets
         print(f'{registry.label(args.controller)} {args.trajectory} {args.case} (mm; '
               f'profile {args.profile}, gains {gainsets.describe(name)})')
         for window, m in metrics.items():
             print(f'  {window:10s} eRMS {m["erms"]:.4f}  ea {m["ea"]:.4f}  emax {m["emax"]:.4f}')
         if paired is not None:
-            from eha_analysis.paired import rows
             print(f'  against the fault-free twin (severity 0), from t = {paired["t_onset"]:g} s:')
-            for q, v in rows(paired):
+            for q, v in paired_rows(paired):
                 print(f'    {q}: {v if isinstance(v, str) else f"{v:.4g}"}')
         still = motionless(args.trajectory, duration)
         print(f'  motionless eRMS {still["erms"]:.4f}  ea {still["ea"]:.4f}  emax '
