@@ -11,10 +11,13 @@ numba's on-disk cache checks only the source file of the compiled function, not 
 the functions it calls; the jitted closed loop calls laws from four packages. So the cache
 lives in a directory named by a hash of every numerical-core source file of those packages
 (``$XDG_CACHE_HOME/eha/numba/<hash>``, the newest ``KEEP_CACHES`` kept; ``NUMBA_CACHE_DIR``
-wins if set): changing any law recompiles, never runs stale code. The ROS shell (a module
-that imports rclpy: no kernel can compile it) and the command line (``cli.py``,
-``commands/``) are not part of the hash, so editing them does not cost the next run a
-compile (20-25 s of CPU on a loaded 2-core machine).
+wins if set): changing any law recompiles, never runs stale code. The hashed files are those
+that name ``njit`` or ``jitable`` and every module of the four packages they import, directly
+or not (compiled code and the globals it freezes can only come from there). The ROS shell (a
+module that imports rclpy: no kernel can compile it), the command line (``cli.py``,
+``commands/``) and the modules no kernel's module imports (batches, bringup, twin runs,
+tolerance, detection) are not part of the hash, so editing them does not cost the next run a
+compile (12-25 s of CPU on a loaded 2-core machine).
 """
 
 import hashlib
@@ -38,18 +41,58 @@ def _in_hash(path, data):
                 or _ROS_IMPORT.search(data))
 
 
-def _source_hash():
-    h = hashlib.blake2b(digest_size=8)
+_JIT_USE = re.compile(rb'\b(?:njit|jitable)\b')
+_IMPORT = re.compile(rb'^[ \t]*from[ \t]+([\w.]+)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)'
+                     rb'|^[ \t]*import[ \t]+([\w., \t]+)', re.MULTILINE)
+
+
+def _imports(data):
+    """The module names a source imports (``from M import a, b``: M, M.a and M.b)."""
+    out = set()
+    for m in _IMPORT.finditer(data):
+        if m.group(1):
+            module = m.group(1).decode()
+            out.add(module)
+            for line in m.group(2).decode().strip('()').splitlines():
+                for name in line.split('#')[0].split(','):
+                    name = name.split(' as ')[0].strip()
+                    if name:
+                        out.add(f'{module}.{name}')
+        else:
+            out.update(n.split(' as ')[0].strip() for n in m.group(3).decode().split(','))
+    return out
+
+
+def _core_sources():
+    """{module name: source} of the numerical core (see the module docstring)."""
     here = Path(__file__).resolve().parent.parent
+    found = {}
     for pkg in CORE_PACKAGES:
         for root in (here / pkg, here.parent / pkg / pkg):     # src layout or installed
             if root.is_dir():
                 for f in sorted(root.rglob('*.py')):
                     data = f.read_bytes()
                     if _in_hash(f, data):
-                        h.update(f.name.encode())
-                        h.update(data)
+                        parts = f.relative_to(root).with_suffix('').parts
+                        found['.'.join((pkg, *parts)).removesuffix('.__init__')] = data
                 break
+    todo = [m for m, data in found.items() if _JIT_USE.search(data)]
+    core = set(todo)
+    while todo:
+        m = todo.pop()
+        parents = ['.'.join(m.split('.')[:i]) for i in range(1, m.count('.') + 1)]
+        for d in (*_imports(found[m]), *parents):      # a module runs its packages' __init__
+            if d in found and d not in core:
+                core.add(d)
+                todo.append(d)
+    return {m: found[m] for m in sorted(core)}
+
+
+def _source_hash():
+    h = hashlib.blake2b(digest_size=8)
+    for module, data in _core_sources().items():
+        h.update(module.encode())
+        h.update(data)
     return h.hexdigest()
 
 
