@@ -1,0 +1,51 @@
+"""A jitted kernel's start-up (eha_plant.jit, issue 21): loaded from numba's on-disk cache
+without numba's context refresh and without coverage.py, and a compile after such a load
+still works. In a fresh interpreter, since both happen once per process."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from eha_plant import jit
+
+SCRIPT = r'''
+import sys
+from eha_bringup import jit_engine
+from eha_bringup.commands.options import load_gains
+from eha_bringup.scenarios import get_scenario
+assert 'coverage' not in sys.modules, 'numba imported coverage.py'
+run = lambda: jit_engine.run('proposed', get_scenario('vfs', 'case1'),
+                             load_gains(None, 'proposed'), 0.2)
+first = run()                     # a compile on a cold cache (saved), else a cached load
+hits = sum(jit_engine._kernel.stats.cache_hits.values())
+print('hits', hits)
+print('registries', 'numba.np.linalg' in sys.modules)
+import numpy as np
+from numba import njit            # a new function compiles after the light load
+
+@njit
+def f(n):
+    return np.zeros(n).sum() + n
+assert f(3) == 3.0
+print('metrics', first.metrics()['full'])
+'''
+
+
+@pytest.mark.skipif(not jit.JIT, reason='numba off (EHA_NO_JIT=1)')
+def test_a_cached_kernel_loads_without_the_context_refresh_and_compiles_after():
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('COVERAGE_PROCESS_START', 'COVERAGE_PROCESS_CONFIG')}
+
+    def once():
+        out = subprocess.run([sys.executable, '-c', SCRIPT], env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        return dict(line.split(' ', 1) for line in out.stdout.splitlines())
+
+    once()                          # fills the cache if this source state has none yet
+    second = once()
+    assert second['hits'] == '1', second
+    # numba's refresh would have imported its linear-algebra lowering, among every registry
+    assert second['registries'] == 'False', second
