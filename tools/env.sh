@@ -35,7 +35,7 @@ _eha_prepend PATH "$EHA_VENV/bin"
 # LD_LIBRARY_PATH as ros_wheels_bootstrapper sets it, and its guard
 _eha_libs="$EHA_VENV/lib"
 for _eha_d in "$EHA_VENV"/lib/python3.*/site-packages/ros_*.libs; do
-  [ -d "$_eha_d" ] && _eha_libs="$_eha_libs:$_eha_d"
+  if [ -d "$_eha_d" ]; then _eha_libs="$_eha_libs:$_eha_d"; fi
 done
 _eha_prepend LD_LIBRARY_PATH "$_eha_libs"
 export _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
