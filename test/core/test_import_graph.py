@@ -25,11 +25,8 @@ OPTIONAL_HEAVY = frozenset({
     'zstandard',                    # compressed chunks
 })
 
-# Import circles still on this branch, each a sorted tuple of its modules.
-KNOWN_CYCLES = {
-    # commands/run.py <-> commands/sim.py: being removed on wt-simspeed (drop at merge).
-    ('eha_bringup.commands.run', 'eha_bringup.commands.sim'),
-}
+# Import circles still there, each a sorted tuple of its modules (none: keep it so).
+KNOWN_CYCLES: set = set()
 
 # Function-level imports of project modules (issue 22 counted 91 lines; this test counts
 # every imported module: 183 on 3bd6d10, mostly the commands, which load their modules when

@@ -11,16 +11,20 @@ numba's on-disk cache checks only the source file of the compiled function, not 
 the functions it calls; the jitted closed loop calls laws from four packages. So the cache
 lives in a directory named by a hash of every numerical-core source file of those packages
 (``$XDG_CACHE_HOME/eha/numba/<hash>``, the newest ``KEEP_CACHES`` kept; ``NUMBA_CACHE_DIR``
-wins if set): changing any law recompiles, never runs stale code. The ROS shell (a module
-that imports rclpy: no kernel can compile it) and the command line (``cli.py``,
-``commands/``) are not part of the hash, so editing them does not cost the next run a
-compile (20-25 s of CPU on a loaded 2-core machine).
+wins if set): changing any law recompiles, never runs stale code. The hashed files are those
+that name ``njit`` or ``jitable`` and every module of the four packages they import, directly
+or not (compiled code and the globals it freezes can only come from there). The ROS shell (a
+module that imports rclpy: no kernel can compile it), the command line (``cli.py``,
+``commands/``) and the modules no kernel's module imports (batches, bringup, twin runs,
+tolerance, detection) are not part of the hash, so editing them does not cost the next run a
+compile (12-25 s of CPU on a loaded 2-core machine).
 """
 
 import hashlib
 import os
 import re
 import shutil
+import sys
 from pathlib import Path
 
 #: the packages whose functions the kernels compile (their sources name the cache)
@@ -37,18 +41,58 @@ def _in_hash(path, data):
                 or _ROS_IMPORT.search(data))
 
 
-def _source_hash():
-    h = hashlib.blake2b(digest_size=8)
+_JIT_USE = re.compile(rb'\b(?:njit|jitable)\b')
+_IMPORT = re.compile(rb'^[ \t]*from[ \t]+([\w.]+)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)'
+                     rb'|^[ \t]*import[ \t]+([\w., \t]+)', re.MULTILINE)
+
+
+def _imports(data):
+    """The module names a source imports (``from M import a, b``: M, M.a and M.b)."""
+    out = set()
+    for m in _IMPORT.finditer(data):
+        if m.group(1):
+            module = m.group(1).decode()
+            out.add(module)
+            for line in m.group(2).decode().strip('()').splitlines():
+                for name in line.split('#')[0].split(','):
+                    name = name.split(' as ')[0].strip()
+                    if name:
+                        out.add(f'{module}.{name}')
+        else:
+            out.update(n.split(' as ')[0].strip() for n in m.group(3).decode().split(','))
+    return out
+
+
+def _core_sources():
+    """{module name: source} of the numerical core (see the module docstring)."""
     here = Path(__file__).resolve().parent.parent
+    found = {}
     for pkg in CORE_PACKAGES:
         for root in (here / pkg, here.parent / pkg / pkg):     # src layout or installed
             if root.is_dir():
                 for f in sorted(root.rglob('*.py')):
                     data = f.read_bytes()
                     if _in_hash(f, data):
-                        h.update(f.name.encode())
-                        h.update(data)
+                        parts = f.relative_to(root).with_suffix('').parts
+                        found['.'.join((pkg, *parts)).removesuffix('.__init__')] = data
                 break
+    todo = [m for m, data in found.items() if _JIT_USE.search(data)]
+    core = set(todo)
+    while todo:
+        m = todo.pop()
+        parents = ['.'.join(m.split('.')[:i]) for i in range(1, m.count('.') + 1)]
+        for d in (*_imports(found[m]), *parents):      # a module runs its packages' __init__
+            if d in found and d not in core:
+                core.add(d)
+                todo.append(d)
+    return {m: found[m] for m in sorted(core)}
+
+
+def _source_hash():
+    h = hashlib.blake2b(digest_size=8)
+    for module, data in _core_sources().items():
+        h.update(module.encode())
+        h.update(data)
     return h.hexdigest()
 
 
@@ -73,19 +117,63 @@ def _identity(*args, **kwargs):
     return lambda f: f
 
 
+def _import_numba():
+    """numba, imported without its coverage support when no coverage measurement runs here
+    (``numba.misc.coverage_support`` imports coverage.py, 0.05-0.1 s, only to report jitted
+    lines to an active measurement; one that runs has imported coverage already)."""
+    block = 'coverage' not in sys.modules
+    if block:
+        sys.modules['coverage'] = None        # `import coverage` raises ImportError
+    try:
+        import numba
+    finally:
+        if block and sys.modules.get('coverage', 0) is None:
+            del sys.modules['coverage']
+    return numba
+
+
+def _load_cached_without_refresh():
+    """A kernel loaded from the on-disk cache without numba's context refresh: numba's
+    ``Cache.load_overload`` first refreshes the target context, which imports and registers
+    every typing and lowering registry (0.2-0.4 s of CPU, the largest part of a cached
+    start-up) although loading machine code needs only the runtime (NRT) the code calls. A
+    compile (a cache miss) still refreshes the contexts itself (``CompilerBase.__init__``).
+    numba is pinned (requirements.lock); another version without these hooks keeps numba's
+    own load."""
+    from numba.core import caching
+    from numba.core.runtime import nrt
+    cache = caching.Cache
+    if not (hasattr(cache, '_guard_against_spurious_io_errors')
+            and hasattr(cache, '_load_overload') and hasattr(nrt, 'rtsys')):
+        return
+
+    def load_overload(self, sig, target_context):
+        nrt.rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    cache.load_overload = load_overload
+
+
+#: the cache directory named by the numerical core's sources (the kernels', and data derived
+#: from those sources only, e.g. jit_engine.reference); None without JIT, with
+#: NUMBA_CACHE_DIR set (not named by the sources) or when it cannot be written
+SOURCE_CACHE = None
+
 if os.environ.get('EHA_NO_JIT') == '1':
     njit = jitable = _identity
     JIT = False
 else:
     try:
-        import numba
+        numba = _import_numba()
+        _load_cached_without_refresh()
         from numba import njit
         from numba.extending import register_jitable as jitable
         JIT = True
         if not os.environ.get('NUMBA_CACHE_DIR'):
             _dir = _cache_dir()
             if _dir:
-                numba.config.CACHE_DIR = _dir
+                numba.config.CACHE_DIR = SOURCE_CACHE = _dir
     except ImportError:  # pragma: no cover - numba is pinned in requirements.lock
         njit = jitable = _identity
         JIT = False
