@@ -408,3 +408,121 @@ def test_bags_have_zstd_chunks_and_the_publishers_offered_qos(tmp_path):
         assert {k: v.tolist() for k, v in a.series[topic].items()} == \
             {k: v.tolist() for k, v in b.series[topic].items()}
     assert np.concatenate(streamed).tolist() == b.series[node_io.STATE]['t'].tolist()
+
+
+def _chunks(mcap_path):
+    """(compression, stored records, uncompressed size) of every chunk record of a file."""
+    import struct
+    data, pos, out = mcap_path.read_bytes(), len(bagmod.MCAP_MAGIC), []
+    while pos + 9 <= len(data):
+        op, length = struct.unpack_from('<BQ', data, pos)
+        if op == 0x06:
+            body = data[pos + 9:pos + 9 + length]
+            (usize,) = struct.unpack_from('<Q', body, 16)
+            (clen,) = struct.unpack_from('<I', body, 28)
+            (rlen,) = struct.unpack_from('<Q', body, 32 + clen)
+            out.append((body[32:32 + clen].decode(), body[40 + clen:40 + clen + rlen], usize))
+        if op == 0x02:
+            break
+        pos += 9 + length
+    return out
+
+
+@pytest.mark.filterwarnings("ignore:.*partial bag, missing topics")
+def test_recorded_bags_read_the_same_by_every_reader(tmp_path):
+    """The bags' settings (BagWriter's defaults: zstd level 1 chunks, each with its message
+    indexes, every sequence 0 as rosbag2 writes it) on a bag shaped like a recording (the
+    nodes' signed layout, several chunks, /clock and /diagnostics serialized by rclpy): rosbags,
+    mcap + mcap_ros2, the project's streaming reader and both in-memory readers read the same
+    messages, and the streamed scores equal the in-memory ones of either reader."""
+    import zstandard
+    from eha_analysis.mcap_writer import ZSTD_DEFAULT_LEVEL
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.rosbag2 import Reader
+    from test_streaming import assert_same_scores
+
+    from eha_analysis import stream
+    path = tmp_path / 'rec'
+    make_bag(path, n=3000, signed=True, chunk_size=200_000)
+    mcap_path = path / 'rec.mcap'
+    # the format: every chunk zstd at level 1 (its bytes are zstandard's at that level)
+    assert ZSTD_DEFAULT_LEVEL == 1
+    chunks = _chunks(mcap_path)
+    assert len(chunks) > 5
+    level1 = zstandard.ZstdCompressor(level=1)
+    for compression, stored, usize in chunks:
+        records = zstandard.ZstdDecompressor().decompress(stored, max_output_size=usize)
+        assert compression == 'zstd' and level1.compress(records) == stored
+    with open(mcap_path, 'rb') as f:
+        mr = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = mr.get_summary()
+        assert all(ci.message_index_offsets and ci.message_index_length > 0
+                   for ci in summary.chunk_indexes)       # rosbags finds the chunks by them
+        mc = [(ch.topic, m.log_time, bytes(m.data), m.sequence, dec)
+              for _s, ch, m, dec in mr.iter_decoded_messages()]
+    assert {seq for *_, seq, _dec in mc} == {0}
+    store = bagmod._typestore()
+    with Reader(path) as reader:
+        rb = [(c.topic, t, bytes(raw), bagmod._rosbags_deserialize(store, c.msgtype, raw))
+              for c, t, raw in reader.messages()]
+    assert len(rb) == summary.statistics.message_count == 8 * 3000 + 3000 + 1
+    assert [r[:3] for r in rb] == [m[:3] for m in mc]
+    assert all(_same(r[3], m[4]) for r, m in zip(rb, mc, strict=True))
+    ours = list(stream.BagStream(path).raw())
+    assert [(tp, t, d) for tp, _type, t, d in ours] == [r[:3] for r in rb]
+    # the decoded series: in memory with either reader, streamed; the scores
+    a = bagmod.load_bag(path, reader='rosbags')
+    b = bagmod.load_bag(path, reader='mcap')
+    assert a.counts == b.counts and a.diagnostics == b.diagnostics
+    for topic in node_io.SAMPLED_TOPICS:
+        assert {k: v.tolist() for k, v in a.series[topic].items()} == \
+            {k: v.tolist() for k, v in b.series[topic].items()}
+    new, _run = scoring.score_stream(path)
+    assert new['samples'] == 3000
+    assert_same_scores(new, scoring.score_data(a))
+    assert_same_scores(new, scoring.score_data(b))
+
+
+def test_without_message_indexes_rosbags_reads_no_message(tmp_path):
+    """Why the bags keep their message indexes (16 bytes per message): McapWriter
+    ``message_index=False`` (rosbag2's noMessageIndex) writes a valid file that mcap and the
+    streaming reader read whole, but rosbags finds a channel's chunks through the message
+    indexes and reads none of its messages."""
+    import shutil
+
+    from eha_analysis.mcap_writer import McapWriter
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    from eha_analysis import stream
+    src = tmp_path / 'src'
+    make_bag(src, n=500, signed=True, chunk_size=30_000)
+    with open(src / 'src.mcap', 'rb') as f:
+        mr = make_reader(f)
+        summary = mr.get_summary()
+        msgs = [(ch.id, m.log_time, bytes(m.data)) for _s, ch, m in mr.iter_messages()]
+    dst = tmp_path / 'dst'
+    dst.mkdir()
+    shutil.copy(src / 'metadata.yaml', dst / 'metadata.yaml')
+    (dst / 'metadata.yaml').write_text((src / 'metadata.yaml').read_text().replace(
+        'src.mcap', 'dst.mcap'))
+    with open(dst / 'dst.mcap', 'wb') as f:
+        w = McapWriter(f, chunk_size=30_000, compression='zstd', level=1, message_index=False)
+        w.start('ros2', 'test')
+        for s in summary.schemas.values():
+            w.register_schema(s.name, s.encoding, s.data)
+        for c in summary.channels.values():
+            w.register_channel(c.topic, c.message_encoding, c.schema_id, c.metadata)
+        for cid, t, data in msgs:
+            w.add_messages([(cid, data)], t, None)
+        w.finish()
+    assert (dst / 'dst.mcap').stat().st_size < (src / 'src.mcap').stat().st_size - 16 * len(msgs)
+    with open(dst / 'dst.mcap', 'rb') as f:
+        mr = make_reader(f)
+        assert not any(ci.message_index_offsets for ci in mr.get_summary().chunk_indexes)
+        assert [(ch.id, m.log_time, bytes(m.data)) for _s, ch, m in mr.iter_messages()] == msgs
+    assert len(list(stream.BagStream(dst).raw())) == len(msgs)
+    with Reader(dst) as reader:
+        assert reader.message_count == len(msgs)
+        assert list(reader.messages()) == []

@@ -69,7 +69,7 @@ from eha_common.topics import (  # noqa: F401 - re-exported for the recorder and
     TOPIC_TYPES,
 )
 
-from eha_analysis.mcap_writer import McapWriter
+from eha_analysis.mcap_writer import ZSTD_DEFAULT_LEVEL, McapWriter
 from eha_common import topics as node_io
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
@@ -208,9 +208,12 @@ class BagWriter:
     again; not the recorder's own subscription): an rclpy QoSProfile, a list of them (one per
     publisher) or their ``qos_yaml`` text (:func:`offered_yaml`); ``custom_data`` is stored
     in metadata.yaml (string -> string; scoring reads the run labels RUN_KEYS from it).
-    ``compression``: the MCAP chunks' compression, 'zstd' (default: rosbag2's storage preset
-    ``zstd_fast``, mcap_writer.ZSTD_FAST_LEVEL) or '' (none). As with rosbag2's MCAP presets,
-    metadata.yaml's ``compression_format`` and ``compression_mode`` stay '' (they name
+    ``compression``: the MCAP chunks' compression, 'zstd' (default) or '' (none), at zstd
+    ``level`` (default mcap_writer.ZSTD_DEFAULT_LEVEL, 1: rosbag2's ``zstd_fast`` preset with
+    ``compressionLevel: Default`` in its storage config; ``ZSTD_FAST_LEVEL``, -5, is the
+    preset's own level: larger bags for about the same CPU, docs/performance.md). Every
+    message's MCAP sequence is 0, as rosbag2's MCAP storage writes it. As with rosbag2's
+    MCAP presets, metadata.yaml's ``compression_format`` and ``compression_mode`` stay '' (they name
     rosbag2's own file or message compression, which compresses around the storage; chunk
     compression is the storage's, in the MCAP file).
     ``write`` takes the raw CDR bytes and a log time in ns. Call ``maybe_flush()`` from a
@@ -222,7 +225,7 @@ class BagWriter:
     """
 
     def __init__(self, path, topics, *, qos=None, flush_period=0.25, custom_data=None,
-                 chunk_size=1024 * 1024, compression='zstd'):
+                 chunk_size=1024 * 1024, compression='zstd', level=ZSTD_DEFAULT_LEVEL):
         self.path = Path(path)
         claimed = self.path.is_dir() and not self.path.is_symlink()
         if claimed:
@@ -255,7 +258,7 @@ class BagWriter:
                 self.path.mkdir(parents=True)
             self._file = open(self.mcap_path, 'wb')  # noqa: SIM115 - closed in close()/_fail()
             self._mcap = McapWriter(self._file, chunk_size=int(chunk_size),
-                                    compression=compression)
+                                    compression=compression, level=level)
             self._mcap.start(profile='ros2', library='eha_analysis.bag (eha_analysis.mcap_writer)')
             schemas = {}
             for topic, msgtype in topics.items():
@@ -295,7 +298,7 @@ class BagWriter:
             self._start = log_time_ns
         pairs = [(c.id, data) for c, data in items]
         try:
-            self._mcap.add_messages(pairs, log_time_ns, self.count)
+            self._mcap.add_messages(pairs, log_time_ns, None)     # sequence 0, as rosbag2
         except OSError as exc:
             self._fail(exc)
         counts = self._counts

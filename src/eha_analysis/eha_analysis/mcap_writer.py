@@ -14,12 +14,19 @@ well under a millisecond instead of about 3 ms.
 
 Chunk compression (``compression='zstd'``): each chunk's records are one zstd frame (with
 its content size), the chunk record says ``zstd`` and both sizes, the chunk index the
-compressed and the uncompressed size (MCAP spec). ``level`` is the zstd level:
-``ZSTD_FAST_LEVEL`` (-5) is what rosbag2's MCAP storage preset ``zstd_fast`` writes
-(``CompressionLevel::Fastest`` of the mcap C++ writer); at level 3 the bytes are those of
+compressed and the uncompressed size (MCAP spec). ``level`` is the zstd level, as the mcap
+C++ writer (rosbag2's MCAP storage) maps its ``CompressionLevel``: ``ZSTD_FAST_LEVEL`` (-5,
+``Fastest``) is what rosbag2's storage preset ``zstd_fast`` writes, ``ZSTD_DEFAULT_LEVEL``
+(1, ``Default``) what it writes with ``compressionLevel: Default`` in its storage config
+(the bags' level: eha_analysis.bag); at level 3 the bytes are those of
 ``mcap.writer.Writer(compression=CompressionType.ZSTD)`` (tested). Unlike ``zstd_fast``
 (``noChunkCRC``), the chunk keeps the CRC of its uncompressed records: the crash-tolerant
 reader and ``mcap`` check it.
+
+``message_index=False`` leaves the message indexes out (rosbag2's ``noMessageIndex``; the
+chunk indexes stay): 16 bytes per message less, but rosbags (0.11) then reads no message of
+the file (it finds a channel's chunks through them) and ``ros2 bag play`` cannot read in
+log-time order, so the bags keep them (docs/performance.md, "Bags as rosbag2 writes them").
 """
 
 import struct
@@ -37,6 +44,8 @@ _MSG_HEAD = _MSG.size                   # 31 bytes before the payload
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
 #: rosbag2's storage preset zstd_fast: zstd at mcap's CompressionLevel::Fastest
 ZSTD_FAST_LEVEL = -5
+#: zstd at mcap's CompressionLevel::Default (zstd_fast with compressionLevel: Default)
+ZSTD_DEFAULT_LEVEL = 1
 COMPRESSIONS = ('', 'zstd')
 
 
@@ -69,9 +78,11 @@ class McapWriter:
     ``register_channel``, ``add_message(s)``, ``flush`` (close the pending chunk and push it
     to the OS), ``finish`` (summary and footer; the stream stays open). ``chunk_size``: a
     chunk closes once its records exceed this many bytes; ``compression``: '' (none) or
-    'zstd' at zstd ``level`` (default: rosbag2's zstd_fast)."""
+    'zstd' at zstd ``level`` (default: rosbag2's zstd_fast); ``message_index``: write the
+    message indexes after each chunk (the module docstring)."""
 
-    def __init__(self, stream, chunk_size=1024 * 1024, compression='', level=None):
+    def __init__(self, stream, chunk_size=1024 * 1024, compression='', level=None,
+                 message_index=True):
         if compression not in COMPRESSIONS:
             raise ValueError(f'chunk compression {compression!r}: not one of '
                              f'{", ".join(map(repr, COMPRESSIONS))}')
@@ -81,6 +92,7 @@ class McapWriter:
             import zstandard
             self._compress = zstandard.ZstdCompressor(
                 level=ZSTD_FAST_LEVEL if level is None else int(level)).compress
+        self._message_index = bool(message_index)
         self._stream = stream
         self._chunk_size = int(chunk_size)
         self._schemas = []              # records
@@ -130,13 +142,14 @@ class McapWriter:
 
     def add_messages(self, items, log_time, first_sequence=0, publish_time=None):
         """Append (channel id, payload) pairs, all logged (and published, unless given) at
-        ``log_time`` [ns], with sequence numbers from ``first_sequence`` on."""
+        ``log_time`` [ns], with sequence numbers from ``first_sequence`` on (None: every
+        sequence 0, as rosbag2's MCAP storage writes them)."""
         publish_time = log_time if publish_time is None else publish_time
         parts = self._parts
-        index = self._index
+        index = self._index if self._message_index else None
         counts = self._counts
         pack = _MSG.pack
-        seq = first_sequence
+        seq, step = (0, 0) if first_sequence is None else (first_sequence, 1)
         if not items:
             return
         # one log time for the batch: the file's and the chunk's time ranges widen once
@@ -144,11 +157,12 @@ class McapWriter:
                                          not self._message_count)
         self._start, self._end = _widen(self._start, self._end, log_time, not self._n)
         for cid, data in items:
-            entry = index.get(cid)
-            if entry is None:
-                entry = index[cid] = []
-            entry.append(log_time)
-            entry.append(self._size)
+            if index is not None:
+                entry = index.get(cid)
+                if entry is None:
+                    entry = index[cid] = []
+                entry.append(log_time)
+                entry.append(self._size)
             counts[cid] = counts.get(cid, 0) + 1
             parts.append(pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, log_time,
                               publish_time))
@@ -156,10 +170,12 @@ class McapWriter:
             self._size += _MSG_HEAD + len(data)
             self._n += 1
             self._message_count += 1
-            seq += 1
+            seq += step
             if self._size > self._chunk_size:
                 self._finalize_chunk()
-                parts, index = self._parts, self._index
+                parts = self._parts
+                if index is not None:
+                    index = self._index
                 self._start = self._end = log_time     # the next chunk's first message
 
     def _finalize_chunk(self):
