@@ -347,8 +347,9 @@ def test_zstd_chunks_are_the_bytes_of_the_mcap_package_at_its_level(seed):
 
 @pytest.mark.filterwarnings("ignore:.*partial bag, missing topics")
 def test_bags_have_zstd_chunks_and_the_publishers_offered_qos(tmp_path):
-    """BagWriter's default: zstd chunks at rosbag2's zstd_fast level, smaller than the
-    uncompressed bag, read the same by rosbags, mcap and the streaming scorer; the
+    """BagWriter's default: zstd chunks (their level: test_recorded_bags_read_the_same_by_
+    every_reader), smaller than the uncompressed bag, read the same by rosbags, mcap and the
+    streaming scorer; the
     offered_qos_profiles of each topic are the QoS given for its publishers (one profile or
     one per publisher) in the channel metadata and in metadata.yaml, and
     compression_format/compression_mode are '' as rosbag2 writes them for storage-level
