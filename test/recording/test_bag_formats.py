@@ -349,11 +349,10 @@ def test_zstd_chunks_are_the_bytes_of_the_mcap_package_at_its_level(seed):
 def test_bags_have_zstd_chunks_and_the_publishers_offered_qos(tmp_path):
     """BagWriter's default: zstd chunks (their level: test_recorded_bags_read_the_same_by_
     every_reader), smaller than the uncompressed bag, read the same by rosbags, mcap and the
-    streaming scorer; the
-    offered_qos_profiles of each topic are the QoS given for its publishers (one profile or
-    one per publisher) in the channel metadata and in metadata.yaml, and
-    compression_format/compression_mode are '' as rosbag2 writes them for storage-level
-    (MCAP chunk) compression."""
+    streaming scorer; the offered_qos_profiles of each topic are the QoS given for its
+    publishers (one profile or one per publisher) in the channel metadata and in
+    metadata.yaml, and compression_format/compression_mode are '' as rosbag2 writes them for
+    storage-level (MCAP chunk) compression."""
     from eha_analysis.mcap_writer import ZSTD_FAST_LEVEL
     from mcap.reader import make_reader
     from rclpy.qos import QoSProfile
