@@ -159,7 +159,8 @@ def test_lockstep_node_death_stops_the_run_at_once(tmp_path):
 
 
 def test_bag_writer_takes_an_empty_claimed_directory_only(tmp_path):
-    from eha_analysis.bag import BagError, BagWriter
+    from eha_analysis.bag import BagError
+    from eha_analysis.bag_writer import BagWriter
 
     from eha_common import topics as T
     topics = {T.STATE: T.TOPIC_TYPES[T.STATE]}

@@ -125,13 +125,13 @@ def test_compare_warns_when_the_fault_comes_after_the_end(tmp_path):
 def test_run_with_an_unscorable_bag_exits_2_with_one_line(tmp_path, monkeypatch, capsys):
     """``eha run`` scores the bag it recorded; a bag with a malformed message is one line
     and exit 2, like ``eha score`` (the run itself is replaced by one that writes it)."""
-    from eha_analysis import bag as bagmod
+    from eha_analysis import bag_writer
     from eha_bringup import bringup, cli
     from eha_common import topics as T
     path = tmp_path / 'bad'
 
     def fake_run(*args, **kwargs):
-        w = bagmod.BagWriter(path, {t: T.TOPIC_TYPES[t] for t in T.SAMPLED_TOPICS})
+        w = bag_writer.BagWriter(path, {t: T.TOPIC_TYPES[t] for t in T.SAMPLED_TOPICS})
         for k in range(5):
             for topic in T.SAMPLED_TOPICS:
                 data = T.encode_state(k * 1e-3, 0, 0, 0) if topic == T.STATE else \

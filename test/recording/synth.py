@@ -1,6 +1,6 @@
 """Synthetic EHA bags with known signals (for scoring, plots, replay and compare tests).
 
-Built with the real writer (eha_analysis.bag.BagWriter) from messages serialized by rclpy.
+Built with the real writer (eha_analysis.bag_writer.BagWriter) from messages serialized by rclpy.
 """
 
 from pathlib import Path
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from eha_analysis.bag import TOPIC_TYPES, BagWriter
+from eha_analysis.bag_writer import TOPIC_TYPES, BagWriter
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 

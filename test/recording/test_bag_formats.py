@@ -17,7 +17,7 @@ from conftest import HERE, eha
 from synth import make_bag
 
 from eha_analysis import bag as bagmod
-from eha_analysis import scoring
+from eha_analysis import bag_writer, scoring
 from eha_common import topics as node_io
 
 RUN = {'controller': 'bsmcdo', 'trajectory': 'ramp', 'case': 'case1', 'mode': 'realtime',
@@ -183,7 +183,7 @@ def test_score_plots_on_a_file_is_one_line_before_the_table(tmp_path):
 
 def test_malformed_message_is_one_bag_error(tmp_path):
     path = tmp_path / 'bad'
-    w = bagmod.BagWriter(path, {t: node_io.TOPIC_TYPES[t] for t in node_io.SAMPLED_TOPICS})
+    w = bag_writer.BagWriter(path, {t: node_io.TOPIC_TYPES[t] for t in node_io.SAMPLED_TOPICS})
     for k in range(5):
         for topic in node_io.SAMPLED_TOPICS:
             data = node_io.encode_state(k * 1e-3, 0, 0, 0) if topic == node_io.STATE else \
@@ -243,7 +243,7 @@ def test_disk_full_simulated(tmp_path, monkeypatch):
         return Full(f) if str(file).endswith('.mcap') and 'w' in mode else f
     monkeypatch.setattr(builtins, 'open', fake_open)
     path = tmp_path / 'full'
-    w = bagmod.BagWriter(path, {node_io.STATE: node_io.JOINT_STATE})
+    w = bag_writer.BagWriter(path, {node_io.STATE: node_io.JOINT_STATE})
     payload = node_io.encode_state(0.5, 1, 2, 3)
     with pytest.raises(bagmod.BagError) as err:
         _fill_until_error(w, w.connections[node_io.STATE], payload)
@@ -265,7 +265,7 @@ def test_disk_full_on_a_tiny_tmpfs(tmp_path):
         pytest.skip(f'mount -t tmpfs not permitted here: {r.stderr.strip()}')
     try:
         path = mnt / f'bag_{uuid.uuid4().hex[:6]}'
-        w = bagmod.BagWriter(path, {node_io.STATE: node_io.JOINT_STATE})
+        w = bag_writer.BagWriter(path, {node_io.STATE: node_io.JOINT_STATE})
         with pytest.raises(bagmod.BagError) as err:
             _fill_until_error(w, w.connections[node_io.STATE],
                               node_io.encode_state(0.25, 1, 2, 3))
@@ -365,7 +365,7 @@ def test_bags_have_zstd_chunks_and_the_publishers_offered_qos(tmp_path):
     offered[node_io.DIAGNOSTICS] = [qos.DIAGNOSTICS_QOS, QoSProfile(depth=7)]
     plain, packed = tmp_path / 'plain', tmp_path / 'packed'
     for path, compression in ((plain, ''), (packed, 'zstd')):
-        w = bagmod.BagWriter(path, {tp: node_io.TOPIC_TYPES[tp] for tp in offered},
+        w = bag_writer.BagWriter(path, {tp: node_io.TOPIC_TYPES[tp] for tp in offered},
                              qos=offered, compression=compression)
         for k in range(3000):
             tk = k * 1e-3

@@ -9,6 +9,7 @@ import yaml
 from conftest import HERE
 
 from eha_analysis import bag as bagmod
+from eha_analysis import bag_writer
 
 SEVEN = ['/eha/state', '/eha/reference', '/eha/plant/truth', '/eha/observer/sigma1',
          '/eha/observer/sigma2', '/eha/position_loop/desired_force', '/eha/force_loop/command',
@@ -126,7 +127,7 @@ def test_sigkill_leaves_a_readable_bag(tmp_path, procs):
     assert got[0] == got[1]
     # repair() writes a finalized copy that the stock readers open directly
     fixed = tmp_path / 'fixed'
-    counts = bagmod.repair(path, fixed)
+    counts = bag_writer.repair(path, fixed)
     assert {t: counts[t] for t in topics} == got[0]
     from rosbags.rosbag2 import Reader
     with Reader(fixed) as reader:

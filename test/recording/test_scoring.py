@@ -14,7 +14,7 @@ from conftest import eha
 from synth import TIMING, make_bag
 
 from eha_analysis import bag as bagmod
-from eha_analysis import scoring
+from eha_analysis import bag_writer, scoring
 
 
 @pytest.fixture(scope='module')
@@ -218,7 +218,7 @@ def test_signed_samples_decode_like_the_readers(tmp_path):
     from eha_common import topics as T
     path = tmp_path / 'signed'
     key = bytes(range(32))
-    w = bagmod.BagWriter(path, {tp: T.TOPIC_TYPES[tp] for tp in T.SAMPLED_TOPICS})
+    w = bag_writer.BagWriter(path, {tp: T.TOPIC_TYPES[tp] for tp in T.SAMPLED_TOPICS})
     for i in range(50):
         t = i * 1e-3
         w.write(w.connections[T.STATE], i + 1, T.encode_state(t, 0.01 * i, -0.5, 3.25e3, key))

@@ -15,7 +15,7 @@ import pytest
 from synth import make_bag
 
 from eha_analysis import bag as bagmod
-from eha_analysis import mcap_records, runs, scoring, series, stream
+from eha_analysis import bag_writer, mcap_records, runs, scoring, series, stream
 from eha_common import topics as T
 
 
@@ -132,7 +132,7 @@ def test_streamed_bad_bags_raise_the_same_errors(tmp_path):
         with pytest.raises(bagmod.BagError, match='truncated'):
             fn(path)
     empty = tmp_path / 'empty'
-    w = bagmod.BagWriter(empty, T.TOPIC_TYPES)
+    w = bag_writer.BagWriter(empty, T.TOPIC_TYPES)
     w.close()
     for fn in (in_memory, streamed):
         with pytest.raises(bagmod.BagError, match='empty bag'):
@@ -142,7 +142,7 @@ def test_streamed_bad_bags_raise_the_same_errors(tmp_path):
 def test_unsorted_stamps_fall_back_to_the_in_memory_path(tmp_path):
     """Samples whose stamps go back are not streamed: score_bag scores them in memory."""
     path = tmp_path / 'back'
-    w = bagmod.BagWriter(path, {tp: T.TOPIC_TYPES[tp] for tp in T.SAMPLED_TOPICS})
+    w = bag_writer.BagWriter(path, {tp: T.TOPIC_TYPES[tp] for tp in T.SAMPLED_TOPICS})
     for i, k in enumerate([0, 1, 3, 2, 4, 5]):
         t = k * 1e-3
         w.write(w.connections[T.STATE], i + 1, T.encode_state(t, 0.001 * k, 0.0, 0.0))

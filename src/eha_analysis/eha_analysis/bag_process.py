@@ -7,7 +7,7 @@ thread about as much as the chain itself. :class:`BagProcess` moves them to a ch
 published (topic, stamp, values: flat arrays, a few bytes each) and the samples it took from
 DDS as raw CDR; the child encodes and signs the in-process ones exactly as their writers
 would have (eha_common.topics, with the run key ``EHA_RUN_KEY`` it inherits), writes
-everything in order with :class:`eha_analysis.bag.BagWriter` and answers each batch with the
+everything in order with :class:`eha_analysis.bag_writer.BagWriter` and answers each batch with the
 number of messages it holds per topic, which is what the recorder acknowledges to the plant
 (so lockstep stays lossless by construction: the plant never runs more than the recorder
 window ahead of what the child holds).
@@ -31,7 +31,8 @@ import sys
 import time
 from array import array
 
-from eha_analysis.bag import BagError, BagWriter
+from eha_analysis.bag import BagError
+from eha_analysis.bag_writer import BagWriter, offered_yaml
 from eha_common import topics as T
 
 _LEN = struct.Struct('<Q')
@@ -67,7 +68,6 @@ class BagProcess:
 
     def __init__(self, path, topics, *, qos=None, flush_period=0.25, custom_data=None,
                  timeout=30.0):
-        from eha_analysis.bag import offered_yaml
         self.path = path
         types = dict(topics)
         self.topics = list(types)

@@ -1,6 +1,6 @@
 """ROS 2 node ``recorder``: records the EHA topics as raw CDR into a rosbag2/MCAP bag.
 
-A thin shell around :class:`eha_analysis.bag.BagWriter` (bag format, log-time choice and
+A thin shell around :class:`eha_analysis.bag_writer.BagWriter` (bag format, log-time choice and
 crash tolerance are documented there). It drains its subscriptions in batches every
 ``drain_period`` seconds (one wake-up per batch, not one per message: at 1 kHz that is
 about 8 messages per millisecond) and, after each batch, publishes on
@@ -35,8 +35,9 @@ import sys
 import time
 from pathlib import Path
 
-from eha_analysis.bag import PUBLISHED_KEY, BagError, BagWriter
+from eha_analysis.bag import PUBLISHED_KEY, BagError
 from eha_analysis.bag_process import BagProcess
+from eha_analysis.bag_writer import BagWriter
 from eha_common.guard import ChainGuard
 from eha_common.intra import Writer
 from eha_common.node_process import run
