@@ -127,7 +127,7 @@ def test_calibration_reproduces_from_its_trip_levels(profile):
         range(rec['calibration_seeds'][0], rec['calibration_seeds'][1] + 1))
     levels = detection.levels_from_table(table)
     thr = detection.apply_floors(detection.thresholds_from(levels, rec['quantile'],
-                                                           rec['margin']))
+                                                           rec['margin']), profile)
     assert thr == rec['thresholds']
     applied = system.profile_sections(profile, 3)['fault_monitor']
     assert {k: applied[k] for k in rec['thresholds']} == rec['thresholds']

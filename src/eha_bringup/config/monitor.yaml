@@ -98,7 +98,7 @@ realistic:
   floors:
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
-    monitor.kin_spike: 0.01
+    monitor.kin_spike: 0.0005
     monitor.cf_threshold: 1.0e-10
     monitor.rho_threshold: 0.005
   thresholds:
@@ -106,7 +106,7 @@ realistic:
     monitor.rho_threshold: 0.0196
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
-    monitor.kin_spike: 0.01
+    monitor.kin_spike: 0.0005
     monitor.sigma1_threshold: 15.1
   trip_level_max:
     leakage: 1.4912781949448043e-09
@@ -121,35 +121,35 @@ realistic:
       monitor.rho_threshold: 0.00782
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 14.0
     q=0.95:
       monitor.cf_threshold: 1.12e-09
       monitor.rho_threshold: 0.0131
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 14.3
     q=0.99:
       monitor.cf_threshold: 1.67e-09
       monitor.rho_threshold: 0.0184
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 14.8
     q=0.995:
       monitor.cf_threshold: 1.84e-09
       monitor.rho_threshold: 0.0196
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 15.1
     q=1:
       monitor.cf_threshold: 1.86e-09
       monitor.rho_threshold: 0.0201
       monitor.bias_threshold: 0.005
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 15.6
 bench:
   quantile: 0.995
@@ -173,7 +173,7 @@ bench:
   floors:
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
-    monitor.kin_spike: 0.01
+    monitor.kin_spike: 0.0005
     monitor.cf_threshold: 1.0e-10
     monitor.rho_threshold: 0.005
   thresholds:
@@ -181,7 +181,7 @@ bench:
     monitor.rho_threshold: 0.198
     monitor.bias_threshold: 0.028
     monitor.kin_threshold: 0.0005
-    monitor.kin_spike: 0.01
+    monitor.kin_spike: 0.0005
     monitor.sigma1_threshold: 185.0
   trip_level_max:
     leakage: 1.6495428448404106e-09
@@ -196,33 +196,33 @@ bench:
       monitor.rho_threshold: 0.0896
       monitor.bias_threshold: 0.0145
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 151.0
     q=0.95:
       monitor.cf_threshold: 1.45e-09
       monitor.rho_threshold: 0.125
       monitor.bias_threshold: 0.0213
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 164.0
     q=0.99:
       monitor.cf_threshold: 1.98e-09
       monitor.rho_threshold: 0.176
       monitor.bias_threshold: 0.0248
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 184.0
     q=0.995:
       monitor.cf_threshold: 2.02e-09
       monitor.rho_threshold: 0.198
       monitor.bias_threshold: 0.028
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 185.0
     q=1:
       monitor.cf_threshold: 2.06e-09
       monitor.rho_threshold: 0.22
       monitor.bias_threshold: 0.0312
       monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.01
+      monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 186.0

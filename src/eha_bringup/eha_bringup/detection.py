@@ -68,6 +68,13 @@ BIAS_FLOOR = 0.0005
 #: or two samples (up to ~1e-3 m/s for a step valve LOE of rho = 0.5); a position fault
 #: below these (a bias step < 10 um, a drift < 0.5 mm/s) is below what matters here
 KIN_FLOORS = {'monitor.kin_threshold': 5e-4, 'monitor.kin_spike': 1e-2}
+#: the step test's floor [m/s] where the velocity is differenced from the encoder
+#: (realism.v_from_z: realistic, bench): the monitor runs the same filter over the z it
+#: receives, so its residual is exactly 0 while the encoder is healthy (every calibration
+#: run's trip level is 0) and no actuator fault moves it; the floor is half an encoder
+#: count (1 um) per sample (1 ms): a bias step of 0.5 um or more trips it. With 1e-2 the
+#: 3-10 um biases that degrade tracking by 1.2-1.8x went undetected (docs/faults.md)
+KIN_SPIKE_FLOOR_ENCODER = 5e-4
 #: floors of the flow thresholds: 10x or more below the smallest leak (Cf0 ~3e-9) and
 #: valve LOE (1 - rho ~0.05) that degrade a controller's tracking by 1.2x on the realistic
 #: tolerance curves (docs/tolerance-realistic), so that a deterministic profile's
@@ -220,14 +227,14 @@ def calibrate(profile, runs=None, quantile=QUANTILE, margin=MARGIN, controllers=
     levels = [r['levels'] for r in results]
     table = [{'controller': r['job'][0], 'trajectory': r['job'][1], 'seed': r['job'][5],
               'gains': r['gains'] or 'default', **r['levels']} for r in results]
-    thr = apply_floors(thresholds_from(levels, quantile, margin))
+    thr = apply_floors(thresholds_from(levels, quantile, margin), profile)
     record = {'quantile': float(quantile), 'margin': float(margin),
               'calibration_seeds': [int(seeds[0]), int(seeds[-1])],
               'controllers': controllers, 'trajectories': list(trajectories),
               'case': 'case1', 'gains': [g or 'default' for g in gains],
               'duration': float(duration) if duration else 30.0, 'runs': len(results),
               'lost_tracking': [list(r['job']) for r in bad],
-              'floors': floors(),
+              'floors': floors(profile),
               'thresholds': thr,
               'trip_level_max': {n: float(max(lv[n] for lv in levels)) for n, _r, _c in STATS}}
     return thr, record, table
@@ -237,18 +244,32 @@ def levels_from_table(table):
     return [{name: float(row[name]) for name, _r, _c in STATS} for row in table]
 
 
-def floors():
-    """{threshold row: floor} (BIAS_FLOOR, KIN_FLOORS, FLOW_FLOORS)."""
-    return {'monitor.bias_threshold': bias_floor(), **KIN_FLOORS, **FLOW_FLOORS}
+def encoder_velocity(profile):
+    """Whether ``profile`` differences its velocity from the encoder (the monitor's
+    monitor.v_cutoff > 0: realism.v_from_z)."""
+    from eha_bringup import system
+    mon = system.profile_sections(profile, 0).get('fault_monitor', {})
+    return float(mon.get('monitor.v_cutoff', 0.0)) > 0.0
 
 
-def apply_floors(thr):
-    """The thresholds raised to their floors and held inside their rows' ranges (a level
-    beyond a row's maximum, e.g. 1 - rho_hat above 1 in bench, is that maximum: the check
-    cannot trip in that profile; the nodes refuse values out of range)."""
+def floors(profile=None):
+    """{threshold row: floor} (BIAS_FLOOR, KIN_FLOORS, FLOW_FLOORS; the step test's
+    KIN_SPIKE_FLOOR_ENCODER in a profile whose velocity comes from the encoder)."""
+    kin = dict(KIN_FLOORS)
+    if profile is not None and encoder_velocity(profile):
+        kin['monitor.kin_spike'] = KIN_SPIKE_FLOOR_ENCODER
+    return {'monitor.bias_threshold': bias_floor(), **kin, **FLOW_FLOORS}
+
+
+def apply_floors(thr, profile=None):
+    """The thresholds raised to their floors (``floors(profile)``) and held inside their
+    rows' ranges (a level beyond a row's maximum, e.g. 1 - rho_hat above 1 in bench, is
+    that maximum: the check cannot trip in that profile; the nodes refuse values out of
+    range)."""
     from eha_observers.monitor import MONITOR_ROWS
     top = {r.name: r.max for r in MONITOR_ROWS if r.max is not None}
-    return {row: min(max(v, floors().get(row, v)), top.get(row, math.inf))
+    low = floors(profile)
+    return {row: min(max(v, low.get(row, v)), top.get(row, math.inf))
             for row, v in thr.items()}
 
 
@@ -273,12 +294,12 @@ def severity_grid(ftype, severities=None):
     return out
 
 
-def roc_sets(levels):
+def roc_sets(levels, profile=None):
     """{label: threshold rows} of the ROC-style table: each quantile of ROC_QUANTILES at the
-    margin, from the calibration trip levels (the floors kept)."""
+    margin, from the calibration trip levels (the floors of ``profile`` kept)."""
     out = {}
     for q in ROC_QUANTILES:
-        out[f'q={q:g}'] = apply_floors(thresholds_from(levels, q, MARGIN))
+        out[f'q={q:g}'] = apply_floors(thresholds_from(levels, q, MARGIN), profile)
     return out
 
 

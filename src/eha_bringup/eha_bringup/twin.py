@@ -22,11 +22,29 @@ def onset(case):
 
 
 def run_case(controller, trajectory, case, severity=1.0, gains=None, duration=None,
-             sections=()):
-    """SimResult of one run of ``case`` at ``severity``; FloatingPointError if it diverges."""
+             sections=(), monitor=False):
+    """SimResult of one run of ``case`` at ``severity`` (``monitor``: with the fault
+    monitor's outputs, jit_engine.run); FloatingPointError if it diverges."""
     from eha_bringup.jit_engine import run
     return run(controller, get_scenario(trajectory, case, severity), gains, duration,
-               sections=sections)
+               sections=sections, monitor=monitor)
+
+
+def detection(result, t_onset):
+    """{'t_alarm', 'detection_delay', 'isolated'} of a run with the monitor's outputs
+    (docs/faults.md section 4: the first sample with alarm = 1, its delay after the onset,
+    the lowest bit of alarm_code then), or None without them."""
+    data = result.data
+    if 'alarm' not in data:
+        return None
+    on = np.nonzero(np.asarray(data['alarm']) >= 0.5)[0]
+    if not on.size:
+        return {'t_alarm': None, 'detection_delay': None, 'isolated': None}
+    t_a = float(np.asarray(data['t'])[on[0]])
+    names = registry.fault_names(data['alarm_code'][on[0]])
+    return {'t_alarm': t_a, 'detection_delay': (t_a - t_onset if t_onset is not None
+                                                and t_a >= t_onset else None),
+            'isolated': names[0] if names else None}
 
 
 def score(result, twin, t_onset, t_end=None):
@@ -45,7 +63,8 @@ def run_with_twin(controller, trajectory, case, severity=1.0, gains=None, durati
     """(SimResult, paired scores or None): the run at ``severity`` scored against its twin
     (severity 0), which the engine runs too. None for a case without a fault or a run that
     ends before the onset."""
-    result = run_case(controller, trajectory, case, severity, gains, duration, sections)
+    result = run_case(controller, trajectory, case, severity, gains, duration, sections,
+                      monitor=True)
     t0 = onset(case)
     if t0 is None:
         return result, None

@@ -308,15 +308,25 @@ def alarm_step(cnt, al, t, res, kin_raw, thr):
         thr_i = thr[2 + i] if i < 4 else thr[8]
         if i != 3 and t < thr[10]:
             continue
-        if res[i] > thr_i:
+        need = thr[1]
+        beyond = res[i] > thr_i
+        if i == 3:
+            need = thr[7]
+            if abs(kin_raw) > thr[6]:   # the step test: one sample of r beyond kin_spike
+                beyond = True
+                need = 1.0
+        if beyond:
             cnt[i] += 1
         else:
             cnt[i] = 0
-        need = thr[1]
-        if i == 3:
-            need = 1.0 if abs(kin_raw) > thr[6] else thr[7]
         bit = 1 << i
         code = int(al[AL_CODE])
+        if i == 4 and 0.0 <= al[AL_PEND_T] < t:
+            # a flow check pending since an earlier step: the force residual's excursion
+            # is the flow fault's transient (a valve fault trips the flow checks first, a
+            # pressure-sensor step the force check); the flow decision names the type, and
+            # the force check adds its bit after it if it is still beyond
+            continue
         if cnt[i] >= need and not code & bit:
             if i < 3:
                 pend = int(al[AL_PEND])
@@ -333,13 +343,18 @@ def alarm_step(cnt, al, t, res, kin_raw, thr):
     # the isolated type, eha_analysis.faults); never in the step a sensor check raised it
     if al[AL_PEND_T] >= 0.0 and t - al[AL_PEND_T] >= thr[9] - 1e-9 and not (
             al[AL_FIRST] >= 0.0 and al[AL_T] == t):
-        best, score = 0, -1.0
+        # confirmation: only a hypothesis whose estimate is still beyond its threshold
+        # may be named; none (a transient excursion, e.g. a held-out trajectory's fast
+        # move): the pending state is dropped and the baselines learn again
+        best, score = -1, -1.0
         for i in range(3):
-            if res[5 + i] > score:
+            if res[i] > thr[2 + i] and res[5 + i] > score:
                 best, score = i, res[5 + i]
-        al[AL_CODE] = float(int(al[AL_CODE]) | 1 << best)
         al[AL_PEND] = 0.0
         al[AL_PEND_T] = -1.0
+        if best < 0:
+            return
+        al[AL_CODE] = float(int(al[AL_CODE]) | 1 << best)
         if al[AL_FIRST] < 0.0:
             al[AL_FIRST] = float(best)
             al[AL_T] = t

@@ -274,7 +274,9 @@ def markdown(res):
         f'(fault-free, 30 s), fault runs on seeds {res["fault_seeds"][0]}..'
         f'{res["fault_seeds"][1]} spread over the grid points, controllers and trajectories')
     lines = [f'#### Profile `{res["profile"]}`', '',
-             f'`{res["command"]}`' if res.get('command') else '', '',
+             (f'`{res["command"]}`' + (f' (thresholds: `{res["calibration_command"]}`)'
+                                        if res.get('calibration_command') else ''))
+             if res.get('command') else '', '',
              f'Calibration: seeds {cal["calibration_seeds"][0]}..{cal["calibration_seeds"][1]}'
              f' ({cal["runs"]} fault-free case1 runs: {", ".join(cal["controllers"])} x '
              f'{", ".join(cal["trajectories"])} x gains {", ".join(cal["gains"])}), quantile '
@@ -366,7 +368,7 @@ def run(args):
             load_gains(args.gains, c)
     if args.calibrate:
         _thr, record, table = D.calibrate(args.profile, args.cal_runs, workers=args.workers)
-        record['roc'] = D.roc_sets(D.levels_from_table(table))
+        record['roc'] = D.roc_sets(D.levels_from_table(table), args.profile)
         path = write_calibration(args.profile, record)
         write_levels(args.profile, table)
         print(f'calibrated {args.profile} on {record["runs"]} runs: wrote {path}')
@@ -380,6 +382,9 @@ def run(args):
                          '(run eha detect --calibrate)')
     res = validate(args.profile, record, args.runs, args.fault_runs, args.fallback_runs,
                    args.fault_duration, args.gains, args.workers)
+    res['calibration_command'] = (
+        f'eha detect --calibrate --calibrate-only --profile {args.profile} --cal-runs '
+        f'{record["calibration_seeds"][1] - record["calibration_seeds"][0] + 1}')
     res['command'] = (f'eha detect --profile {args.profile} --runs {args.runs} --fault-runs '
                       f'{args.fault_runs} --fallback-runs {args.fallback_runs} --fault-duration '
                       f'{args.fault_duration:g} --gains {args.gains}')

@@ -259,12 +259,14 @@ def run(args):
                                    args.fault_severity, gains, duration,
                                    (sections,) if sections else ())
     metrics = result.metrics()
+    from eha_bringup.twin import detection, onset
+    found = detection(result, onset(args.case))
     if args.json:
         from eha_bringup import gainsets
         print(json.dumps({'controller': args.controller, 'trajectory': args.trajectory,
                           'case': args.case, 'fault_severity': args.fault_severity,
                           'profile': args.profile, 'gains': gainsets.describe(name),
-                          'metrics': metrics, 'paired': paired,
+                          'metrics': metrics, 'paired': paired, 'detection': found,
                           'motionless': motionless(args.trajectory, duration)}, indent=1))
     else:
         from eha_bringup import gainsets
@@ -277,9 +279,16 @@ def run(args):
             print(f'  against the fault-free twin (severity 0), from t = {paired["t_onset"]:g} s:')
             for q, v in rows(paired):
                 print(f'    {q}: {v if isinstance(v, str) else f"{v:.4g}"}')
+        if found is not None:
+            print(f'  fault monitor: alarm [s] {_opt(found["t_alarm"])}, detection delay '
+                  f'[s] {_opt(found["detection_delay"])}, isolated {found["isolated"] or "-"}')
         still = motionless(args.trajectory, duration)
         print(f'  motionless eRMS {still["erms"]:.4f}  ea {still["ea"]:.4f}  emax '
               f'{still["emax"]:.4f} (full window)')
         if gainsets.is_printed(name):
             print(gainsets.PRINTED_NOTE)
     return 0
+
+
+def _opt(x):
+    return '-' if x is None else f'{x:.3f}'
