@@ -186,3 +186,19 @@ def test_ideal_is_deterministic_in_the_seed():
     a, _v, _o = detection.run_case('proposed', 'vfs', 'case1', 1.0, 'ideal', 1, duration=2.0)
     b, _v, _o = detection.run_case('proposed', 'vfs', 'case1', 1.0, 'ideal', 2, duration=2.0)
     assert all(np.array_equal(a[k], b[k]) for k in READ)
+
+
+def test_eha_sim_scores_the_detection_of_case2_and_none_for_its_twin():
+    """eha sim --json's `detection` (twin.detection): case2 (ideal, tuned, DBC, vfs) an alarm
+    after the onset with its delay, isolated as leakage; the twin (severity 0) no alarm."""
+    from eha_bringup.twin import detection as found
+    from eha_bringup.twin import onset, run_with_twin
+    g = _tuned('dbc')
+    res, paired = run_with_twin('dbc', 'vfs', 'case2', 1.0, g, duration=14.0)
+    d = found(res, onset('case2'))
+    assert paired['degradation'] >= 1.15
+    assert d['isolated'] == 'leakage' and 0.0 < d['detection_delay'] < 3.0
+    assert d['t_alarm'] == pytest.approx(onset('case2') + d['detection_delay'], abs=1e-12)
+    twin, _p = run_with_twin('dbc', 'vfs', 'case2', 0.0, g, duration=14.0)
+    assert found(twin, onset('case2')) == {'t_alarm': None, 'detection_delay': None,
+                                           'isolated': None}
