@@ -462,7 +462,7 @@ def test_recorded_bags_read_the_same_by_every_reader(tmp_path):
         mc = [(ch.topic, m.log_time, bytes(m.data), m.sequence, dec)
               for _s, ch, m, dec in mr.iter_decoded_messages()]
     assert {seq for *_, seq, _dec in mc} == {0}
-    store = bagmod._typestore()
+    store = bagmod.typestore()
     with Reader(path) as reader:
         rb = [(c.topic, t, bytes(raw), bagmod._rosbags_deserialize(store, c.msgtype, raw))
               for c, t, raw in reader.messages()]

@@ -253,7 +253,7 @@ def test_zstd_chunks_stream_like_the_readers(tmp_path):
     rosbag2's zstd compression writes them) streams to the in-memory scores."""
     pytest.importorskip('zstandard')
     from mcap.writer import CompressionType, Writer
-    store = bagmod._typestore()
+    store = bagmod.typestore()
     path = tmp_path / 'z.mcap'
     with open(path, 'wb') as f:
         w = Writer(f, chunk_size=50_000, compression=CompressionType.ZSTD)
@@ -300,7 +300,7 @@ def test_diagnostics_reader_equals_rosbags():
                   DiagnosticStatus(name='recorder', message='x' * 7, values=[])]
     raw = serialize_message(arr)
     got = mcap_records.diagnostic_statuses(raw)
-    msg = bagmod._rosbags_deserialize(bagmod._typestore(), T.DIAGNOSTIC_ARRAY, raw)
+    msg = bagmod._rosbags_deserialize(bagmod.typestore(), T.DIAGNOSTIC_ARRAY, raw)
     assert got == [(s.name, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
     assert mcap_records.diagnostic_statuses(raw[:-9]) is None
     assert mcap_records.diagnostic_statuses(b'\x01\x00' + raw[2:]) is None      # big-endian

@@ -88,8 +88,9 @@ def _first_line(exc):
 
 @functools.lru_cache(maxsize=1)
 def typestore():
-    from rosbags.typesys import Stores, gettypestore
-    return gettypestore(Stores.ROS2_JAZZY)
+    """rosbags' type store of the Jazzy messages (one, cached)."""
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
 # --------------------------------------------------------------------------- opening

@@ -373,6 +373,6 @@ class BagStream:
         dec = decoders.get(msgtype)
         if dec is None:
             def dec(raw, msgtype=msgtype):      # the typestore only when a message needs it
-                return bagmod._rosbags_deserialize(store or bagmod._typestore(), msgtype, raw)
+                return bagmod._rosbags_deserialize(store or bagmod.typestore(), msgtype, raw)
             decoders[msgtype] = dec
         return dec
