@@ -78,19 +78,11 @@ def test_tables_say_which_set_and_the_printed_one_says_what_it_is():
     assert gainsets.PRINTED_NOTE not in text and 'Gains: tuned.' in text
 
 
-_KNOWN = {('adrc', 'case2'): 'ADRC retuned with --draws 12 (robust to the realistic draws '
-          "whose valve gain is high) no longer holds case2's leak within 1/10 in ideal "
-          '(vfs 1.94 mm, ramp 2.4 mm): docs/comparison.md'}
-
-
 @pytest.mark.parametrize('controller,case', [
-    pytest.param(c, k, marks=[pytest.mark.xfail(strict=True, reason=_KNOWN[(c, k)])]
-                 if (c, k) in _KNOWN else [])
-    for c in [e.name for e in registry.BUILTIN_CONTROLLERS] for k in ('case1', 'case2')])
+    (c, k) for c in [e.name for e in registry.BUILTIN_CONTROLLERS] for k in ('case1', 'case2')])
 def test_default_gains_track_within_a_tenth_of_a_motionless_piston(controller, case):
     """The done-when of issue 19 item 1 on 15 s runs (case2's fault at 10 s inside): every
-    controller, vfs and ramp, case1 and case2, ideal and realistic, with no --gains (the one
-    known failure is marked: strict, so it must be looked at once it passes)."""
+    controller, vfs and ramp, case1 and case2, ideal and realistic, with no --gains."""
     from eha_analysis.metrics import tracking_metrics
     from eha_bringup.commands.sim import motionless
     from eha_bringup.jit_engine import run
@@ -106,3 +98,20 @@ def test_default_gains_track_within_a_tenth_of_a_motionless_piston(controller, c
             assert np.isfinite(e) and e <= 0.1 * still, (profile, controller, traj, case, e)
             worst = max(worst, e / still)
     assert worst > 0.0
+
+
+@pytest.mark.parametrize('controller', [e.name for e in registry.BUILTIN_CONTROLLERS])
+def test_case2_raises_every_controllers_error_by_15_percent(controller):
+    """Issue 19 item 3: with no --gains, ideal profile, 30 s (the tables' runs), case2's leak
+    raises the eRMS by at least 15 % over case1 on vfs and on ramp (a fault that matters)."""
+    from eha_analysis.metrics import tracking_metrics
+    from eha_bringup.jit_engine import run
+    from eha_bringup.scenarios import get_scenario
+    sections = (system.profile_sections('ideal', 0),)
+    g = gainsets.load(gainsets.resolve(None, 'ideal'), controller)
+    for traj in ('vfs', 'ramp'):
+        e = {}
+        for case in ('case1', 'case2'):
+            r = run(controller, get_scenario(traj, case), g, 30.0, sections=sections)
+            e[case] = tracking_metrics(r.data['t'], r.e)['full']['erms']
+        assert e['case2'] >= 1.15 * e['case1'], (controller, traj, e)

@@ -99,6 +99,23 @@ def test_pi_force_loop_by_hand_and_its_anti_windup():
     assert out.u == UMAX and law.xi3 == _approx(-3e4 + TS * 1.0)
 
 
+def test_partial_flow_compensation_by_hand():
+    """kf_flow = c scales the flow compensation: w = alpha2_dot - c f3 - kf e3 - kf_i xi3;
+    the default c = 1 is the full compensation (pidff's shipped laws unchanged)."""
+    z, v, F = 0.0123, 0.031, 35.0
+    alpha2, alpha2_dot = 60.0, -800.0
+    assert ControllerGains().kf_flow == 1.0
+    e3 = F - alpha2
+    for c in (1.0, 0.85, 0.0):
+        law = PIDFFInner(G.replace(kf_flow=c), P, TS)
+        law.xi3 = -0.02
+        w = alpha2_dot - c * f3(v, F) - KF * e3 - KFI * (-0.02)
+        out = law.step(0.0, z, v, F, (alpha2, alpha2_dot, 0.0, 0.0), 0.0)
+        assert out.u == _approx(w / g3(F, w))
+    with pytest.raises(ValueError, match='kf_flow'):
+        G.replace(kf_flow=-0.1)
+
+
 def test_leso_one_step_by_hand():
     x1, x2, x3, z, u = 0.010, 0.02, -3.0, 0.0102, 150.0
     b0 = 1 / M

@@ -3,9 +3,10 @@ name: tuned
 description: 'eha tune --controller C (docs/paper-mapping.md section 9); proposed:
   training cost 0.005538 mm, 73 evaluations, 21 s; bsmcdo: training cost 0.004709
   mm, 109 evaluations, 28 s; dbc: training cost 0.01352 mm, 37 evaluations, 10 s;
-  pidff: training cost 0.002141 mm, 91 evaluations, 298 s; adrc (eha tune --controller
-  adrc --draws 12, issue 19: with the default three draws it lost tracking in the draws
-  whose valve gain is high): training cost 0.08247 mm, 67 evaluations, 506 s'
+  pidff: training cost 0.002141 mm, 91 evaluations, 298 s; adrc (issue 19: partial flow
+  compensation kf_flow 0.85 and the force integral kf_i x32 for case2''s leak, chosen on
+  the training worlds of eha tune --draws 12 --fault-cases case2-severe, cost 0.04709
+  mm; docs/comparison.md)'
 common: {}
 controllers:
   proposed:
@@ -34,6 +35,7 @@ controllers:
     kf_i: 2263.0
   adrc:
     adrc_wo: 848.5
-    adrc_wc: 17.68
+    adrc_wc: 25.0
     kf: 1131.0
-    kf_i: 9051.0
+    kf_i: 289632.0
+    kf_flow: 0.85

@@ -48,6 +48,9 @@ _DESCRIPTIONS = {
     'kf': 'pidff, adrc: proportional gain [1/s] of the PI force loop (load-pressure feedback).',
     'kf_i': 'pidff, adrc: integral gain [1/s^2] of the PI force loop (0: P); clamping '
             'anti-windup at u_max.',
+    'kf_flow': 'pidff, adrc: fraction c of the flow compensation -f3 in the PI force loop '
+               '(1: full, Merritt; < 1: partial, leaves (1 - c) of the cylinder\'s velocity '
+               'term as damping when the true valve gain is higher than the nominal one).',
     'adrc_wo': 'adrc: bandwidth w_o [rad/s] of the linear ESO, L = (3 w_o, 3 w_o^2, w_o^3) '
                '(Gao 2003); w_o Ts < 1.',
     'adrc_wc': 'adrc: controller bandwidth w_c [rad/s]: kp = w_c^2, kd = 2 w_c (Gao 2003).',
@@ -63,7 +66,8 @@ OWNER = {f.name: ('position_loop' if f.name in OUTER else OBSERVER.get(f.name, '
 _RANGES = {'lam': (1e-6, 1.0 - 1e-6), 'theta': (1e-6, 1.0 - 1e-6), 'nu': (1e-6, 1.0 - 1e-6),
            'n_nodes': (1, 10000), 'centre_min': (-1e3, 1e3), 'centre_max': (-1e3, 1e3),
            'wc0': (-1e6, 1e6), 'wa0': (-1e6, 1e6), 'kappa1': (1e-6, 1e5), 'kappa2': (1e-6, 1e5),
-           'adrc_wo': (1e-6, 1e5), 'adrc_wc': (1e-6, 1e5), 'pid_ki': (0.0, 1e12)}
+           'adrc_wo': (1e-6, 1e5), 'adrc_wc': (1e-6, 1e5), 'pid_ki': (0.0, 1e12),
+           'kf_flow': (0.0, 2.0)}
 
 _CHOICES = {'ac_law': AC_LAWS}
 

@@ -65,6 +65,7 @@ class ControllerGains:
     # PI force loop of pidff and adrc (eha_controller.pidff).
     kf: float = 400.0  # proportional gain [1/s]
     kf_i: float = 100.0  # integral gain [1/s^2] (0: P force loop)
+    kf_flow: float = 1.0  # fraction of the flow compensation -f3 (1: full; < 1: partial)
     # adrc (eha_controller.adrc): bandwidth parametrisation (Gao 2003).
     adrc_wo: float = 300.0  # LESO bandwidth w_o [rad/s] (w_o Ts < 1)
     adrc_wc: float = 50.0  # controller bandwidth w_c [rad/s]: kp = w_c^2, kd = 2 w_c
@@ -100,7 +101,7 @@ class ControllerGains:
         if self.ac_law not in AC_LAWS:
             raise ValueError(f'gain ac_law must be one of {list(AC_LAWS)}, '
                              f'got {self.ac_law!r}')
-        for name in ('beta_e3', 'pid_kp', 'pid_ki', 'pid_kd', 'kf_i'):
+        for name in ('beta_e3', 'pid_kp', 'pid_ki', 'pid_kd', 'kf_i', 'kf_flow'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'gain {name} must be >= 0, got {getattr(self, name)!r}')
         if not isinstance(self.n_nodes, int) or self.n_nodes < 1:

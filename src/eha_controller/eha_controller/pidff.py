@@ -16,8 +16,10 @@ Position loop (the desired force, nominal model m, kb; no observer):
                  e1'' = (-kb v + F) / m - z_d''
 Force loop (the load-pressure feedback: Merritt's damping term, closed as a loop):
     e3 = F - alpha2
-    w  = alpha2_dot - f3(v, F) - kf e3 - kf_i xi3             [N/s]
-         (-f3 = (4 beta_e A^2/Vc) v + ...: the flow compensation A v of the cylinder)
+    w  = alpha2_dot - c f3(v, F) - kf e3 - kf_i xi3           [N/s]
+         (-f3 = (4 beta_e A^2/Vc) v + ...: the flow compensation A v of the cylinder;
+         c = kf_flow, 1 full, < 1 partial: with a true valve gain vg the loop feeds
+         (vg c - 1)(4 beta_e A^2/Vc) v into the force rate, a negative damping when vg c > 1)
     u  = sat(w / g3(F, w), u_max)
     xi3_{k+1} = xi3_k + Ts e3, frozen while u is saturated and e3 would drive it further
                 (clamping anti-windup at u_max)
@@ -63,7 +65,7 @@ def pi_force_inner(g, p, Ts, xi3, v, F, alpha2, alpha2_dot):
     """(u [V], e3 [N], xi3_next [N s]) of the PI force loop with flow compensation, from y_k,
     the position loop's (alpha2, alpha2_dot) of step k-1 and the integrator state xi3."""
     e3 = F - alpha2
-    w = alpha2_dot - f3(v, F, p) - g.kf * e3 - g.kf_i * xi3
+    w = alpha2_dot - g.kf_flow * f3(v, F, p) - g.kf * e3 - g.kf_i * xi3
     u_raw = w / input_gain(F, w, p)
     u = saturate(u_raw, g.u_max)
     xi3_next = xi3 + Ts * e3

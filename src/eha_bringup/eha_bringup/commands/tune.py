@@ -66,7 +66,7 @@ TUNABLE = {
     'bsmcdo': ('k1', 'gamma1', 'eta', 'k3', 'kappa1', 'kappa2'),
     'dbc': ('k1', 'gamma1', 'k3'),
     'pidff': ('pid_kp', 'pid_ki', 'pid_kd', 'kf', 'kf_i'),
-    'adrc': ('adrc_wo', 'adrc_wc', 'kf', 'kf_i'),
+    'adrc': ('adrc_wo', 'adrc_wc', 'kf', 'kf_i', 'kf_flow'),
 }
 STEPS = (2.0, 1.0, 0.5)        # log2 step sizes
 BOUNDS = (1e-2, 1e5)
