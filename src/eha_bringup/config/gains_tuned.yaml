@@ -4,9 +4,10 @@ description: 'eha tune --controller C (docs/paper-mapping.md section 9); propose
   training cost 0.005538 mm, 73 evaluations, 21 s; bsmcdo: training cost 0.004709
   mm, 109 evaluations, 28 s; dbc: training cost 0.01352 mm, 37 evaluations, 10 s;
   pidff: training cost 0.002141 mm, 91 evaluations, 298 s; adrc (issue 19: partial flow
-  compensation kf_flow 0.85 and the force integral kf_i x32 for case2''s leak, chosen on
-  the training worlds of eha tune --draws 12 --fault-cases case2-severe, cost 0.04709
-  mm; docs/comparison.md)'
+  compensation kf_flow, a new tunable gain, for case2''s leak; eha tune --controller adrc
+  --draws 12 --fault-cases case2-severe --rounds 1 --start a hand-chosen set (kf_flow 0.85,
+  kf_i 289632, w_c 25; training cost 0.04709 mm)): training cost 0.03639 mm, 23 evaluations,
+  901 s (docs/comparison.md)'
 common: {}
 controllers:
   proposed:
@@ -35,7 +36,7 @@ controllers:
     kf_i: 2263.0
   adrc:
     adrc_wo: 848.5
-    adrc_wc: 25.0
+    adrc_wc: 35.36
     kf: 1131.0
-    kf_i: 289632.0
-    kf_flow: 0.85
+    kf_i: 289600.0
+    kf_flow: 0.601
