@@ -46,3 +46,4 @@ force_loop:
       u_max: 10.0
       kf: 400.0
       kf_i: 100.0
+      kf_flow: 1.0
