@@ -125,6 +125,8 @@ def test_compare_warns_when_the_fault_comes_after_the_end(tmp_path):
 def test_run_with_an_unscorable_bag_exits_2_with_one_line(tmp_path, monkeypatch, capsys):
     """``eha run`` scores the bag it recorded; a bag with a malformed message is one line
     and exit 2, like ``eha score`` (the run itself is replaced by one that writes it)."""
+    from eha_bringup.commands import run as run_command
+
     from eha_analysis import bag_writer
     from eha_bringup import bringup, cli
     from eha_common import topics as T
@@ -140,7 +142,7 @@ def test_run_with_an_unscorable_bag_exits_2_with_one_line(tmp_path, monkeypatch,
         w.write(w.connections[T.STATE], 9, b'\x00\x01\x00\x00\x07\x00\x00\x00\xff\xff')
         w.close()
         return bringup.RunOutcome(0, path, 0.1, 0.005, {'plant': 0}, tmp_path)
-    monkeypatch.setattr(bringup, 'run_scenario', fake_run)
+    monkeypatch.setattr(run_command, 'run_scenario', fake_run)   # where eha run calls it
     rc = cli.main(['run', '--bags-dir', str(tmp_path), '--bag', 'bad', '--quiet'])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1, err
