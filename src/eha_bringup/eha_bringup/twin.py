@@ -30,21 +30,32 @@ def run_case(controller, trajectory, case, severity=1.0, gains=None, duration=No
                sections=sections, monitor=monitor)
 
 
+def alarm_outcome(data, t_fault, fault):
+    """{false_alarm, t_alarm, delay, isolated, correct} of one run's monitor outputs: the
+    first sample with ``alarm`` set, the isolated type (lowest bit of alarm_code there)."""
+    on = np.nonzero(np.asarray(data['alarm']) > 0.5)[0]
+    if not on.size:
+        return {'false_alarm': False, 't_alarm': None, 'delay': None, 'isolated': None,
+                'correct': False}
+    k = int(on[0])
+    t_a = float(data['t'][k])
+    names = registry.fault_names(int(data['alarm_code'][k]))
+    isolated = names[0] if names else None
+    if t_fault is None or t_a < t_fault:
+        return {'false_alarm': True, 't_alarm': t_a, 'delay': None, 'isolated': isolated,
+                'correct': False}
+    return {'false_alarm': False, 't_alarm': t_a, 'delay': t_a - float(t_fault),
+            'isolated': isolated, 'correct': isolated == fault}
+
+
 def detection(result, t_onset):
     """{'t_alarm', 'detection_delay', 'isolated'} of a run with the monitor's outputs
-    (docs/faults.md section 4: the first sample with alarm = 1, its delay after the onset,
-    the lowest bit of alarm_code then), or None without them."""
-    data = result.data
-    if 'alarm' not in data:
+    (docs/faults.md section 4; :func:`alarm_outcome`: the delay is None for an alarm before
+    the onset), or None without them."""
+    if 'alarm' not in result.data:
         return None
-    on = np.nonzero(np.asarray(data['alarm']) >= 0.5)[0]
-    if not on.size:
-        return {'t_alarm': None, 'detection_delay': None, 'isolated': None}
-    t_a = float(np.asarray(data['t'])[on[0]])
-    names = registry.fault_names(data['alarm_code'][on[0]])
-    return {'t_alarm': t_a, 'detection_delay': (t_a - t_onset if t_onset is not None
-                                                and t_a >= t_onset else None),
-            'isolated': names[0] if names else None}
+    o = alarm_outcome(result.data, t_onset, None)
+    return {'t_alarm': o['t_alarm'], 'detection_delay': o['delay'], 'isolated': o['isolated']}
 
 
 def score(result, twin, t_onset, t_end=None):

@@ -34,7 +34,7 @@ from eha_bringup.commands.options import (
     resolve_gains,
 )
 from eha_bringup.scenarios import get_scenario
-from eha_bringup.twin import run_with_twin
+from eha_bringup.twin import detection, onset, run_with_twin
 from eha_common import registry
 
 
@@ -215,7 +215,6 @@ def run(args):
                                    args.fault_severity, gains, duration,
                                    (sections,) if sections else ())
     metrics = result.metrics()
-    from eha_bringup.twin import detection, onset
     found = detection(result, onset(args.case))
     if args.json:
         print(json.dumps({'controller': args.controller, 'trajectory': args.trajectory,

@@ -20,6 +20,7 @@ import numpy as np
 
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
+from eha_bringup.twin import alarm_outcome
 from eha_common import registry
 
 METRICS = ('erms', 'ea', 'emax')
@@ -75,24 +76,6 @@ def _one(job):
         m = {k: math.inf for k in METRICS}
     return (controller, traj, case, i), {'seed': s, **{k: float(m[k]) for k in METRICS},
                                          **alarm}
-
-
-def alarm_outcome(data, t_fault, fault):
-    """{false_alarm, t_alarm, delay, isolated, correct} of one run's monitor outputs: the
-    first sample with ``alarm`` set, the isolated type (lowest bit of alarm_code there)."""
-    on = np.nonzero(np.asarray(data['alarm']) > 0.5)[0]
-    if not on.size:
-        return {'false_alarm': False, 't_alarm': None, 'delay': None, 'isolated': None,
-                'correct': False}
-    k = int(on[0])
-    t_a = float(data['t'][k])
-    names = registry.fault_names(int(data['alarm_code'][k]))
-    isolated = names[0] if names else None
-    if t_fault is None or t_a < t_fault:
-        return {'false_alarm': True, 't_alarm': t_a, 'delay': None, 'isolated': isolated,
-                'correct': False}
-    return {'false_alarm': False, 't_alarm': t_a, 'delay': t_a - float(t_fault),
-            'isolated': isolated, 'correct': isolated == fault}
 
 
 def sweep(controllers, trajectories, cases, runs, seed, profile='realistic', duration=None,
