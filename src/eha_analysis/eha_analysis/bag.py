@@ -380,13 +380,11 @@ def lost_samples(path):
     bag = _as_bag(path)
     try:
         published = json.loads(bag.custom_data.get(PUBLISHED_KEY, ''))
-    except ValueError:
-        return None
-    if not isinstance(published, dict):
+        published = {t: int(published.get(t, 0)) for t in node_io.SAMPLED_TOPICS}
+    except (ValueError, TypeError, AttributeError):   # not a {topic: count} object
         return None
     counts = message_counts(bag)
-    return {t: max(0, int(published.get(t, 0)) - counts.get(t, 0))
-            for t in node_io.SAMPLED_TOPICS}
+    return {t: max(0, n - counts.get(t, 0)) for t, n in published.items()}
 
 
 def missing_text(missing, steps):

@@ -63,7 +63,7 @@ import time
 from pathlib import Path
 
 import yaml
-from eha_analysis.bag import BagError, lost_samples, missing_samples, missing_text
+from eha_analysis.bag import BagError, lost_samples, missing_samples, missing_text, open_bag
 
 from eha_bringup import netns, scheduling, system
 from eha_common import blocks
@@ -614,8 +614,8 @@ class System:
         period, never published) goes to ``self.note``, as the timing figures count it."""
         steps = int(round(self.duration / self.ts))
         try:
-            missing = missing_samples(self.bag_path, steps)
-            lost = lost_samples(self.bag_path)
+            missing = missing_samples(bag := open_bag(self.bag_path), steps)   # opened once
+            lost = lost_samples(bag)
         except BagError as exc:
             return f'the bag cannot be read: {exc}'
         if lost is None or self.mode != 'realtime':
