@@ -92,7 +92,7 @@ def problem(probe=False):
                 'pair); run it as root, or use --layout processes')
     if shutil.which('ip') is None:
         return f'the {LAYOUT} layout needs the ip command (iproute2), which is not installed'
-    r = subprocess.run(['ip', 'netns', 'list'], capture_output=True, text=True, timeout=30)
+    r = _ip('netns', 'list', check=False)
     if r.returncode != 0:
         return f'ip netns is not available here: {(r.stderr or r.stdout).strip()}'
     if probe:
