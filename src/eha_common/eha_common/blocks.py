@@ -19,8 +19,10 @@ values) provides:
 """
 
 from dataclasses import dataclass
+from typing import Any
 
 from eha_common import topics
+from eha_common.params import ParamSpec, Values
 from eha_common.registry import load
 
 
@@ -39,8 +41,8 @@ class Block:
     package: str
     executable: str
     core: str                 # 'module:factory' -> core (see the module docstring)
-    inputs: tuple
-    outputs: tuple
+    inputs: tuple[Input, ...]
+    outputs: tuple[str, ...]
     params: str               # 'module:ROWS' -> tuple of eha_common.params.ParamSpec
     sim_time: bool = True     # lockstep: follows /clock (the plant publishes it)
     priority: int = 50        # realtime: SCHED_FIFO priority where permitted
@@ -48,16 +50,16 @@ class Block:
     #: plant and the loops that feed its command; 1: the rest; eha_bringup.scheduling)
     cpu_group: int = 1
 
-    def param_specs(self):
+    def param_specs(self) -> tuple[ParamSpec, ...]:
         return tuple(load(self.params))
 
-    def make_core(self, values, ts):
+    def make_core(self, values: Values, ts: float) -> Any:
         return load(self.core)(values, ts)
 
-    def input(self, name):
+    def input(self, name: str) -> Input:
         return next(i for i in self.inputs if i.name == name)
 
-    def warm_up(self, values, ts, steps=3):
+    def warm_up(self, values: Values, ts: float, steps: int = 3) -> None:
         """Run ``steps`` steps of a throwaway core of this block (zero state and inputs), so
         that its first real step does not pay for the first calls (the jitted laws load:
         the force loop's first step took 471 ms cold, the fault monitor's second 12 ms,
@@ -126,13 +128,13 @@ RECORDER = Block('recorder', 'eha_bringup', 'recorder_node', 'eha_bringup.record
                  priority=45)
 
 
-def block(name):
+def block(name: str) -> Block:
     if name not in BY_NAME:
         raise KeyError(f'unknown block {name!r} (blocks: {", ".join(BY_NAME)})')
     return BY_NAME[name]
 
 
-def writer_of(topic):
+def writer_of(topic: str) -> Block:
     """The one block that publishes ``topic`` (the only legitimate writer)."""
     for b in BLOCKS:
         if topic in b.outputs:
@@ -140,17 +142,17 @@ def writer_of(topic):
     raise KeyError(f'no block publishes {topic}')
 
 
-def readers_of(topic):
+def readers_of(topic: str) -> tuple[Block, ...]:
     """The blocks that subscribe to ``topic``, in table order."""
     return tuple(b for b in BLOCKS if any(i.topic == topic for i in b.inputs))
 
 
-def chain_topics():
+def chain_topics() -> tuple[str, ...]:
     """Every topic a block publishes (the control chain plus /eha/reference and truth)."""
     return tuple(t for b in BLOCKS for t in b.outputs)
 
 
-def _check_table():
+def _check_table() -> None:
     """The data-flow rule holds for the table (checked at import: a wrong edit fails fast)."""
     for b in BLOCKS:
         for i in b.inputs:

@@ -6,7 +6,12 @@ the same rows before it starts anything.
 """
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
+
+#: a block's parameter values by row name (float, int, bool or str each)
+Values = Mapping[str, Any]
 
 
 @dataclass(frozen=True)
@@ -16,10 +21,10 @@ class ParamSpec:
     description: str
     min: float | None = None
     max: float | None = None
-    choices: tuple | None = None
+    choices: tuple[Any, ...] | None = None
     read_only: bool = False
 
-    def check(self, value):
+    def check(self, value: object) -> str | None:
         """Reason the value is not acceptable, or None."""
         if isinstance(self.default, bool):
             return None if isinstance(value, bool) else f'{self.name} must be a bool'

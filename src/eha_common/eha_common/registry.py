@@ -10,15 +10,17 @@ loads a :class:`ControllerEntry` (or a dict of its fields).
 """
 
 import importlib
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, cast
 
 ENTRY_POINT_GROUP = 'eha.controllers'
 
 
-def load(path):
+def load(path: str) -> Any:
     """The object named by 'package.module:attribute'."""
     module, _, attr = path.partition(':')
-    obj = importlib.import_module(module)
+    obj: Any = importlib.import_module(module)
     for part in attr.split('.'):
         obj = getattr(obj, part)
     return obj
@@ -43,7 +45,7 @@ class ControllerEntry:
     uses_observers: bool = True
     description: str = ''
 
-    def classes(self):
+    def classes(self) -> tuple[Any, Any]:
         return load(self.outer), load(self.inner)
 
 
@@ -70,10 +72,10 @@ BUILTIN_CONTROLLERS = (
 )
 DEFAULT_CONTROLLER = 'proposed'
 
-_controllers = None
+_controllers: dict[str, ControllerEntry] | None = None
 
 
-def _entry_points():
+def _entry_points() -> list[ControllerEntry]:
     from importlib.metadata import entry_points
     out = []
     for ep in entry_points(group=ENTRY_POINT_GROUP):
@@ -89,7 +91,7 @@ def _entry_points():
     return out
 
 
-def controllers():
+def controllers() -> dict[str, ControllerEntry]:
     """{name: ControllerEntry}: the built-ins, then the plug-ins (entry points), in order."""
     global _controllers
     if _controllers is None:
@@ -102,11 +104,11 @@ def controllers():
     return _controllers
 
 
-def controller_names():
+def controller_names() -> tuple[str, ...]:
     return tuple(controllers())
 
 
-def controller(name):
+def controller(name: str) -> ControllerEntry:
     """The ControllerEntry of ``name``; ValueError naming the choices otherwise."""
     entries = controllers()
     if name not in entries:
@@ -114,7 +116,7 @@ def controller(name):
     return entries[name]
 
 
-def label(name):
+def label(name: str) -> str:
     """Display label of a controller (the name itself for an unknown one)."""
     entry = controllers().get(name)
     return entry.label if entry is not None else str(name)
@@ -134,15 +136,18 @@ PAPER_TRAJECTORIES = tuple(t for t in TRAJECTORIES if t not in HELD_OUT_TRAJECTO
 DEFAULT_TRAJECTORY = 'vfs'
 
 
-def held_out(trajectory):
+def held_out(trajectory: str) -> bool:
     """Whether ``trajectory`` is held out of tuning."""
     return trajectory in HELD_OUT_TRAJECTORIES
 
 
+#: a parameter's (default, unit, min, max): a str default is a choice (min, max None)
+Range = tuple[float | str, str, float | None, float | None]
+
 #: the time profile every fault type shares (eha_plant.fault.FaultProfile): name ->
 #: (default, unit, min, max). Level p(t) = 0 before t0, 1 - exp(-alpha (t - t0)) after
 #: (eq. 6; alpha = 0: a step), 0 again from t_clear on (t_clear > t0; negative: never).
-PROFILE_PARAMETERS = {
+PROFILE_PARAMETERS: dict[str, Range] = {
     't0': (-1.0, 's', -1.0, 1e6),
     'alpha': (0.0, '1/s', 0.0, 1e6),
     't_clear': (-1.0, 's', -1.0, 1e6),
@@ -165,29 +170,29 @@ class FaultType:
     label: str
     acts_on: str
     profile: str
-    parameters: dict
+    parameters: dict[str, Range]
     service: str
     stage: str = 'flow'
     prefix: str = ''
-    truth: tuple = ()
+    truth: tuple[str, ...] = ()
     code: int = 0
-    choices: tuple = ()
+    choices: tuple[tuple[str, tuple[str, ...]], ...] = ()
     #: (parameter, neutral value) pairs scaled by a fault severity X (``--fault-severity``):
     #: value(X) = neutral + X (value - neutral); X = 0 is the fault-free twin (no fault)
-    magnitude: tuple = ()
+    magnitude: tuple[tuple[str, float], ...] = ()
 
     @property
-    def param_prefix(self):
+    def param_prefix(self) -> str:
         return self.prefix or f'faults.{self.name}'
 
-    def param(self, name):
+    def param(self, name: str) -> str:
         return f'{self.param_prefix}.{name}'
 
-    def choice(self, name):
+    def choice(self, name: str) -> tuple[str, ...]:
         return dict(self.choices).get(name, ())
 
 
-def _with_profile(params, alpha=0.0):
+def _with_profile(params: Mapping[str, Range], alpha: float = 0.0) -> dict[str, Range]:
     return {**params, **PROFILE_PARAMETERS, 'alpha': (alpha, '1/s', 0.0, 1e6)}
 
 
@@ -231,19 +236,19 @@ FAULT_TYPES = {
 FAULT_NAMES = tuple(FAULT_TYPES)
 
 
-def fault_type(name):
+def fault_type(name: str) -> FaultType:
     """The FaultType of ``name``; ValueError naming the choices otherwise."""
     if name not in FAULT_TYPES:
         raise ValueError(f'unknown fault type {name!r} (choose from {", ".join(FAULT_TYPES)})')
     return FAULT_TYPES[name]
 
 
-def staged_truth_fields():
+def staged_truth_fields() -> tuple[str, ...]:
     """The /eha/plant/truth fields of the staged fault types (after fault_code)."""
     return tuple(n for f in FAULT_TYPES.values() if f.stage != 'flow' for n in f.truth)
 
 
-def fault_names(code):
+def fault_names(code: float) -> tuple[str, ...]:
     """The fault types whose bits are set in ``code`` (truth fault_code, monitor alarm_code)."""
     code = int(round(code))
     return tuple(f.name for f in FAULT_TYPES.values() if code & f.code)
@@ -260,7 +265,7 @@ class Case:
     label: str
     fault: str | None = None
     t0: float | None = None
-    fault_parameters: tuple = ()
+    fault_parameters: tuple[tuple[str, float | str], ...] = ()
 
 
 CASES = {
@@ -290,7 +295,7 @@ CASES = {
 }
 
 
-def fault_rows(case, severity=1.0):
+def fault_rows(case: 'str | Case', severity: float = 1.0) -> dict[str, float | str]:
     """{plant row: value} that schedule ``case``'s fault at ``severity`` (a factor on each
     magnitude of FaultType.magnitude, about its neutral value; 0: no fault at all, the
     fault-free twin). Empty for a case without a fault. ValueError for a bad severity."""
@@ -301,7 +306,7 @@ def fault_rows(case, severity=1.0):
     if c.fault is None or severity == 0.0:
         return {}
     ftype = fault_type(c.fault)
-    params = dict(c.fault_parameters)
+    params: dict[str, Any] = dict(c.fault_parameters)
     for name, neutral in ftype.magnitude:
         if name in params:
             params[name] = neutral + severity * (params[name] - neutral)
@@ -312,7 +317,8 @@ def fault_rows(case, severity=1.0):
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             raise ValueError(f'{c.name} at severity {severity:g}: {ftype.param(name)} = '
                              f'{value:g} is outside [{lo:g}, {hi:g}]')
-    return {ftype.param('t0'): float(c.t0), **{ftype.param(n): v for n, v in params.items()}}
+    return {ftype.param('t0'): float(cast(float, c.t0)),
+            **{ftype.param(n): v for n, v in params.items()}}
 
 
 CASE_NAMES = tuple(CASES)

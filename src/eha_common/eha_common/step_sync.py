@@ -28,7 +28,13 @@ gives a window of twice its reader's depth, what a backlog can skip), and inputs
 Pure Python, no ROS: the node shells feed it and publish what it releases.
 """
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+
+#: the values of one sample (the state (z, v, F) or an input's FIELDS)
+Vec = tuple[float, ...]
+#: a step released: (k, state of step k, {input name: values of step k-1})
+Ready = tuple[int, Vec, dict[str, Vec]]
 
 
 @dataclass
@@ -40,7 +46,7 @@ class SyncStats:
     stale_inputs: int = 0          # realtime: inputs older than step k-1 when used
     late_inputs: int = 0           # inputs for a step already released (ignored)
     rejected_stamps: int = 0       # stamps outside the window (refused)
-    stale_by_input: dict = field(default_factory=dict)
+    stale_by_input: dict[str, int] = field(default_factory=dict)
 
 
 class StepSync:
@@ -54,25 +60,27 @@ class StepSync:
         Release steps in order when complete (True) or newest-first at once (False).
     """
 
-    def __init__(self, inputs, lockstep=True, window=50, ts=1e-3, every_state=False):
+    def __init__(self, inputs: Mapping[str, int], lockstep: bool = True, window: int = 50,
+                 ts: float = 1e-3, every_state: bool = False) -> None:
         self.lockstep = bool(lockstep)
         self.every_state = bool(every_state) and not self.lockstep
         #: every_state: the recent values of each input by step (the last ``window``)
-        self._recent = {name: {} for name in inputs}
+        self._recent: dict[str, dict[int, Vec]] = {name: {} for name in inputs}
         self.window = int(window)
         self.ts = float(ts)
-        self._lead = None               # realtime: max of k - now / ts over accepted states
+        self._lead: float | None = None  # realtime: max of k - now / ts over accepted states
         self._newest = -1
         self._newest_any = -1           # newest stamp accepted on any topic
         self.ages = {name: 0 for name in inputs}
         self._zeros = {name: (0.0,) * int(n) for name, n in inputs.items()}
-        self._states = {}
-        self._inputs = {name: {} for name in inputs}
-        self._latest = {name: (-1, zeros) for name, zeros in self._zeros.items()}
+        self._states: dict[int, Vec] = {}
+        self._inputs: dict[str, dict[int, Vec]] = {name: {} for name in inputs}
+        self._latest: dict[str, tuple[int, Vec]] = {name: (-1, zeros)
+                                                     for name, zeros in self._zeros.items()}
         self.next_step = 0
         self.stats = SyncStats(stale_by_input={name: 0 for name in inputs})
 
-    def _state_in_window(self, k, now):
+    def _state_in_window(self, k: int, now: float) -> bool:
         if self.lockstep:
             return k <= max(self._newest_any, self.next_step - 1) + 1 + self.window
         # the bound follows the most advanced state accepted so far (k - now / ts at its
@@ -84,7 +92,7 @@ class StepSync:
             return k >= 0
         return k <= self._lead + now / self.ts + self.window
 
-    def add_state(self, k, state, now=0.0):
+    def add_state(self, k: int, state: Vec, now: float = 0.0) -> bool:
         """Buffer the state of step k (``now``: monotonic wall time, realtime); False if
         it was refused (late or outside the window)."""
         if k < self.next_step:
@@ -103,7 +111,7 @@ class StepSync:
                 self._lead = lead
         return True
 
-    def add_input(self, name, k, values):
+    def add_input(self, name: str, k: int, values: Iterable[float]) -> bool:
         """Buffer input ``name`` of step k; False if it was refused."""
         if name not in self._inputs:
             raise KeyError(f'unknown input {name!r}')
@@ -128,17 +136,17 @@ class StepSync:
             self._inputs[name][k] = tuple(values)
         return True
 
-    def pop_ready(self):
+    def pop_ready(self) -> list[Ready]:
         """Steps now complete: a list of (k, state, {input: values of step k-1})."""
         return self._pop_lockstep() if self.lockstep else self._pop_realtime()
 
-    def _pop_lockstep(self):
-        out = []
+    def _pop_lockstep(self) -> list[Ready]:
+        out: list[Ready] = []
         while True:
             k = self.next_step
             if k not in self._states:
                 break
-            prev = {}
+            prev: dict[str, Vec] = {}
             for name, buf in self._inputs.items():
                 if k == 0:
                     prev[name] = self._zeros[name]
@@ -153,11 +161,11 @@ class StepSync:
             self.stats.released += 1
         return out
 
-    def _pop_every(self):
-        out = []
+    def _pop_every(self) -> list[Ready]:
+        out: list[Ready] = []
         for k in sorted(self._states):
             state = self._states.pop(k)
-            prev = {}
+            prev: dict[str, Vec] = {}
             for name, recent in self._recent.items():
                 values = recent.get(k - 1) if k > 0 else self._zeros[name]
                 kin = k - 1
@@ -175,7 +183,7 @@ class StepSync:
             out.append((k, state, prev))
         return out
 
-    def _pop_realtime(self):
+    def _pop_realtime(self) -> list[Ready]:
         if not self._states:
             return []
         if self.every_state:
@@ -184,7 +192,7 @@ class StepSync:
         state = self._states[k]
         self.stats.skipped_states += len(self._states) - 1
         self._states.clear()
-        prev = {}
+        prev: dict[str, Vec] = {}
         for name, (kin, values) in self._latest.items():
             prev[name] = values
             self.ages[name] = (k - 1) - kin if k > 0 else 0

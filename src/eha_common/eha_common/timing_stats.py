@@ -18,6 +18,7 @@ times and answered steps are windows of the last 1000 steps.
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 
 class Quantiles:
@@ -34,20 +35,20 @@ class Quantiles:
     PER_DECADE = 400
     LOW, HIGH = 1e-9, 1e3          # s: 1 ns to 1000 s
 
-    def __init__(self):
-        self._values = []
-        self._hist = None
+    def __init__(self) -> None:
+        self._values: list[float] | None = []
+        self._hist: npt.NDArray[np.int64] | None = None
         self.count = 0
         self.max = -math.inf
         self.min = math.inf
         decades = math.log10(self.HIGH / self.LOW)
         self._bins = int(round(decades * self.PER_DECADE))
-        self._edges = None
+        self._edges: npt.NDArray[np.float64] | None = None
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.count
 
-    def add(self, value):
+    def add(self, value: float) -> None:
         value = float(value)
         self.count += 1
         if value > self.max:
@@ -55,31 +56,34 @@ class Quantiles:
         if value < self.min:
             self.min = value
         if self._hist is None:
+            assert self._values is not None
             self._values.append(value)
             if len(self._values) > self.EXACT:
                 self._fold()
         else:
             self._hist[self._bin(value)] += 1
 
-    def _bin(self, value):
+    def _bin(self, value: float) -> int:
         if not value > self.LOW:
             return 0
         i = int(math.log10(value / self.LOW) * self.PER_DECADE)
         return i if i < self._bins else self._bins - 1
 
-    def _fold(self):
+    def _fold(self) -> None:
+        assert self._values is not None
         self._hist = np.zeros(self._bins, dtype=np.int64)
         self._edges = self.LOW * 10.0 ** (np.arange(self._bins + 1) / self.PER_DECADE)
         for v in self._values:
             self._hist[self._bin(v)] += 1
         self._values = None
 
-    def percentile(self, q):
+    def percentile(self, q: float) -> float:
         """The q-th percentile (0-100); nan without samples."""
         if self.count == 0:
             return float('nan')
         if self._hist is None:
             return float(np.percentile(np.asarray(self._values), q))
+        assert self._edges is not None
         rank = q / 100.0 * (self.count - 1)           # numpy's linear definition
         cum = np.cumsum(self._hist)
         i = int(np.searchsorted(cum, rank + 1, side='left'))
@@ -92,29 +96,29 @@ class Quantiles:
 
 
 class TimingStats:
-    def __init__(self, ts):
+    def __init__(self, ts: float) -> None:
         self.ts = float(ts)
-        self.t_start = None
-        self._pub_time = {}
+        self.t_start: float | None = None
+        self._pub_time: dict[int, float] = {}
         self._latency = Quantiles()
         self._jitter = Quantiles()
-        self._answered = set()
+        self._answered: set[int] = set()
         self.steps = 0
         self.on_time = 0
         self.late = 0
         self.missed = 0
 
-    def start(self, now):
+    def start(self, now: float) -> None:
         self.t_start = now
 
-    def published(self, k, now):
+    def published(self, k: int, now: float) -> None:
         self._pub_time[k] = now
         # keep a bounded window of publication times
         old = k - 1000
         self._pub_time.pop(old, None)
         self._answered.discard(old)  # lockstep never ticks: keep the set bounded too
 
-    def command(self, k_cmd, k_now, now):
+    def command(self, k_cmd: int, k_now: int, now: float) -> None:
         """Command for step k_cmd received while the plant is at step k_now (counted once
         per step: a duplicate is neither a latency sample nor a step)."""
         if k_cmd == k_now:
@@ -130,7 +134,7 @@ class TimingStats:
                 self._latency.add(now - t_pub)
             self.late += 1
 
-    def tick(self, k_next, now, scheduled):
+    def tick(self, k_next: int, now: float, scheduled: float) -> None:
         """Realtime tick, due at ``scheduled``, that integrates step k_next - 1."""
         k = k_next - 1
         self.steps += 1
@@ -141,11 +145,11 @@ class TimingStats:
             self.missed += 1
         self._jitter.add(abs(now - scheduled))
 
-    def summary(self, now):
+    def summary(self, now: float) -> dict[str, float]:
         wall = (now - self.t_start) if self.t_start is not None else 0.0
         steps = self.steps if self._jitter else len(self._latency)
         sim = steps * self.ts
-        out = {
+        out: dict[str, float] = {
             'steps': steps,
             'sim_time': sim,
             'wall_time': wall,

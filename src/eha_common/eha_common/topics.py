@@ -12,6 +12,7 @@ import hashlib
 import hmac
 import math
 import struct
+from collections.abc import Callable, Sequence
 
 from eha_common import cdr, registry
 
@@ -91,7 +92,7 @@ KEY_ENV = 'EHA_RUN_KEY'
 BLANK_TAG = '0' * TAG_LEN
 
 
-def fixed_layout(topic, data):
+def fixed_layout(topic: str, data: bytes) -> tuple[int, tuple[float, ...]] | None:
     """(stamp [ns], values) of a sample in our exact signed layout (what the nodes publish),
     or None for any other encoding of the same message (the caller decodes it generically).
     Checks the layout only, neither the tag nor finiteness (bags: eha_analysis.bag)."""
@@ -103,7 +104,7 @@ def fixed_layout(topic, data):
     return sec * 1_000_000_000 + nsec, values
 
 
-def run_key(text):
+def run_key(text: str | None) -> bytes | None:
     """The key bytes of an ``EHA_RUN_KEY`` value (hex), or None for '' / None."""
     if not text:
         return None
@@ -125,25 +126,27 @@ class _Codec(cdr.Encoder):
     The tag is MAC(topic, stamp, tail): a keyed BLAKE2b state that has absorbed the topic
     name (set up once per key) is copied and fed the stamp and the bytes after the names."""
 
-    def __init__(self, topic, names, n_position, n_velocity=0, n_effort=0):
+    def __init__(self, topic: str, names: list[str], n_position: int, n_velocity: int = 0,
+                 n_effort: int = 0) -> None:
         super().__init__(names, n_position, n_velocity, n_effort, tag_len=TAG_LEN)
         self.topic = topic
-        self._bases = {}
+        self._bases: dict[bytes, hashlib.blake2b] = {}
         self._n = n_position + n_velocity + n_effort
         pack = self._tail.pack
+        self._tail_of: Callable[[Sequence[float]], bytes]
         if (n_velocity, n_effort) == (0, 0):
             self._tail_of = lambda v: pack(n_position, *v, 0, 0)
         else:                      # /eha/state: one position, velocity and effort
             self._tail_of = lambda v: pack(1, v[0], 1, v[1], 1, v[2])
 
-    def _base(self, key):
+    def _base(self, key: bytes) -> hashlib.blake2b:
         base = self._bases.get(key)
         if base is None:
             base = self._bases[key] = hashlib.blake2b(self.topic.encode(), key=key,
                                                       digest_size=8)
         return base
 
-    def pack(self, ns, values, key):
+    def pack(self, ns: int, values: Sequence[float], key: bytes | None) -> bytes:
         """The sample stamped ``ns`` [ns] with ``values`` (FIELDS order), signed with
         ``key`` (None: the blank tag)."""
         if len(values) != self._n:
@@ -162,7 +165,7 @@ class _Codec(cdr.Encoder):
             tag = mac.hexdigest().encode()
         return b''.join((cdr.ENCAP, stamp, self._head, tag, self._rest, tail))
 
-    def unpack(self, data, key):
+    def unpack(self, data: bytes, key: bytes | None) -> tuple[int, tuple[float, ...]] | None:
         """(stamp [ns], values) of a sample in this exact layout, checked (the tag with
         ``key``, finiteness); None for another layout (ForeignSample with a key)."""
         hit = self.decode(data)
@@ -178,13 +181,13 @@ class _Codec(cdr.Encoder):
             raise BadMessage(f'non-finite value on {self.topic}')
         return sec * 1_000_000_000 + nsec, values
 
-    def _signed(self, data, key):
+    def _signed(self, data: bytes, key: bytes) -> bool:
         mac = self._base(key).copy()
         mac.update(data[4:12])
         mac.update(data[self._end:])
         return hmac.compare_digest(data[self._tag_at:self._rest_at], mac.hexdigest().encode())
 
-    def verify(self, data, key):
+    def verify(self, data: bytes, key: bytes) -> bool:
         """True if ``data`` is in this layout and signed with ``key`` (the tag covers the
         stamp, counts and values; ``framed`` checks the rest, as ``decode`` does)."""
         return self.framed(data) and self._signed(data, key)
@@ -194,48 +197,49 @@ _CODECS = {topic: _Codec(topic, list(names), len(names)) for topic, names in LAY
 _CODECS[STATE] = _Codec(STATE, [JOINT], 1, 1, 1)
 
 
-def split_ns(t):
+def split_ns(t: float) -> tuple[int, int]:
     ns = int(round(t * 1e9))
     return ns // 1_000_000_000, ns % 1_000_000_000
 
 
-def encode_state(t, z, v, f, key=None):
+def encode_state(t: float, z: float, v: float, f: float, key: bytes | None = None) -> bytes:
     """Serialized /eha/state sample (bytes for Publisher.publish), signed with ``key``."""
     return _CODECS[STATE].pack(int(round(t * 1e9)), (z, v, f), key)
 
 
-def encode_vector(topic, t, values, key=None):
+def encode_vector(topic: str, t: float, values: Sequence[float],
+                  key: bytes | None = None) -> bytes:
     """Serialized stamped named vector for ``topic``, signed with ``key``."""
     return encode_at(topic, int(round(t * 1e9)), values, key)
 
 
-def encode_at(topic, ns, values, key=None):
+def encode_at(topic: str, ns: int, values: Sequence[float], key: bytes | None = None) -> bytes:
     """The sample of ``topic`` (``/eha/state`` included) stamped ``ns`` [ns] with ``values``
     in FIELDS[topic] order, serialized and signed: what its writer publishes."""
     return _CODECS[topic].pack(ns, values, key)
 
 
-def codec(topic):
+def codec(topic: str) -> _Codec:
     """The signed fixed layout of ``topic``: ``pack(ns, values, key)`` as :func:`encode_at`,
     ``unpack(data, key)`` as the fixed-layout half of :func:`decode_vector` (None for any
     other layout), ``verify(data, key)``."""
     return _CODECS[topic]
 
 
-def _finite(ns, values, topic):
+def _finite(ns: int, values: Sequence[float], topic: str) -> tuple[int, tuple[float, ...]]:
     if not all(map(math.isfinite, values)):
         raise BadMessage(f'non-finite value on {topic}')
     return ns, tuple(values)
 
 
-def _generic(data):
+def _generic(data: bytes) -> tuple[int, int, list[str], list[float], list[float], list[float]]:
     try:
         return cdr.decode(data)
     except ValueError as exc:
         raise BadMessage(str(exc)) from None
 
 
-def decode_state(data, key=None):
+def decode_state(data: bytes, key: bytes | None = None) -> tuple[int, tuple[float, ...]]:
     """(stamp [ns], (z, v, F)) of a serialized /eha/state; raises BadMessage (ForeignSample
     when ``key`` is given and the sample is not signed with it)."""
     out = _CODECS[STATE].unpack(data, key)
@@ -247,7 +251,8 @@ def decode_state(data, key=None):
     return _finite(sec * 1_000_000_000 + nsec, (pos[0], vel[0], eff[0]), STATE)
 
 
-def decode_vector(topic, data, key=None):
+def decode_vector(topic: str, data: bytes,
+                  key: bytes | None = None) -> tuple[int, tuple[float, ...]]:
     """(stamp [ns], values in LAYOUTS[topic] order) of a serialized vector; BadMessage
     (ForeignSample when ``key`` is given and the sample is not signed with it)."""
     out = _CODECS[topic].unpack(data, key)
@@ -260,7 +265,7 @@ def decode_vector(topic, data, key=None):
     return _finite(sec * 1_000_000_000 + nsec, pos, topic)
 
 
-def verify(topic, data, key):
+def verify(topic: str, data: bytes, key: bytes | None) -> bool:
     """True if a raw sample of ``topic`` is signed with ``key`` (always True without a key)."""
     if key is None or topic not in _CODECS:
         return True

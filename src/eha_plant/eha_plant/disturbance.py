@@ -17,7 +17,7 @@ class LumpedDisturbance:
     omega: float = math.pi  # [rad/s]
     enabled: bool = True
 
-    def validate(self):
+    def validate(self) -> 'LumpedDisturbance':
         for name in ('friction_amp', 'load_amp', 'leak_amp', 'omega'):
             x = getattr(self, name)
             if not math.isfinite(x) or x < 0.0:
@@ -27,20 +27,20 @@ class LumpedDisturbance:
                              f'got {self.friction_vel!r}')
         return self
 
-    def sigma1(self, t, v):
+    def sigma1(self, t: float, v: float) -> float:
         """Mismatched disturbance [N] at time t [s] and velocity v [m/s]."""
         if not self.enabled:
             return 0.0
         return (-self.friction_amp * math.tanh(v / self.friction_vel)
                 + self.load_amp * math.sin(self.omega * t))
 
-    def q_le(self, t):
+    def q_le(self, t: float) -> float:
         """Unmodelled leakage flow [m^3/s] at time t [s]."""
         if not self.enabled:
             return 0.0
         return self.leak_amp * math.sin(self.omega * t)
 
-    def kernel_args(self):
+    def kernel_args(self) -> tuple[float, float, float, float, float]:
         """(friction_amp, friction_vel, load_amp, leak_amp, omega) with zeros when disabled."""
         if not self.enabled:
             return (0.0, 1.0, 0.0, 0.0, 0.0)

@@ -5,48 +5,69 @@ f3 drops the extra factor A printed on its first term (a typo, paper-notes secti
 """
 
 import math
+from typing import Protocol
 
 from eha_plant.jit import jitable
 
 
+class Model(Protocol):
+    """The nominal parameters the terms read (eha_plant.parameters.PlantParameters, or the
+    namedtuple of them a jitted kernel passes), SI units."""
+
+    @property
+    def beta_e(self) -> float: ...
+    @property
+    def ks(self) -> float: ...
+    @property
+    def kb(self) -> float: ...
+    @property
+    def A(self) -> float: ...
+    @property
+    def Ps(self) -> float: ...
+    @property
+    def Vc(self) -> float: ...
+    @property
+    def C0(self) -> float: ...
+
+
 @jitable
-def sign(x):
+def sign(x: float) -> float:
     """sign(x) in {-1, 0, 1} (the one sign function of the controllers and the models)."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 @jitable
-def valve_flow(u, p_l, p):
+def valve_flow(u: float, p_l: float, p: Model) -> float:
     """Load flow Q_L = ks u sqrt(Ps - sign(u) P_L), eq. (2); the sqrt argument is clamped at 0."""
     return p.ks * u * math.sqrt(max(p.Ps - sign(u) * p_l, 0.0))
 
 
 @jitable
-def leakage_flow(cf, p_l):
+def leakage_flow(cf: float, p_l: float) -> float:
     """Fault leakage upsilon = Cf sqrt(|P_L|) sign(P_L), eq. (5)."""
     return cf * math.sqrt(abs(p_l)) * sign(p_l)
 
 
 @jitable
-def f2(v, p):
+def f2(v: float, p: Model) -> float:
     """Viscous friction force, eq. (7): f2 = -kb v [N]."""
     return -p.kb * v
 
 
 @jitable
-def f3(v, F, p):
+def f3(v: float, F: float, p: Model) -> float:
     """Known force-rate terms, eq. (7): -(4 beta_e C0/Vc) F - (4 beta_e A^2/Vc) v [N/s]."""
     return -(4.0 * p.beta_e * p.C0 / p.Vc) * F - (4.0 * p.beta_e * p.A ** 2 / p.Vc) * v
 
 
 @jitable
-def g3(F, u, p):
+def g3(F: float, u: float, p: Model) -> float:
     """Input gain, eq. (7): (4 A beta_e ks/Vc) sqrt(Ps - sign(u) F/A) [(N/s)/V], clamped at 0."""
     return (4.0 * p.A * p.beta_e * p.ks / p.Vc) * math.sqrt(max(p.Ps - sign(u) * F / p.A, 0.0))
 
 
 @jitable
-def sigma2(q_le, cf, F, p):
+def sigma2(q_le: float, cf: float, F: float, p: Model) -> float:
     """Matched lumped disturbance, eq. (7): (4 A beta_e/Vc)(q_Le - upsilon) [N/s]."""
     return (4.0 * p.A * p.beta_e / p.Vc) * (q_le - leakage_flow(cf, F / p.A))
 

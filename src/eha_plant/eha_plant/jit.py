@@ -25,7 +25,10 @@ import os
 import re
 import shutil
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
+from typing import Any, TypeVar, overload
 
 #: the packages whose functions the kernels compile (their sources name the cache)
 CORE_PACKAGES = ('eha_plant', 'eha_controller', 'eha_observers', 'eha_bringup')
@@ -35,7 +38,7 @@ KEEP_CACHES = 24
 _ROS_IMPORT = re.compile(rb'^\s*(?:import|from)\s+rclpy\b', re.MULTILINE)
 
 
-def _in_hash(path, data):
+def _in_hash(path: Path, data: bytes) -> bool:
     """Whether a source file is part of the numerical core (see the module docstring)."""
     return not (path.name == 'cli.py' or path.parent.name == 'commands'
                 or _ROS_IMPORT.search(data))
@@ -46,7 +49,7 @@ _IMPORT = re.compile(rb'^[ \t]*from[ \t]+([\w.]+)[ \t]+import[ \t]+(\([^)]*\)|[^
                      rb'|^[ \t]*import[ \t]+([\w., \t]+)', re.MULTILINE)
 
 
-def _imports(data):
+def _imports(data: bytes) -> set[str]:
     """The module names a source imports (``from M import a, b``: M, M.a and M.b)."""
     out = set()
     for m in _IMPORT.finditer(data):
@@ -63,7 +66,7 @@ def _imports(data):
     return out
 
 
-def _core_sources():
+def _core_sources() -> dict[str, bytes]:
     """{module name: source} of the numerical core (see the module docstring)."""
     here = Path(__file__).resolve().parent.parent
     found = {}
@@ -88,7 +91,7 @@ def _core_sources():
     return {m: found[m] for m in sorted(core)}
 
 
-def _source_hash():
+def _source_hash() -> str:
     h = hashlib.blake2b(digest_size=8)
     for module, data in _core_sources().items():
         h.update(module.encode())
@@ -96,7 +99,7 @@ def _source_hash():
     return h.hexdigest()
 
 
-def _cache_dir():
+def _cache_dir() -> str | None:
     base = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache') / 'eha' / 'numba'
     path = base / _source_hash()
     try:
@@ -111,19 +114,30 @@ def _cache_dir():
     return str(path)
 
 
-def _identity(*args, **kwargs):
+_F = TypeVar('_F', bound=Callable[..., Any])
+
+
+@overload
+def _identity(fn: _F, /) -> _F: ...
+
+
+@overload
+def _identity(*, cache: bool = ..., **kwargs: Any) -> Callable[[_F], _F]: ...
+
+
+def _identity(*args: Any, **kwargs: Any) -> Any:
     if args and callable(args[0]) and len(args) == 1 and not kwargs:
         return args[0]
     return lambda f: f
 
 
-def _import_numba():
+def _import_numba() -> ModuleType:
     """numba, imported without its coverage support when no coverage measurement runs here
     (``numba.misc.coverage_support`` imports coverage.py, 0.05-0.1 s, only to report jitted
     lines to an active measurement; one that runs has imported coverage already)."""
     block = 'coverage' not in sys.modules
     if block:
-        sys.modules['coverage'] = None        # `import coverage` raises ImportError
+        sys.modules['coverage'] = None  # type: ignore[assignment]  # `import coverage` raises ImportError
     try:
         import numba
     finally:
@@ -132,7 +146,7 @@ def _import_numba():
     return numba
 
 
-def _load_cached_without_refresh():
+def _load_cached_without_refresh() -> None:
     """A kernel loaded from the on-disk cache without numba's context refresh: numba's
     ``Cache.load_overload`` first refreshes the target context, which imports and registers
     every typing and lowering registry (0.2-0.4 s of CPU, the largest part of a cached
@@ -147,18 +161,18 @@ def _load_cached_without_refresh():
             and hasattr(cache, '_load_overload') and hasattr(nrt, 'rtsys')):
         return
 
-    def load_overload(self, sig, target_context):
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
         nrt.rtsys.initialize(target_context)
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
 
-    cache.load_overload = load_overload
+    cache.load_overload = load_overload  # type: ignore[method-assign]  # numba's hook
 
 
 #: the cache directory named by the numerical core's sources (the kernels', and data derived
 #: from those sources only, e.g. jit_engine.reference); None without JIT, with
 #: NUMBA_CACHE_DIR set (not named by the sources) or when it cannot be written
-SOURCE_CACHE = None
+SOURCE_CACHE: str | None = None
 
 if os.environ.get('EHA_NO_JIT') == '1':
     njit = jitable = _identity
@@ -167,7 +181,7 @@ else:
     try:
         numba = _import_numba()
         _load_cached_without_refresh()
-        from numba import njit
+        from numba import njit  # type: ignore[assignment]  # numba: the same call forms
         from numba.extending import register_jitable as jitable
         JIT = True
         if not os.environ.get('NUMBA_CACHE_DIR'):

@@ -20,7 +20,7 @@ class PlantParameters:
     Pr: float = 0.1e6  # return pressure [Pa] (eq. 2 never uses it)
     C0: float = 5e-13  # internal leakage coefficient [m^3/(s Pa)]
 
-    def validate(self):
+    def validate(self) -> 'PlantParameters':
         """Raise ValueError naming the first field that is non-finite or not positive."""
         for f in fields(self):
             value = getattr(self, f.name)
@@ -34,6 +34,6 @@ class PlantParameters:
         return self
 
     @property
-    def hydraulic_stiffness(self):
+    def hydraulic_stiffness(self) -> float:
         """4 beta_e A^2 / Vc [N/m]."""
         return 4.0 * self.beta_e * self.A ** 2 / self.Vc
