@@ -8,9 +8,13 @@ provides ``__call__(t, x)``, ``truth(t) -> values of its truth fields``, ``apply
 live parameter change) and ``profile`` (``start(t)``, ``clear()``, ``on(t)``).
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any, cast
+
 import numpy as np
-from eha_common.params import ParamSpec
-from eha_common.registry import FAULT_TYPES, load
+import numpy.typing as npt
+from eha_common.params import ParamSpec, Values
+from eha_common.registry import FAULT_TYPES, FaultType, load
 
 from eha_plant.fault import FaultProfile
 from eha_plant.jit import jitable
@@ -23,13 +27,14 @@ KERNEL_ORDER = ('valve_loe', 'valve_bias', 'position_sensor', 'pressure_sensor')
 
 
 @jitable
-def loe_rho(rho, level):
+def loe_rho(rho: float, level: float) -> float:
     """rho(t) = 1 - (1 - rho) p(t) of the valve loss of effectiveness."""
     return 1.0 - (1.0 - rho) * level
 
 
 @jitable
-def pressure_reading(f, gain_mode, A, bias, gain, level):
+def pressure_reading(f: float, gain_mode: bool, A: float, bias: float, gain: float,
+                     level: float) -> float:
     """Measured F: F + A b p(t) (bias b [Pa]) or (1 + (g - 1) p(t)) F (gain g)."""
     if gain_mode:
         return (1.0 + (gain - 1.0) * level) * f
@@ -39,18 +44,18 @@ def pressure_reading(f, gain_mode, A, bias, gain, level):
 class _Stage:
     TYPE = ''
 
-    def __init__(self, values, ts):
+    def __init__(self, values: Values, ts: float) -> None:
         self.ftype = FAULT_TYPES[self.TYPE]
         self.profile = FaultProfile.from_values(values, self.ftype.param_prefix)
         self.apply(values)
 
-    def p(self, name, values):
+    def p(self, name: str, values: Values) -> Any:
         return values[self.ftype.param(name)]
 
-    def apply(self, values):
+    def apply(self, values: Values) -> None:
         """A live change of the magnitude, rate or clearing time (the onset is the
         service's or the scheduled t0's)."""
-        self.values = {n: self.p(n, values) for n in self.ftype.parameters}
+        self.values: dict[str, Any] = {n: self.p(n, values) for n in self.ftype.parameters}
         self.profile.set_alpha(self.values['alpha'])
         t0, tc = self.values['t0'], self.values['t_clear']
         if t0 >= 0 and self.profile.t0 != t0:
@@ -64,13 +69,13 @@ class ValveLOE(_Stage):
 
     TYPE = 'valve_loe'
 
-    def rho(self, t):
+    def rho(self, t: float) -> float:
         return loe_rho(self.values['rho'], self.profile.level(t))
 
-    def __call__(self, t, u):
+    def __call__(self, t: float, u: float) -> float:
         return self.rho(t) * u
 
-    def truth(self, t):
+    def truth(self, t: float) -> tuple[float, ...]:
         return (self.rho(t),)
 
 
@@ -79,13 +84,14 @@ class ValveBias(_Stage):
 
     TYPE = 'valve_bias'
 
-    def bias(self, t):
-        return self.values['bias'] * self.profile.level(t)
+    def bias(self, t: float) -> float:
+        b: float = self.values['bias']
+        return b * self.profile.level(t)
 
-    def __call__(self, t, u):
+    def __call__(self, t: float, u: float) -> float:
         return u + self.bias(t)
 
-    def truth(self, t):
+    def truth(self, t: float) -> tuple[float, ...]:
         return (self.bias(t),)
 
 
@@ -95,13 +101,13 @@ class PositionSensorFault(_Stage):
 
     TYPE = 'position_sensor'
 
-    def __init__(self, values, ts):
-        self.last = None          # last published measured position
-        self.held = None          # stuck: the value held
+    def __init__(self, values: Values, ts: float) -> None:
+        self.last: float | None = None  # last published measured position
+        self.held: float | None = None  # stuck: the value held
         self.err = 0.0
         super().__init__(values, ts)
 
-    def __call__(self, t, x):
+    def __call__(self, t: float, x: Sequence[float]) -> tuple[float, float, float]:
         z, v, f = x
         zm = z
         if self.profile.on(t):
@@ -109,7 +115,7 @@ class PositionSensorFault(_Stage):
             if mode == 'bias':
                 zm = z + self.values['bias'] * self.profile.level(t)
             elif mode == 'drift':
-                zm = z + self.values['drift'] * (t - self.profile.t0)
+                zm = z + self.values['drift'] * (t - cast(float, self.profile.t0))
             else:
                 if self.held is None:
                     self.held = self.last if self.last is not None else z
@@ -120,7 +126,7 @@ class PositionSensorFault(_Stage):
         self.err = zm - z
         return (zm, v, f)
 
-    def truth(self, t):
+    def truth(self, t: float) -> tuple[float, ...]:
         return (self.err,)
 
 
@@ -129,27 +135,27 @@ class PressureSensorFault(_Stage):
 
     TYPE = 'pressure_sensor'
 
-    def __init__(self, values, ts):
+    def __init__(self, values: Values, ts: float) -> None:
         self.A = values['plant.A']
         self.err = 0.0
         super().__init__(values, ts)
 
-    def apply(self, values):
+    def apply(self, values: Values) -> None:
         super().apply(values)
         self.A = values['plant.A']
 
-    def __call__(self, t, x):
+    def __call__(self, t: float, x: Sequence[float]) -> tuple[float, float, float]:
         z, v, f = x
         fm = pressure_reading(f, self.values['mode'] == 'gain', self.A, self.values['bias'],
                               self.values['gain'], self.profile.level(t))
         self.err = fm - f
         return (z, v, fm)
 
-    def truth(self, t):
+    def truth(self, t: float) -> tuple[float, ...]:
         return (self.err,)
 
 
-def kernel_config(stages):
+def kernel_config(stages: Mapping[str, Any]) -> npt.NDArray[np.float64]:
     """The staged faults as one (4, 7) array for the jitted closed loop, rows in
     ``KERNEL_ORDER``: (t0, t_clear, alpha, mode, a, b, c), t0 / t_clear -1 when not set
     (a row with t0 < 0 never acts); valve_loe a = rho; valve_bias a = bias [V];
@@ -176,32 +182,32 @@ def kernel_config(stages):
     return out
 
 
-def stage_types(stage):
+def stage_types(stage: str) -> list[FaultType]:
     """The FaultTypes acting as ``stage`` ('actuator' or 'sensor'), in registry order."""
     return [f for f in FAULT_TYPES.values() if f.stage == stage]
 
 
-def _build(values, ts, stage):
+def _build(values: Values, ts: float, stage: str) -> list[Any]:
     return [load(f.profile)(values, ts) for f in stage_types(stage)]
 
 
-def actuator_stages(values, ts):
+def actuator_stages(values: Values, ts: float) -> list[Any]:
     return _build(values, ts, 'actuator')
 
 
-def sensor_stages(values, ts):
+def sensor_stages(values: Values, ts: float) -> list[Any]:
     return _build(values, ts, 'sensor')
 
 
-def truth_fields():
+def truth_fields() -> tuple[str, ...]:
     """The truth fields of every fault type (eha_common.topics.LAYOUTS[TRUTH])."""
     return tuple(name for f in FAULT_TYPES.values() for name in f.truth)
 
 
-def param_rows():
+def param_rows() -> tuple[ParamSpec, ...]:
     """The plant's parameter rows of every staged fault type (``faults.<type>.<param>``;
     the leakage rows ``fault.*`` are in eha_plant.model_params)."""
-    rows = []
+    rows: list[ParamSpec] = []
     for f in FAULT_TYPES.values():
         if f.stage == 'flow':
             continue

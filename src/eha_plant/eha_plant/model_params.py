@@ -4,7 +4,7 @@ The plant simulates with ``plant.*`` (Table 1 + C0); the observers and loops use
 as their nominal model.
 """
 
-from eha_common.params import COMMON_PARAMS, ParamSpec
+from eha_common.params import COMMON_PARAMS, ParamSpec, Values
 
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.faults import param_rows as fault_rows
@@ -31,7 +31,7 @@ PLANT_MODEL_PARAMS = (
 )
 
 
-def plant_parameters(values):
+def plant_parameters(values: Values) -> PlantParameters:
     """PlantParameters from the ``plant.*`` entries of a parameter dict (validated)."""
     return PlantParameters(**{k.split('.', 1)[1]: v for k, v in values.items()
                               if k.startswith('plant.')}).validate()

@@ -6,21 +6,40 @@ arithmetic either way (up to the compiler's floating-point contraction).
 """
 
 import math
-from collections import namedtuple
+from collections.abc import Sequence
+from typing import NamedTuple, cast
 
 from eha_plant import dynamics
 from eha_plant.disturbance import NO_DISTURBANCE, LumpedDisturbance
-from eha_plant.jit import JIT, jitable, njit  # noqa: F401 - JIT, njit: re-exported
+from eha_plant.fault import LeakageFault
+from eha_plant.jit import JIT as JIT  # re-exported
+from eha_plant.jit import jitable
+from eha_plant.jit import njit as njit  # re-exported
 from eha_plant.parameters import PlantParameters
 
-Truth = namedtuple('Truth', 'sigma1 sigma2 cf p_l')
+
+class Truth(NamedTuple):
+    """The scoring truth: sigma1 [N], sigma2 [N/s], cf [m^3/(s Pa^0.5)], p_l [Pa]."""
+
+    sigma1: float
+    sigma2: float
+    cf: float
+    p_l: float
+
+
+#: the bench forces' configuration (eha_plant.realism.mechanics_config, :func:`bench_force`)
+Mechanics = tuple[float, float, float, float, float, float, float, float, float, float, float]
+#: (z, v, F): position [m], velocity [m/s], force A P_L [N]
+State = tuple[float, float, float]
 
 #: the bench forces' configuration of a plant without them (see :func:`bench_force`)
-NO_MECHANICS = (0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+NO_MECHANICS: Mechanics = (0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def _deriv(t, v, F, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-           fa, fv, la, qa, w, cf0, alpha, t0, fon):
+def _deriv(t: float, v: float, F: float, u: float, beta_e: float, ks: float, kb: float,
+           m: float, A: float, Ps: float, Vc: float, C0: float, fa: float, fv: float,
+           la: float, qa: float, w: float, cf0: float, alpha: float, t0: float,
+           fon: float) -> tuple[float, float]:
     p_l = F / A
     if u > 0.0:
         arg = Ps - p_l
@@ -51,8 +70,10 @@ def _deriv(t, v, F, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
 _deriv = njit(cache=True)(_deriv)
 
 
-def _rk4(z, v, F, u, t, h, n, beta_e, ks, kb, m, A, Ps, Vc, C0,
-         fa, fv, la, qa, w, cf0, alpha, t0, fon):
+def _rk4(z: float, v: float, F: float, u: float, t: float, h: float, n: int, beta_e: float,
+         ks: float, kb: float, m: float, A: float, Ps: float, Vc: float, C0: float,
+         fa: float, fv: float, la: float, qa: float, w: float, cf0: float, alpha: float,
+         t0: float, fon: float) -> State:
     for i in range(n):
         ti = t + i * h
         a1, b1 = _deriv(ti, v, F, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
@@ -79,7 +100,7 @@ _rk4 = njit(cache=True)(_rk4)
 
 
 @jitable
-def bench_force(z, v, ext):
+def bench_force(z: float, v: float, ext: Sequence[float]) -> float:
     """Force [N] on the piston of the bench elements inside the integrator (eha_plant.realism
     ``mechanics_config``: ``ext`` = (Fc, Fs, vs, bv, v_eps, F0, kl, z_min, z_max, k_stop,
     c_stop)), added to eq. (1)'s right-hand side:
@@ -103,7 +124,7 @@ def bench_force(z, v, ext):
 
 
 @jitable
-def end_stop_contact(z, ext):
+def end_stop_contact(z: float, ext: Sequence[float]) -> float:
     """+1 at the extended end stop (z > z_max), -1 at the retracted one (z < z_min), else 0
     (and 0 without end stops)."""
     zmin, zmax = ext[7], ext[8]
@@ -115,8 +136,10 @@ def end_stop_contact(z, ext):
     return 0.0
 
 
-def _rk4x(z, v, F, u, t, h, n, beta_e, ks, kb, m, A, Ps, Vc, C0,
-          fa, fv, la, qa, w, cf0, alpha, t0, fon, ext):
+def _rk4x(z: float, v: float, F: float, u: float, t: float, h: float, n: int, beta_e: float,
+          ks: float, kb: float, m: float, A: float, Ps: float, Vc: float, C0: float,
+          fa: float, fv: float, la: float, qa: float, w: float, cf0: float, alpha: float,
+          t0: float, fon: float, ext: Mechanics) -> State:
     """:func:`_rk4` with the bench's forces on the piston (:func:`bench_force`, which needs z
     at every RK4 stage). A separate kernel, so that a plant without them runs :func:`_rk4`
     unchanged, bit for bit and as fast."""
@@ -153,7 +176,7 @@ _rk4x = njit(cache=True)(_rk4x)
 
 
 @jitable
-def next_time(t, Ts):
+def next_time(t: float, Ts: float) -> float:
     """t + Ts, snapped to the whole nanosecond when within 1e-3 ns of it (no drift of k Ts)."""
     t = t + Ts
     ns = round(t * 1e9)
@@ -163,8 +186,10 @@ def next_time(t, Ts):
 class EHAPlant:
     """The EHA of eq. (1)-(6) integrated with fixed-step RK4 (``substeps`` per step)."""
 
-    def __init__(self, params=None, disturbance=None, fault=None, x0=(0.0, 0.0, 0.0),
-                 t0=0.0, substeps=50, mechanics=None):
+    def __init__(self, params: PlantParameters | None = None,
+                 disturbance: LumpedDisturbance | None = None, fault: LeakageFault | None = None,
+                 x0: Sequence[float] = (0.0, 0.0, 0.0), t0: float = 0.0, substeps: int = 50,
+                 mechanics: Sequence[float] | None = None) -> None:
         self.params = (params or PlantParameters()).validate()
         self.disturbance = disturbance if disturbance is not None else NO_DISTURBANCE
         if not isinstance(self.disturbance, LumpedDisturbance):
@@ -175,23 +200,25 @@ class EHAPlant:
         if substeps < 1:
             raise ValueError(f'substeps must be >= 1, got {substeps}')
         self.substeps = substeps
-        x0 = tuple(float(x) for x in x0)
-        if len(x0) != 3 or not all(math.isfinite(x) for x in x0):
-            raise ValueError(f'x0 must be three finite numbers, got {x0!r}')
+        x = tuple(float(x) for x in x0)
+        if len(x) != 3 or not all(math.isfinite(xi) for xi in x):
+            raise ValueError(f'x0 must be three finite numbers, got {x!r}')
         if not math.isfinite(float(t0)):
             raise ValueError('t0 must be finite')
-        self._x = x0
+        self._x: State = (x[0], x[1], x[2])
         self.t = float(t0)
         p = self.params
         self._pargs = (p.beta_e, p.ks, p.kb, p.m, p.A, p.Ps, p.Vc, p.C0)
         #: the bench's forces on the piston (bench_force), None: none (the kernel _rk4)
-        self.mechanics = tuple(float(x) for x in mechanics) if mechanics is not None else None
+        self.mechanics: Mechanics | None = (
+            cast(Mechanics, tuple(float(x) for x in mechanics)) if mechanics is not None
+            else None)
 
     @property
-    def state(self):
+    def state(self) -> State:
         return self._x
 
-    def step(self, u, Ts):
+    def step(self, u: float, Ts: float) -> State:
         """Hold u [V] over [t, t + Ts] and integrate; raises ValueError for non-finite u or Ts."""
         u = float(u)
         Ts = float(Ts)
@@ -214,7 +241,7 @@ class EHAPlant:
         self.t = next_time(self.t, Ts)
         return self._x
 
-    def truth(self):
+    def truth(self) -> Truth:
         """Truth(sigma1 [N], sigma2 [N/s], cf, p_l [Pa]) at the current t and state."""
         p = self.params
         z, v, F = self._x

@@ -38,19 +38,28 @@ Draw order per sample (one generator): z noise, then the pressure noises (P1, P2
 """
 
 import math
+from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
+import numpy.typing as npt
+from eha_common.params import Values
 
 from eha_plant.jit import jitable
 
+Array = npt.NDArray[np.float64]
+#: the fixed arguments of :func:`sense` (:meth:`Sensors.config`)
+SenseConfig = tuple[float, float, bool, float, int, float, float, float, float, float,
+                    float, float, float, float]
 
-def expm(a):
+
+def expm(a: npt.ArrayLike) -> Array:
     """Matrix exponential (scaling and squaring of a Taylor series: small matrices only)."""
     a = np.asarray(a, dtype=float)
     norm = np.abs(a).sum(axis=1).max()
     s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0 else 0
     b = a / 2.0 ** s
-    out = np.eye(len(a))
+    out: Array = np.eye(len(a))
     term = np.eye(len(a))
     for i in range(1, 20):
         term = term @ b / i
@@ -60,7 +69,8 @@ def expm(a):
     return out
 
 
-def valve_matrices(order, bandwidth, damping, ts):
+def valve_matrices(order: int, bandwidth: float, damping: float,
+                   ts: float) -> tuple[Array, Array, Array, float]:
     """(Ad, Bd, Cm, Dm) of the spool model x' = A x + B u, y = C x, exactly discretised with
     u held over ts: x_k+1 = Ad x_k + Bd u_k, mean of y over the step = Cm x_k + Dm u_k."""
     w = 2.0 * math.pi * bandwidth
@@ -88,7 +98,9 @@ def valve_matrices(order, bandwidth, damping, ts):
 
 
 @jitable
-def measured_force(f, A, Ps, p_sensors, pn, pq, n1, n2, g1=1.0, o1=0.0, g2=1.0, o2=0.0):
+def measured_force(f: float, A: float, Ps: float, p_sensors: int, pn: float, pq: float,
+                   n1: float, n2: float, g1: float = 1.0, o1: float = 0.0, g2: float = 1.0,
+                   o2: float = 0.0) -> float:
     """F = A P_L from the pressure sensors (``p_sensors`` 2: chambers P1 = (Ps + P_L)/2 with
     noise n1, gain g1, offset o1 and P2 = (Ps - P_L)/2 with n2, g2, o2; 1: one P_L sensor
     with n1, g1, o1; 0: the true F)."""
@@ -103,30 +115,31 @@ def measured_force(f, A, Ps, p_sensors, pn, pq, n1, n2, g1=1.0, o1=0.0, g2=1.0, 
 
 
 class ValveGain:
-    def __init__(self, gain):
+    def __init__(self, gain: float) -> None:
         self.gain = float(gain)
 
-    def __call__(self, t, u):
+    def __call__(self, t: float, u: float) -> float:
         return u * self.gain
 
 
 class ServoValve:
     """Spool dynamics, exact over the step; the spool starts at rest at 0."""
 
-    def __init__(self, order, bandwidth, damping, ts):
+    def __init__(self, order: int, bandwidth: float, damping: float, ts: float) -> None:
         self.ad, self.bd, self.cm, self.dm = valve_matrices(order, bandwidth, damping, ts)
         self.x = np.zeros(len(self.ad))
 
-    def __call__(self, t, u):
+    def __call__(self, t: float, u: float) -> float:
         mean, self.x = valve_step(self.ad, self.bd, self.cm, self.dm, self.x, u)
         return mean
 
-    def state(self):
+    def state(self) -> float:
         return float(self.x[0])
 
 
 @jitable
-def valve_step(ad, bd, cm, dm, x, u):
+def valve_step(ad: Array, bd: Array, cm: Array, dm: float, x: Array,
+               u: float) -> tuple[float, Array]:
     """(mean spool position over the step, spool state at t_k+1) with u held:
     mean = Cm x + Dm u, x_k+1 = Ad x + Bd u, the products summed in index order (the Python
     stage and the jitted loop agree bit for bit)."""
@@ -145,27 +158,29 @@ def valve_step(ad, bd, cm, dm, x, u):
 
 
 @jitable
-def quantise(x, q):
+def quantise(x: float, q: float) -> float:
     """x rounded to the nearest multiple of q (q = 0: unchanged)."""
     return q * math.floor(x / q + 0.5) if q > 0.0 else x
 
 
 @jitable
-def encoder(z, zn, noise, zq):
+def encoder(z: float, zn: float, noise: float, zq: float) -> float:
     """Measured position: z plus zn * noise (a standard normal drawn only when zn > 0),
     quantised to zq."""
     return quantise(z + zn * noise if zn > 0.0 else z, zq)
 
 
 @jitable
-def velocity_from_position(zm, z_prev, has_prev, v_f, va, ts):
+def velocity_from_position(zm: float, z_prev: float, has_prev: bool, v_f: float, va: float,
+                           ts: float) -> float:
     """Low-passed (pole va) backward difference of the measured position: the new v_f."""
     raw = (zm - z_prev) / ts if has_prev else 0.0
     return va * v_f + (1.0 - va) * raw
 
 
 @jitable
-def pressure_sample(p, pn, noise, pq, gain=1.0, offset=0.0):
+def pressure_sample(p: float, pn: float, noise: float, pq: float, gain: float = 1.0,
+                    offset: float = 0.0) -> float:
     """One pressure reading: gain * p + offset (each only when not 1 / 0) plus pn * noise
     (drawn only when pn > 0), quantised to pq."""
     if gain != 1.0:
@@ -180,7 +195,7 @@ def pressure_sample(p, pn, noise, pq, gain=1.0, offset=0.0):
 class Sensors:
     """Encoder, velocity from it and pressure sensors (see the module docstring)."""
 
-    def __init__(self, values, ts, rng):
+    def __init__(self, values: Values, ts: float, rng: np.random.Generator) -> None:
         self.rng = rng
         self.ts = float(ts)
         self.zq = values['realism.z_quantum']
@@ -193,23 +208,24 @@ class Sensors:
         self.pq = values['realism.p_quantum']
         self.A = values['plant.A']
         self.Ps = values['plant.Ps']
-        self.p_err = tuple(float(values.get(f'realism.{n}', d)) for n, d in (
-            ('p1_gain', 1.0), ('p1_offset', 0.0), ('p2_gain', 1.0), ('p2_offset', 0.0)))
-        self.z_prev = None
+        self.p_err = cast(tuple[float, float, float, float], tuple(
+            float(values.get(f'realism.{n}', d)) for n, d in (
+                ('p1_gain', 1.0), ('p1_offset', 0.0), ('p2_gain', 1.0), ('p2_offset', 0.0))))
+        self.z_prev: float | None = None
         self.v_f = 0.0
         self._config = self.config()
 
-    def draws(self):
+    def draws(self) -> int:
         """Standard normals drawn per sample, in order (z noise, then the pressures)."""
         return int(self.zn > 0.0) + (self.p_sensors if self.pn > 0.0 else 0)
 
-    def config(self):
+    def config(self) -> SenseConfig:
         """The fixed arguments of :func:`sense` (one tuple: the jitted loop passes it too)."""
         return (float(self.zq), float(self.zn), bool(self.v_from_z), float(self.va),
                 int(self.p_sensors), float(self.pn), float(self.pq), float(self.A),
                 float(self.Ps), self.ts, *self.p_err)
 
-    def __call__(self, t, x):
+    def __call__(self, t: float, x: Sequence[float]) -> tuple[float, float, float]:
         z, v, f = x
         zm, v, f, self.v_f = sense(z, v, f, self.rng.standard_normal(self.draws()),
                                    self._config, self.z_prev or 0.0, self.z_prev is not None,
@@ -219,7 +235,8 @@ class Sensors:
 
 
 @jitable
-def sense(z, v, f, noise, config, z_prev, has_prev, v_f):
+def sense(z: float, v: float, f: float, noise: Array, config: SenseConfig, z_prev: float,
+          has_prev: bool, v_f: float) -> tuple[float, float, float, float]:
     """(z_m, v_m, F_m, v_f) of one sample: encoder, velocity from it (filter state v_f, the
     previous measured position z_prev if has_prev), pressure sensors; ``noise``: this
     sample's standard normals in draw order (z noise if zn > 0, then P1 or P_L, then P2 if
@@ -246,10 +263,10 @@ class ComputeDelay:
     """One control period of computation delay: returns the command of the previous call
     (0 V at the first)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.held = 0.0
 
-    def __call__(self, t, u):
+    def __call__(self, t: float, u: float) -> float:
         out, self.held = self.held, u
         return out
 
@@ -257,10 +274,10 @@ class ComputeDelay:
 class DAC:
     """The analog output's quantisation: u rounded to the nearest multiple of ``quantum``."""
 
-    def __init__(self, quantum):
+    def __init__(self, quantum: float) -> None:
         self.quantum = float(quantum)
 
-    def __call__(self, t, u):
+    def __call__(self, t: float, u: float) -> float:
         return quantise(u, self.quantum)
 
 
@@ -268,17 +285,17 @@ class ValveInput:
     """Servo-valve null bias, hysteresis and overlap (dead zone) on the input [V]
     (:func:`valve_input`); the play starts at 0."""
 
-    def __init__(self, null_bias, hysteresis, deadband):
+    def __init__(self, null_bias: float, hysteresis: float, deadband: float) -> None:
         self.config = (float(null_bias), float(hysteresis), float(deadband))
         self.y = 0.0
 
-    def __call__(self, t, u):
+    def __call__(self, t: float, u: float) -> float:
         out, self.y = valve_input(u, self.config, self.y)
         return out
 
 
 @jitable
-def dead_zone(x, d):
+def dead_zone(x: float, d: float) -> float:
     """x - d sign(x) for |x| > d, else 0 (an overlapped spool's flow, d >= 0)."""
     if x > d:
         return x - d
@@ -288,7 +305,7 @@ def dead_zone(x, d):
 
 
 @jitable
-def valve_input(u, config, y):
+def valve_input(u: float, config: tuple[float, float, float], y: float) -> tuple[float, float]:
     """(valve input after hysteresis, null bias and overlap, the play's new output y):
     ``config`` = (null bias b, hysteresis width h, dead-zone half-width d) [V];
     y' = min(max(y, u - h/2), u + h/2), out = dead_zone(y' + b, d)."""
@@ -297,7 +314,7 @@ def valve_input(u, config, y):
     return dead_zone(y + b, d), y
 
 
-def mechanics_config(values):
+def mechanics_config(values: Values) -> tuple[float, ...] | None:
     """The bench forces' tuple for eha_plant.plant.bench_force, or None when every one is
     off (the plant then integrates with the unchanged kernel)."""
     g = values.get
@@ -312,18 +329,18 @@ def mechanics_config(values):
     return tuple(float(x) for x in cfg) if on else None
 
 
-def sensing_active(values):
-    return (values['realism.z_quantum'] > 0.0 or values['realism.z_noise'] > 0.0
-            or values['realism.v_from_z'] or values['realism.p_sensors'] != 0)
+def sensing_active(values: Values) -> bool:
+    return bool(values['realism.z_quantum'] > 0.0 or values['realism.z_noise'] > 0.0
+                or values['realism.v_from_z'] or values['realism.p_sensors'] != 0)
 
 
-def valve_input_active(values):
+def valve_input_active(values: Values) -> bool:
     return any(values.get(f'realism.{n}', 0.0) != 0.0
                for n in ('valve_null_bias', 'valve_hysteresis', 'valve_deadband'))
 
 
-def actuator_stages(values, ts, rng):
-    out = []
+def actuator_stages(values: Values, ts: float, rng: np.random.Generator) -> list[Any]:
+    out: list[Any] = []
     if values.get('realism.compute_delay', False):
         out.append(ComputeDelay())
     if values.get('realism.dac_quantum', 0.0) > 0.0:
@@ -341,7 +358,7 @@ def actuator_stages(values, ts, rng):
     return out
 
 
-def sensor_stages(values, ts, rng):
+def sensor_stages(values: Values, ts: float, rng: np.random.Generator) -> list[Any]:
     if 'realism.z_quantum' not in values or not sensing_active(values):
         return []
     return [Sensors(values, ts, rng)]

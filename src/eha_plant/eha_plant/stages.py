@@ -9,23 +9,32 @@ an optional ``state()`` for /eha/plant/truth. Every random stage draws from the 
 generator the core passes in, so the engine and the lockstep nodes see the same samples.
 """
 
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import numpy as np
+from eha_common.params import Values
+
+#: a stage: ``stage(t, x) -> x`` (x: u [V] or (z, v, F))
+Stage = Callable[[float, Any], Any]
+
 
 class Pipeline:
     """Stages applied in order."""
 
-    def __init__(self, stages=()):
-        self.stages = list(stages)
+    def __init__(self, stages: Iterable[Stage] = ()) -> None:
+        self.stages: list[Any] = list(stages)
 
-    def __call__(self, t, x):
+    def __call__(self, t: float, x: Any) -> Any:
         for stage in self.stages:
             x = stage(t, x)
         return x
 
-    def __bool__(self):
+    def __bool__(self) -> bool:
         return bool(self.stages)
 
 
-def build(values, ts, rng):
+def build(values: Values, ts: float, rng: np.random.Generator) -> tuple[Pipeline, Pipeline]:
     """(actuator Pipeline, sensor Pipeline) for a plant's parameter values."""
     from eha_plant import faults, realism
     actuator = [*realism.actuator_stages(values, ts, rng), *faults.actuator_stages(values, ts)]
