@@ -39,6 +39,7 @@ from eha_analysis.bag import PUBLISHED_KEY, BagError
 from eha_analysis.bag_process import BagProcess
 from eha_analysis.bag_writer import BagWriter
 from eha_common.guard import ChainGuard
+from eha_common.hot_loop import take
 from eha_common.intra import Writer
 from eha_common.node_process import run
 from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
@@ -159,14 +160,12 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         try:
             items = []
             for sub, conn in self._subs:
-                handle = sub.handle
                 while end is None or time.monotonic() < end:
-                    with handle:
-                        taken = handle.take_message(sub.msg_type, True)
+                    taken = take(sub, guarded=True)
                     if taken is None:
                         break
-                    if self._authentic(conn.topic, taken[0]):
-                        items.append((conn, taken[0]))
+                    if self._authentic(conn.topic, taken):
+                        items.append((conn, taken))
             # BagProcess: with the in-process samples handed over since the last batch
             n = self.writer.write_batch(items, now)
             if self.merge is not None:

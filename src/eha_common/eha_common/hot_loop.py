@@ -14,10 +14,18 @@ timers, the guard's 0.2 s check and the plant's watchdog among them, fire at mos
 is next due, or None (the real-time plant's tick, the in-process recorder's drain).
 ``intra`` (the composed layout): the process's in-process deliveries
 (:class:`eha_common.intra.IntraProcess`), run before each wait.
+
+rclpy's private API is used here and nowhere else in the project (:func:`take` and
+:func:`drain` are what the other shells call): ``rclpy.impl.implementation_singleton``'s
+``WaitSet`` and ``RCLError``, and a subscription's ``handle`` (``take_message``, ``pointer``).
+It is valid for the rclpy release ``RCLPY_VERSION`` (test/core/test_rclpy_private_api.py
+fails, naming what to re-check, when another one is installed).
 """
 
 import math
 import time
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import rclpy
 from rclpy.executors import (
@@ -27,6 +35,37 @@ from rclpy.executors import (
     TimeoutException,
 )
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+#: (distribution, version) of the rclpy this module's private API use was checked against
+#: (the wheel requirements.lock pins)
+RCLPY_VERSION = ('ros-rclpy', '7.1.6')
+
+#: a timer of the loop: (due() -> monotonic time it is next due or None, fire())
+Timer = tuple[Callable[[], float | None], Callable[[], object]]
+
+
+def take(sub: Any, guarded: bool = False) -> Any:
+    """The next message waiting in the reader of ``sub`` (an rclpy Subscription; the bytes
+    of a raw one), or None; ``guarded``: hold the handle while taking (a thread other than
+    the one that destroys the node takes)."""
+    handle = sub.handle
+    if guarded:
+        with handle:
+            taken = handle.take_message(sub.msg_type, sub.raw)
+    else:
+        taken = handle.take_message(sub.msg_type, sub.raw)
+    return None if taken is None else taken[0]
+
+
+def drain(sub: Any) -> None:
+    """Take every message waiting in the reader of ``sub`` and call its callback on each
+    (no ``with handle``: only the calling thread destroys the node, after spin)."""
+    handle, msg_type, raw, callback = sub.handle, sub.msg_type, sub.raw, sub.callback
+    while True:
+        taken = handle.take_message(msg_type, raw)
+        if taken is None:
+            break
+        callback(taken[0])
 
 
 class HotLoop:
@@ -41,8 +80,9 @@ class HotLoop:
     #: a shut-down context also makes the next wait fail, which ends the loop at once)
     ok_period = 0.01
 
-    def __init__(self, nodes, subscriptions, housekeeping=0.25, timers=(), intra=None,
-                 realtime=False):
+    def __init__(self, nodes: Iterable[Any], subscriptions: Iterable[Any],
+                 housekeeping: float = 0.25, timers: Iterable[Timer] = (), intra: Any = None,
+                 realtime: bool = False) -> None:
         self.nodes = list(nodes)
         self.intra = intra
         #: real time: housekeeping keeps clear of the next tick (lockstep: no deadlines)
@@ -56,14 +96,14 @@ class HotLoop:
         for node in self.nodes:
             self.executor.add_node(node)
         self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, context.handle)
-        self._by_pointer = {}
-        self._handles = ()
+        self._by_pointer: dict[Any, tuple[Any, Any, bool, Callable[[Any], object]]] = {}
+        self._handles: Sequence[Any] = ()
         #: lockstep: a ready reader is drained (its backlog in one wake-up); real time: one
         #: message per reader and wake-up, so that a timer (the plant's tick) is never late
         self.drain_ready = not realtime
         self._served = time.monotonic()
 
-    def spin(self, until=lambda: False):
+    def spin(self, until: Callable[[], bool] = lambda: False) -> None:
         context = self.context
         next_hk = time.monotonic()
         # what each wait and take needs, looked up once (the wait set is rebuilt per wait)
@@ -89,16 +129,16 @@ class HotLoop:
                 self.executor.remove_node(node)
             self.executor.shutdown(timeout_sec=0.0)
 
-    def _housekeep_once(self):
+    def _housekeep_once(self) -> bool:
         """Run one ready callback of the regular executor; False if none was ready."""
         try:
-            handler, _entity, _node = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
+            handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
         except (TimeoutException, ShutdownException):
             return False
         handler()
         return True
 
-    def _wait(self, timeout_ns):
+    def _wait(self, timeout_ns: int) -> Any:
         """Wait at most ``timeout_ns`` for the hot subscriptions; -> the ready ones."""
         ws = self._ws
         ws.clear_entities()
@@ -107,14 +147,15 @@ class HotLoop:
         ws.wait(timeout_ns)
         return ws.get_ready_entities('subscription')
 
-    def _spin_once(self, next_hk, now):
-        timer = math.inf                # the next timer due
+    def _spin_once(self, next_hk: float, now: float) -> float:
+        timer: float = math.inf  # the next timer due
         for due, _ in self.timers:
             d = due()
             if d is not None and d < timer:
                 timer = d
         wake = min(timer, next_hk)
         intra = self.intra
+        ready: Any
         if intra is not None and intra.queue:
             # the composed layout's in-process deliveries first, until a timer is due; the
             # DDS readers (topics written in other processes) are polled at least once a
@@ -155,7 +196,7 @@ class HotLoop:
             next_hk = self._housekeep(now)
         return next_hk
 
-    def _housekeep(self, now):
+    def _housekeep(self, now: float) -> float:
         """Serve what is ready (parameters, services, timers of every node: in the composed
         layout one process holds them all), one callback at a time while the next timer
         (the real-time plant's tick) is at least ``guard_time`` away; -> when to look again.

@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from eha_common import blocks, qos
 from eha_common import topics as T
 from eha_common.guard import ChainGuard
+from eha_common.hot_loop import drain, take
 from eha_common.intra import Writer, subscribe
 from eha_common.node_process import close_spool, open_spool, run
 from eha_common.ros_params import NamedUndeclared, declare, validator
@@ -120,13 +121,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
     def _poll_inputs(self):
         """Real time: take what the lagged inputs' readers hold (before a state is used)."""
         for sub in self.polled_subscriptions:
-            handle, msg_type, callback = sub.handle, sub.msg_type, sub.callback
-            while True:
-                # (no ``with handle``: only this thread destroys the node, after spin)
-                taken = handle.take_message(msg_type, True)
-                if taken is None:
-                    break
-                callback(taken[0])
+            drain(sub)
 
     def _state(self, ns, state):
         if self.polled_subscriptions:       # (the state came over DDS or in-process)
@@ -255,9 +250,9 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
             while time.monotonic() - last < quiet and time.monotonic() < end:
                 got = False
                 for sub in subs:
-                    taken = sub.handle.take_message(sub.msg_type, True)
+                    taken = take(sub)
                     if taken is not None:
-                        sub.callback(taken[0])
+                        sub.callback(taken)
                         got = True
                 if got:
                     last = time.monotonic()
