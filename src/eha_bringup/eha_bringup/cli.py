@@ -8,6 +8,8 @@ import argparse
 import importlib
 import sys
 
+from eha_common.blocks import BadReference, check_references
+
 from eha_bringup.commands import COMMANDS, UsageError
 
 
@@ -45,6 +47,7 @@ def main(argv=None):
     parser = build_parser(only=argv[0] if argv else None)
     args = parser.parse_args(argv)
     try:
+        check_references()      # a wrong 'module:attr' of the block table fails here
         if not hasattr(args, 'scheduler'):
             return int(args._run(args) or 0)
         # a command that runs batches: every batch.map_runs of it on the chosen scheduler
@@ -55,7 +58,7 @@ def main(argv=None):
             raise UsageError(str(exc)) from None
         with scope:
             return int(args._run(args) or 0)
-    except UsageError as exc:
+    except (UsageError, BadReference) as exc:
         print(f'eha {args.command}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

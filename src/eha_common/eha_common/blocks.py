@@ -18,10 +18,13 @@ values) provides:
   ``advance(u, Ts)`` (integrate to t_k+1 with u held) and ``apply(values)``.
 """
 
+import ast
+import importlib.util
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from eha_common import topics
+from eha_common import registry, topics
 from eha_common.params import ParamSpec, Values
 from eha_common.registry import load
 
@@ -126,6 +129,118 @@ RECORDER = Block('recorder', 'eha_bringup', 'recorder_node', 'eha_bringup.record
                               topics.SAMPLED_TOPICS),
                  outputs=(topics.RECORDER_PROGRESS,), params='eha_bringup.recorder_node:PARAMS',
                  priority=45)
+
+
+class BadReference(LookupError):
+    """A 'module:attr' string of the block table or a registry that does not name what it
+    must (the message names the entry, where it is written and the string)."""
+
+
+#: where the built-in strings are written (their entries' location in the message)
+_HOMES = {'blocks': __file__, 'registry': registry.__file__}
+
+
+def references() -> tuple[tuple[str, str, str], ...]:
+    """(entry, 'module:attr', what it must be) of every string of the block table and the
+    registries (eha_common.registry: the controllers, the plug-ins included, and the fault
+    types), in table order. ``what``: 'callable' or 'rows' (a tuple of ParamSpec)."""
+    out = []
+    for b in (*BLOCKS, RECORDER):
+        where = f'blocks.{"RECORDER" if b is RECORDER else "BLOCKS"}[{b.name!r}]'
+        out += [(f'{where}.core', b.core, 'callable'), (f'{where}.params', b.params, 'rows')]
+    for c in registry.controllers().values():
+        where = (f'registry.BUILTIN_CONTROLLERS[{c.name!r}]' if c in registry.BUILTIN_CONTROLLERS
+                 else f'entry point {c.name!r} of {registry.ENTRY_POINT_GROUP}')
+        out += [(f'{where}.outer', c.outer, 'callable'), (f'{where}.inner', c.inner, 'callable')]
+    out += [(f'registry.FAULT_TYPES[{f.name!r}].profile', f.profile, 'callable')
+            for f in registry.FAULT_TYPES.values()]
+    return tuple(out)
+
+
+def _module_names(module: str, cache: dict[str, set[str] | str]) -> set[str] | str:
+    """The names ``module`` binds at module level, read from its source without running
+    it (its packages' ``__init__`` do run), or why that cannot be done."""
+    if module not in cache:
+        try:
+            spec = importlib.util.find_spec(module)
+        except (ImportError, ValueError) as exc:
+            spec, why = None, f'no module {module!r} ({type(exc).__name__}: {exc})'
+        else:
+            why = f'no module {module!r}'
+        if spec is None or not spec.origin or not spec.origin.endswith('.py'):
+            cache[module] = why if spec is None else f'{module} is not a Python source file'
+        else:
+            tree = ast.parse(Path(spec.origin).read_text(), spec.origin)
+            names: set[str] = set()
+            todo: list[ast.stmt] = list(tree.body)
+            while todo:
+                node = todo.pop()
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                    names.add(node.name)
+                elif isinstance(node, (ast.Import, ast.ImportFrom)):
+                    names.update((a.asname or a.name).split('.')[0] for a in node.names)
+                elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+                    targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                    names.update(n.id for t in targets for n in ast.walk(t)
+                                 if isinstance(n, ast.Name))
+                elif isinstance(node, (ast.If, ast.Try, ast.With, ast.For)):
+                    todo += [*node.body, *getattr(node, 'orelse', ()),
+                             *getattr(node, 'finalbody', ()),
+                             *(st for h in getattr(node, 'handlers', ()) for st in h.body)]
+            cache[module] = names
+    return cache[module]
+
+
+def _problem(path: str, what: str, load_modules: bool, cache: dict[str, set[str] | str]
+             ) -> str | None:
+    """Why ``path`` does not name a ``what`` (see :func:`references`), or None."""
+    module, sep, attr = path.partition(':')
+    if not sep or not module or not attr:
+        return 'not of the form package.module:attribute'
+    names = _module_names(module, cache)
+    if isinstance(names, str):
+        return names
+    if attr.split('.')[0] not in names:
+        return f'module {module} defines no {attr.split(".")[0]!r}'
+    if not load_modules:
+        return None
+    try:
+        obj = load(path)
+    except Exception as exc:  # noqa: BLE001 - reported with the entry that names it
+        return f'{type(exc).__name__}: {exc}'
+    if what == 'callable' and not callable(obj):
+        return f'names a {type(obj).__name__}, not a class or function'
+    if what == 'rows' and not (isinstance(obj, tuple)
+                               and all(isinstance(r, ParamSpec) for r in obj)):
+        return f'names a {type(obj).__name__}, not a tuple of eha_common.params.ParamSpec'
+    return None
+
+
+def _written_at(where: str, path: str) -> str:
+    """``file:line`` of the string of a built-in entry (its first occurrence), else ''."""
+    home = _HOMES.get(where.split('.')[0])
+    if home is None:
+        return ''
+    for i, line in enumerate(Path(home).read_text().splitlines(), 1):
+        if f"'{path}'" in line:
+            return f' ({home}:{i})'
+    return ''
+
+
+def check_references(load_modules: bool = False) -> None:
+    """Check every 'module:attr' string of the block table and the registries: its module
+    exists and defines the attribute (read from the sources, nothing imported: a few ms);
+    ``load_modules``: also import each and check it names a callable or a tuple of rows.
+    Called at the start of the ``eha`` command and of every node executable
+    (eha_common.node_process.run), so that a wrong name fails there with its entry, not
+    when a core is first built. BadReference naming every bad one."""
+    cache: dict[str, set[str] | str] = {}
+    bad = [f'{where} = {path!r}{_written_at(where, path)}: {why}'
+           for where, path, what in references()
+           if (why := _problem(path, what, load_modules, cache)) is not None]
+    if bad:
+        raise BadReference('unresolved name' + ('s' if len(bad) > 1 else '') + ' in the '
+                           'block table or the registries: ' + '; '.join(bad))
 
 
 def block(name: str) -> Block:

@@ -14,6 +14,7 @@ import traceback
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
+from eha_common.blocks import BadReference, check_references
 from eha_common.hot_loop import HotLoop
 from eha_common.params import ParameterError
 from eha_common.spool import SpoolWriter
@@ -133,7 +134,9 @@ def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
     ``make_nodes()`` returns (one node or a list: the composed layout), spin them until one
     is done or SIGINT/SIGTERM, let each finish (last created first: the recorder drains and
     finalises its bag before the plant says goodbye) and return the highest exit code
-    (2: a bad parameter or another ``startup_errors`` at start-up, one line).
+    (2: a bad parameter, a wrong name in the block table or the registries
+    (eha_common.blocks.check_references) or another ``startup_errors`` at start-up, one
+    line).
 
     With ``EHA_PROFILE_DIR`` set in the environment, the spinning is profiled (cProfile on
     the main thread's CPU time) into ``<dir>/<name>.prof`` (how the logger's cost was
@@ -150,6 +153,7 @@ def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
         try:
+            check_references()
             made = make_nodes()
             nodes = list(made) if isinstance(made, (list, tuple)) else [made]
             freeze_heap()
@@ -168,7 +172,7 @@ def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
                     node.finish()
             code = max((n.exit_status() if hasattr(n, 'exit_status') else
                         getattr(n, 'exit_code', 0) for n in nodes), default=0)
-        except startup_errors as exc:
+        except (BadReference, *startup_errors) as exc:
             print(f'[{name}] error: {exc}', file=sys.stderr)
             code = 2
         finally:
