@@ -13,7 +13,7 @@ import pytest
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.fault import LeakageFault
 from eha_plant.parameters import PlantParameters
-from eha_plant.plant import EHAPlant, _deriv
+from eha_plant.plant import EHAPlant, KernelParams, _deriv
 
 from eha_plant import dynamics
 
@@ -57,7 +57,7 @@ def _random_case(rng):
 def _kernel(fn, t, v, F, u, plant):
     """_deriv with the argument packing EHAPlant.step uses."""
     fargs = plant.fault.kernel_args() if plant.fault is not None else (0.0, 1.0, 0.0, 0.0)
-    return fn(t, v, F, u, *plant._pargs, *plant.disturbance.kernel_args(), *fargs)
+    return fn(t, v, F, u, KernelParams(*plant._pargs), *plant.disturbance.kernel_args(), *fargs)
 
 
 KERNELS = [pytest.param(_deriv, id='kernel')]

@@ -7,6 +7,17 @@ q_Le(t)      = leak_amp sin(omega t)                                          [m
 import math
 from dataclasses import dataclass
 
+from eha_plant.jit import jitable
+
+
+@jitable
+def lumped(t: float, v: float, fa: float, fv: float, la: float, qa: float,
+           w: float) -> tuple[float, float]:
+    """(sigma1 [N], q_Le [m^3/s]) at t [s], v [m/s] from the amplitudes of
+    :meth:`LumpedDisturbance.kernel_args` (one sin(omega t) for both)."""
+    sw = math.sin(w * t)
+    return -fa * math.tanh(v / fv) + la * sw, qa * sw
+
 
 @dataclass(frozen=True)
 class LumpedDisturbance:
@@ -31,14 +42,15 @@ class LumpedDisturbance:
         """Mismatched disturbance [N] at time t [s] and velocity v [m/s]."""
         if not self.enabled:
             return 0.0
-        return (-self.friction_amp * math.tanh(v / self.friction_vel)
-                + self.load_amp * math.sin(self.omega * t))
+        return lumped(t, v, self.friction_amp, self.friction_vel, self.load_amp,
+                      self.leak_amp, self.omega)[0]
 
     def q_le(self, t: float) -> float:
         """Unmodelled leakage flow [m^3/s] at time t [s]."""
         if not self.enabled:
             return 0.0
-        return self.leak_amp * math.sin(self.omega * t)
+        return lumped(t, 0.0, self.friction_amp, self.friction_vel, self.load_amp,
+                      self.leak_amp, self.omega)[1]
 
     def kernel_args(self) -> tuple[float, float, float, float, float]:
         """(friction_amp, friction_vel, load_amp, leak_amp, omega) with zeros when disabled."""

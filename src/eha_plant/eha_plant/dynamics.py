@@ -2,6 +2,10 @@
 
 State x = (z, v, F) with F = A P_L.  m v' = f2 + F + sigma1;  F' = f3 + g3 u + sigma2.
 f3 drops the extra factor A printed on its first term (a typo, paper-notes section 1).
+
+The plant integrates the same terms in flow form (eq. 2-5: :func:`valve_flow`,
+:func:`leakage_flow`, :func:`f2`, :func:`force_rate`; eha_plant.plant._deriv); eq. (7) groups
+them differently, so the two forms agree to rounding (test/core/test_core_physics.py).
 """
 
 import math
@@ -52,6 +56,14 @@ def leakage_flow(cf: float, p_l: float) -> float:
 def f2(v: float, p: Model) -> float:
     """Viscous friction force, eq. (7): f2 = -kb v [N]."""
     return -p.kb * v
+
+
+@jitable
+def force_rate(q_l: float, v: float, p_l: float, ups: float, q_le: float, p: Model) -> float:
+    """F' = A P_L' from the load-pressure continuity, eq. (3)-(5), in flow form [N/s]:
+    (4 A beta_e/Vc)(Q_L - A v - C0 P_L - upsilon + q_Le), with Q_L [m^3/s] of eq. (2)
+    (:func:`valve_flow`), upsilon of eq. (5) (:func:`leakage_flow`), P_L [Pa], v [m/s]."""
+    return (4.0 * p.A * p.beta_e / p.Vc) * (q_l - p.A * v - p.C0 * p_l - ups + q_le)
 
 
 @jitable

@@ -54,9 +54,7 @@ class LeakageFault(_Onset):
 
     def cf(self, t: float) -> float:
         """Leakage coefficient Cf(t) [m^3/(s Pa^0.5)], eq. (6)."""
-        if self._t0 is None or t < self._t0:
-            return 0.0
-        return (1.0 - math.exp(-self.alpha * (t - self._t0))) * self.cf0
+        return leakage_cf(t, *self.kernel_args())
 
     def kernel_args(self) -> tuple[float, float, float, float]:
         """(cf0, alpha, t0, on) for the jitted integrator."""
@@ -126,6 +124,15 @@ class FaultProfile(_Onset):
 
     def __repr__(self) -> str:
         return f'FaultProfile(alpha={self.alpha!r}, t0={self._t0!r}, t_clear={self.t_clear!r})'
+
+
+@jitable
+def leakage_cf(t: float, cf0: float, alpha: float, t0: float, on: float) -> float:
+    """Cf(t) of eq. (6) [m^3/(s Pa^0.5)] from :meth:`LeakageFault.kernel_args`: 0 before
+    t0 and while not on (on = 0), (1 - exp(-alpha (t - t0))) Cf0 after."""
+    if on > 0.0 and t >= t0:
+        return (1.0 - math.exp(-alpha * (t - t0))) * cf0
+    return 0.0
 
 
 @jitable

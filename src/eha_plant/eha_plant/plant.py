@@ -10,8 +10,8 @@ from collections.abc import Sequence
 from typing import NamedTuple, cast
 
 from eha_plant import dynamics
-from eha_plant.disturbance import NO_DISTURBANCE, LumpedDisturbance
-from eha_plant.fault import LeakageFault
+from eha_plant.disturbance import NO_DISTURBANCE, LumpedDisturbance, lumped
+from eha_plant.fault import LeakageFault, leakage_cf
 from eha_plant.jit import JIT as JIT  # re-exported
 from eha_plant.jit import jitable
 from eha_plant.jit import njit as njit  # re-exported
@@ -36,34 +36,33 @@ State = tuple[float, float, float]
 NO_MECHANICS: Mechanics = (0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def _deriv(t: float, v: float, F: float, u: float, beta_e: float, ks: float, kb: float,
-           m: float, A: float, Ps: float, Vc: float, C0: float, fa: float, fv: float,
+class KernelParams(NamedTuple):
+    """The plant's parameters inside the integration kernels (eha_plant.dynamics.Model)."""
+
+    beta_e: float
+    ks: float
+    kb: float
+    m: float
+    A: float
+    Ps: float
+    Vc: float
+    C0: float
+
+
+def _deriv(t: float, v: float, F: float, u: float, p: KernelParams, fa: float, fv: float,
            la: float, qa: float, w: float, cf0: float, alpha: float, t0: float,
            fon: float) -> tuple[float, float]:
-    p_l = F / A
-    if u > 0.0:
-        arg = Ps - p_l
-    elif u < 0.0:
-        arg = Ps + p_l
-    else:
-        arg = Ps
-    if arg < 0.0:
-        arg = 0.0
-    q_l = ks * u * math.sqrt(arg)
-    cf = 0.0
-    if fon > 0.0 and t >= t0:
-        cf = (1.0 - math.exp(-alpha * (t - t0))) * cf0
-    if p_l > 0.0:
-        ups = cf * math.sqrt(p_l)
-    elif p_l < 0.0:
-        ups = -cf * math.sqrt(-p_l)
-    else:
-        ups = 0.0
-    sw = math.sin(w * t)
-    s1 = -fa * math.tanh(v / fv) + la * sw
-    q_le = qa * sw
-    dv = (-kb * v + F + s1) / m
-    dF = (4.0 * A * beta_e / Vc) * (q_l - A * v - C0 * p_l - ups + q_le)
+    """(v' [m/s^2], F' [N/s]) of eq. (1)-(6) in flow form, from the terms of
+    eha_plant.dynamics: eq. (1) m v' = f2 + F + sigma1, eq. (3) :func:`dynamics.force_rate`
+    with the valve flow of eq. (2) and the fault leakage of eq. (5)-(6); the disturbances
+    ``fa .. w`` (LumpedDisturbance.kernel_args) and the fault ``cf0 .. fon``
+    (LeakageFault.kernel_args)."""
+    p_l = F / p.A
+    q_l = dynamics.valve_flow(u, p_l, p)
+    ups = dynamics.leakage_flow(leakage_cf(t, cf0, alpha, t0, fon), p_l)
+    s1, q_le = lumped(t, v, fa, fv, la, qa, w)
+    dv = (dynamics.f2(v, p) + F + s1) / p.m
+    dF = dynamics.force_rate(q_l, v, p_l, ups, q_le, p)
     return dv, dF
 
 
@@ -74,22 +73,19 @@ def _rk4(z: float, v: float, F: float, u: float, t: float, h: float, n: int, bet
          ks: float, kb: float, m: float, A: float, Ps: float, Vc: float, C0: float,
          fa: float, fv: float, la: float, qa: float, w: float, cf0: float, alpha: float,
          t0: float, fon: float) -> State:
+    p = KernelParams(beta_e, ks, kb, m, A, Ps, Vc, C0)
     for i in range(n):
         ti = t + i * h
-        a1, b1 = _deriv(ti, v, F, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a1, b1 = _deriv(ti, v, F, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         v2 = v + 0.5 * h * a1
         F2 = F + 0.5 * h * b1
-        a2, b2 = _deriv(ti + 0.5 * h, v2, F2, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a2, b2 = _deriv(ti + 0.5 * h, v2, F2, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         v3 = v + 0.5 * h * a2
         F3 = F + 0.5 * h * b2
-        a3, b3 = _deriv(ti + 0.5 * h, v3, F3, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a3, b3 = _deriv(ti + 0.5 * h, v3, F3, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         v4 = v + h * a3
         F4 = F + h * b3
-        a4, b4 = _deriv(ti + h, v4, F4, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a4, b4 = _deriv(ti + h, v4, F4, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         z = z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         F = F + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
@@ -143,28 +139,25 @@ def _rk4x(z: float, v: float, F: float, u: float, t: float, h: float, n: int, be
     """:func:`_rk4` with the bench's forces on the piston (:func:`bench_force`, which needs z
     at every RK4 stage). A separate kernel, so that a plant without them runs :func:`_rk4`
     unchanged, bit for bit and as fast."""
+    p = KernelParams(beta_e, ks, kb, m, A, Ps, Vc, C0)
     for i in range(n):
         ti = t + i * h
-        a1, b1 = _deriv(ti, v, F, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a1, b1 = _deriv(ti, v, F, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         a1 = a1 + bench_force(z, v, ext) / m
         z2 = z + 0.5 * h * v
         v2 = v + 0.5 * h * a1
         F2 = F + 0.5 * h * b1
-        a2, b2 = _deriv(ti + 0.5 * h, v2, F2, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a2, b2 = _deriv(ti + 0.5 * h, v2, F2, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         a2 = a2 + bench_force(z2, v2, ext) / m
         z3 = z + 0.5 * h * v2
         v3 = v + 0.5 * h * a2
         F3 = F + 0.5 * h * b2
-        a3, b3 = _deriv(ti + 0.5 * h, v3, F3, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a3, b3 = _deriv(ti + 0.5 * h, v3, F3, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         a3 = a3 + bench_force(z3, v3, ext) / m
         z4 = z + h * v3
         v4 = v + h * a3
         F4 = F + h * b3
-        a4, b4 = _deriv(ti + h, v4, F4, u, beta_e, ks, kb, m, A, Ps, Vc, C0,
-                        fa, fv, la, qa, w, cf0, alpha, t0, fon)
+        a4, b4 = _deriv(ti + h, v4, F4, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         a4 = a4 + bench_force(z4, v4, ext) / m
         z = z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
