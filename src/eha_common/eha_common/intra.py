@@ -26,8 +26,15 @@ No ROS imports: the shells pass their rclpy publishers in (:class:`Writer`).
 import math
 import time
 from collections import deque
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 from eha_common import topics as T
+
+#: an in-process reader's callback or sink: (stamp [ns], values)
+OnValues = Callable[[int, tuple[float, ...]], object]
+#: a queued delivery: (callback, stamp [ns], values)
+Delivery = tuple[OnValues, int, tuple[float, ...]]
 
 
 class IntraProcess:
@@ -37,25 +44,28 @@ class IntraProcess:
     holds; eha_bringup.composed derives them from the block table).
     """
 
-    def __init__(self, topics):
+    def __init__(self, topics: Iterable[str]) -> None:
         self.topics = frozenset(topics)
-        self._readers = {t: [] for t in self.topics}   # (queue, callback(ns, values))
-        self._sinks = {t: [] for t in self.topics}     # sink(ns, values), called at once
-        self._names = {t: [] for t in self.topics}     # node names of the readers
-        self._writers = {t: [] for t in self.topics}
+        #: (priority, queue, callback(ns, values))
+        self._readers: dict[str, list[tuple[int, deque[Delivery], OnValues]]] = {
+            t: [] for t in self.topics}
+        self._sinks: dict[str, list[OnValues]] = {t: [] for t in self.topics}  # called at once
+        self._names: dict[str, list[str]] = {t: [] for t in self.topics}  # readers' nodes
+        self._writers: dict[str, list[str]] = {t: [] for t in self.topics}
         #: one queue per priority, highest first: the critical path (the plant and the force
         #: loop, priority 60 in the block table) runs before the blocks off it
-        self._queues = {}
-        self._order = []
+        self._queues: dict[int, deque[Delivery]] = {}
+        self._order: list[deque[Delivery]] = []
         self.delivered = 0
 
-    def __contains__(self, topic):
+    def __contains__(self, topic: object) -> bool:
         return topic in self.topics
 
-    def add_writer(self, topic, node_name):
+    def add_writer(self, topic: str, node_name: str) -> None:
         self._writers[topic].append(node_name)
 
-    def add_reader(self, topic, callback, node_name, priority=50):
+    def add_reader(self, topic: str, callback: OnValues, node_name: str,
+                   priority: int = 50) -> None:
         """``callback(ns, values)``: the stamp [ns] and the published values (floats).
         Deliveries to readers of a higher ``priority`` run first."""
         queue = self._queues.get(priority)
@@ -68,30 +78,30 @@ class IntraProcess:
         self._names[topic].append(node_name)
 
     @property
-    def queue(self):
+    def queue(self) -> bool:
         """True while a delivery is waiting."""
         return any(self._order)
 
-    def add_sink(self, topic, sink, node_name):
+    def add_sink(self, topic: str, sink: OnValues, node_name: str) -> None:
         """``sink(ns, values)``: called during the publication, so it must only buffer (the
         recorder's hand-over to its bag writer, eha_analysis.bag_process)."""
         self._sinks[topic].append(sink)
         self._names[topic].append(node_name)
 
-    def readers(self, topic):
+    def readers(self, topic: str) -> list[str]:
         """Node names of the in-process readers of ``topic``."""
         return list(self._names.get(topic, ()))
 
-    def writers(self, topic):
+    def writers(self, topic: str) -> list[str]:
         return list(self._writers.get(topic, ()))
 
-    def deliver(self, topic, ns, values):
+    def deliver(self, topic: str, ns: int, values: tuple[float, ...]) -> None:
         for sink in self._sinks[topic]:
             sink(ns, values)
         for _priority, queue, callback in self._readers[topic]:
             queue.append((callback, ns, values))
 
-    def drain(self, deadline):
+    def drain(self, deadline: float) -> int:
         """Run queued deliveries (and what they queue), highest priority first, until none
         is left or the monotonic time passes ``deadline``; -> number run."""
         order = self._order
@@ -120,8 +130,9 @@ class Writer:
     #: itself, so a reader it waits for gets every sample from step 0
     refresh_period = 5e-3
 
-    def __init__(self, dds, topic, key=None, intra=None, node_name='', spool=None,
-                 lockstep=True):
+    def __init__(self, dds: Any, topic: str, key: bytes | None = None,
+                 intra: IntraProcess | None = None, node_name: str = '', spool: Any = None,
+                 lockstep: bool = True) -> None:
         self.dds = dds
         self.topic = topic
         self.key = key
@@ -136,17 +147,18 @@ class Writer:
         self._dds_readers = 0
         self._refresh_at = 0.0
 
-    def get_subscription_count(self):
+    def get_subscription_count(self) -> int:
         """Matched DDS readers plus in-process readers (what the start barrier counts)."""
-        n = self._dds_readers = self.dds.get_subscription_count()
+        n: int = self.dds.get_subscription_count()
+        self._dds_readers = n
         self._refresh_at = time.monotonic() + self.refresh_period
         return n + (len(self.intra.readers(self.topic)) if self.intra is not None else 0)
 
-    def encode(self, t, values):
+    def encode(self, t: float, values: Sequence[float]) -> bytes:
         """The serialized, signed sample stamped t [s]."""
         return T.encode_at(self.topic, int(round(t * 1e9)), values, self.key)
 
-    def publish(self, t, values):
+    def publish(self, t: float, values: Sequence[float]) -> None:
         """Publish the sample stamped t [s] with ``values`` (a sequence of floats)."""
         intra = self.intra
         if intra is None:
@@ -173,7 +185,9 @@ class Writer:
         intra.deliver(self.topic, int(round(t * 1e9)), values)
 
 
-def subscribe(node, intra, msg_type, topic, on_data, on_values, profile, priority=50):
+def subscribe(node: Any, intra: IntraProcess | None, msg_type: Any, topic: str,
+              on_data: Callable[[bytes], object], on_values: OnValues, profile: Any,
+              priority: int = 50) -> Any:
     """Read ``topic`` for ``node``: in-process (``on_values(ns, values)``, at ``priority``)
     when a node of this process writes it, else a raw DDS subscription (``on_data(bytes)``),
     returned (None for an in-process reader)."""
@@ -183,6 +197,6 @@ def subscribe(node, intra, msg_type, topic, on_data, on_values, profile, priorit
     return node.create_subscription(msg_type, topic, on_data, profile, raw=True)
 
 
-def finite(values):
+def finite(values: Iterable[float]) -> bool:
     """True when every value is finite (the check a DDS reader's decoder makes)."""
     return all(map(math.isfinite, values))

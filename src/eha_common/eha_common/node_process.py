@@ -10,13 +10,16 @@ import signal
 import sys
 import time
 import traceback
+from collections.abc import Callable, Sequence
+from types import FrameType
+from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
 from eha_common.blocks import BadReference, check_references
 from eha_common.hot_loop import HotLoop
-from eha_common.params import ParameterError
+from eha_common.params import ParameterError, Values
 from eha_common.spool import SpoolWriter
 from eha_common.spool import path_of as spool_path
 
@@ -29,12 +32,13 @@ EXECUTORS = ('hot', 'events')
 
 
 
-def spin(nodes, until=None, executor=None):
+def spin(nodes: Sequence[Any], until: Callable[[], bool] | None = None,
+         executor: str | None = None) -> None:
     """Spin ``nodes`` (one process: one node, or the composed system) until ``until()``
     (default: any node is done). ``executor``: see EXECUTORS (default: $EHA_EXECUTOR, else
     ``hot``)."""
     if until is None:
-        def until():
+        def until() -> bool:
             return any(getattr(n, 'done', False) for n in nodes)
     executor = executor or os.environ.get('EHA_EXECUTOR') or 'hot'
     if executor not in EXECUTORS:
@@ -52,7 +56,8 @@ def spin(nodes, until=None, executor=None):
     steady = Clock(clock_type=ClockType.STEADY_TIME)
     made = []
     for (due, fire, period), owner in [(t, n) for n in nodes for t in n.hot_timers()]:
-        def poll(due=due, fire=fire):
+        def poll(due: Callable[[], float | None] = due,
+                 fire: Callable[[], object] = fire) -> None:
             d = due()
             if d is not None and time.monotonic() >= d:
                 fire()
@@ -80,7 +85,7 @@ def spin(nodes, until=None, executor=None):
 
 
 
-def open_spool(params, node_name, intra=None):
+def open_spool(params: Values, node_name: str, intra: object = None) -> SpoolWriter | None:
     """This process's spool writer (eha_common.spool) when ``record.spool_dir`` is set and
     the node publishes over DDS only (processes layout), else None."""
     spool_dir = params['record.spool_dir']
@@ -90,7 +95,7 @@ def open_spool(params, node_name, intra=None):
 
 
 
-def close_spool(node):
+def close_spool(node: Any) -> None:
     spool = getattr(node, 'spool', None)
     if spool is None:
         return
@@ -102,7 +107,7 @@ def close_spool(node):
 
 
 
-def report_cpu(name, wall0, process0, thread0):
+def report_cpu(name: str, wall0: float, process0: float, thread0: float) -> None:
     """One line (stdout, the process's log): the CPU the process and its main thread used
     while spinning, and its resident memory now (bench/bench_nodes.py reads it)."""
     wall = time.monotonic() - wall0
@@ -118,7 +123,7 @@ def report_cpu(name, wall0, process0, thread0):
 
 
 
-def freeze_heap():
+def freeze_heap() -> None:
     """Move every object alive now (modules, nodes, cores: some 115000 with rclpy and the
     jitted laws loaded) out of the garbage collector's reach (``gc.freeze``), so that a
     full collection, which the run's surviving allocations trigger from time to time, scans
@@ -129,7 +134,8 @@ def freeze_heap():
 
 
 
-def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
+def run(make_nodes: Callable[[], Any], args: list[str] | None = None, name: str = 'node',
+        startup_errors: tuple[type[BaseException], ...] = (ParameterError,)) -> int:
     """``main`` of an executable (the ros2/examples pattern): create the node(s) that
     ``make_nodes()`` returns (one node or a list: the composed layout), spin them until one
     is done or SIGINT/SIGTERM, let each finish (last created first: the recorder drains and
@@ -141,11 +147,12 @@ def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
     With ``EHA_PROFILE_DIR`` set in the environment, the spinning is profiled (cProfile on
     the main thread's CPU time) into ``<dir>/<name>.prof`` (how the logger's cost was
     found); the process's CPU and RSS are logged at the end either way (``report_cpu``)."""
+    errors: tuple[type[BaseException], ...] = (BadReference, *startup_errors)
     code = 0
-    nodes = []
+    nodes: list[Any] = []
     stop = {'flag': False}
 
-    def on_signal(_signum, _frame):
+    def on_signal(_signum: int, _frame: FrameType | None) -> None:
         stop['flag'] = True
     try:
         # own signal handling: the loop ends at the next wake-up and every node finishes
@@ -172,7 +179,7 @@ def run(make_nodes, args=None, name='node', startup_errors=(ParameterError,)):
                     node.finish()
             code = max((n.exit_status() if hasattr(n, 'exit_status') else
                         getattr(n, 'exit_code', 0) for n in nodes), default=0)
-        except (BadReference, *startup_errors) as exc:
+        except errors as exc:
             print(f'[{name}] error: {exc}', file=sys.stderr)
             code = 2
         finally:

@@ -10,6 +10,9 @@ never runs more than ``RECORDER_WINDOW`` steps ahead of the recorder's acknowled
 the history never overflows (lossless by construction).
 """
 
+from collections.abc import Sequence
+from typing import Any
+
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -28,7 +31,7 @@ from eha_common.topics import (
 RECORDER_WINDOW = 500
 
 
-def reliable(depth, durability=DurabilityPolicy.VOLATILE):
+def reliable(depth: int, durability: Any = DurabilityPolicy.VOLATILE) -> QoSProfile:
     """Reliable, keep-last ``depth``."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE, durability=durability)
@@ -45,12 +48,12 @@ CLOCK_QOS = reliable(100)
 DIAGNOSTICS_QOS = reliable(10)
 
 
-def control_qos(mode):
+def control_qos(mode: str) -> QoSProfile:
     """QoS of the control chain for a timing mode ('lockstep' or 'realtime')."""
     return REALTIME_CONTROL_QOS if mode == 'realtime' else CONTROL_QOS
 
 
-def offered_qos(topic, mode):
+def offered_qos(topic: str, mode: str) -> QoSProfile:
     """The QoS this project's publishers of ``topic`` offer in timing mode ``mode``: what a
     bag stores as the topic's offered_qos_profiles (``ros2 bag play`` offers it again), not
     the recorder's own subscription (RECORDER_QOS)."""
@@ -61,18 +64,19 @@ def offered_qos(topic, mode):
     return control_qos(mode)
 
 
-def stamp_of(t):
+def stamp_of(t: float) -> Time:
     """builtin_interfaces/Time for a sample time t [s] (exact for t = k * 1 ms)."""
     sec, nanosec = split_ns(t)
     return Time(sec=sec, nanosec=nanosec)
 
 
-def time_of(stamp):
+def time_of(stamp: Any) -> float:
     """Sample time [s] of a builtin_interfaces/Time."""
-    return stamp.sec + stamp.nanosec * 1e-9
+    t: float = stamp.sec + stamp.nanosec * 1e-9
+    return t
 
 
-def state_msg(t, z, v, f):
+def state_msg(t: float, z: float, v: float, f: float) -> JointState:
     msg = JointState()
     msg.header.stamp = stamp_of(t)
     msg.header.frame_id = BLANK_TAG
@@ -83,7 +87,7 @@ def state_msg(t, z, v, f):
     return msg
 
 
-def vector_msg(topic, t, values):
+def vector_msg(topic: str, t: float, values: Sequence[float]) -> JointState:
     """Stamped named vector for ``topic`` (layout LAYOUTS[topic])."""
     names = LAYOUTS[topic]
     if len(values) != len(names):
@@ -96,7 +100,7 @@ def vector_msg(topic, t, values):
     return msg
 
 
-def message_type(name):
+def message_type(name: str) -> Any:
     """The message class of 'pkg/msg/Name' (the one message-type import helper)."""
     pkg, _, cls = name.split('/')
     module = __import__(f'{pkg}.msg', fromlist=[cls])

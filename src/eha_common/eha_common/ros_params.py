@@ -6,6 +6,9 @@ that rejects, with a reason and without changing anything, any value that is non
 of range, not one of the choices, or refused by the node's own cross-parameter check.
 """
 
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -13,10 +16,19 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 
-from eha_common.params import ParameterError, ParamSpec  # noqa: F401 - re-exported
+from eha_common.params import ParameterError as ParameterError  # re-exported
+from eha_common.params import ParamSpec
+
+if TYPE_CHECKING:                  # the mixin's methods are those of an rclpy Node
+    from rclpy.node import Node as _NodeBase
+else:
+    _NodeBase = object
+
+#: a check of a complete candidate set of values: the reason it is refused, or None
+Validate = Callable[[dict[str, Any]], str | None]
 
 
-def descriptor(spec):
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The rcl_interfaces ParameterDescriptor of a ParamSpec."""
     d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
     if spec.choices is not None:
@@ -33,11 +45,11 @@ def descriptor(spec):
     return d
 
 
-class NamedUndeclared:
+class NamedUndeclared(_NodeBase):
     """Node mixin: a set of an undeclared parameter (``ros2 param set /node nope 1``) is
     refused with a reason that names it and the node (rclpy's own says "...: []")."""
 
-    def set_parameters_atomically(self, parameter_list):
+    def set_parameters_atomically(self, parameter_list: list[Any]) -> Any:
         missing = [p.name for p in parameter_list if not self.has_parameter(p.name)]
         if missing:
             return SetParametersResult(
@@ -48,9 +60,9 @@ class NamedUndeclared:
         return super().set_parameters_atomically(parameter_list)
 
 
-def validator(build):
+def validator(build: Callable[[dict[str, Any]], object]) -> Validate:
     """A ``validate`` for :func:`declare`: ``build(values)`` raises ValueError to refuse."""
-    def validate(values):
+    def validate(values: dict[str, Any]) -> str | None:
         try:
             build(values)
         except (ValueError, TypeError) as exc:
@@ -59,7 +71,8 @@ def validator(build):
     return validate
 
 
-def declare(node, specs, validate=None, on_change=None):
+def declare(node: Any, specs: Sequence[ParamSpec], validate: Validate | None = None,
+            on_change: Callable[[dict[str, Any]], object] | None = None) -> dict[str, Any]:
     """Declare ``specs`` on ``node``; return {name: value}.
 
     One layer of validation: rclpy's descriptors reject wrong types, out-of-range values
@@ -70,7 +83,7 @@ def declare(node, specs, validate=None, on_change=None):
     post-set callback. Start-up values that fail raise :class:`ParameterError`.
     """
     by_name = {s.name: s for s in specs}
-    values = {}
+    values: dict[str, Any] = {}
     for s in specs:
         try:
             p = node.declare_parameter(s.name, s.default, descriptor(s))
@@ -85,7 +98,7 @@ def declare(node, specs, validate=None, on_change=None):
         if reason:
             raise ParameterError(reason)
 
-    def check_set(params):
+    def check_set(params: list[Any]) -> SetParametersResult:
         candidate = dict(values)
         for p in params:
             spec = by_name.get(p.name)
@@ -97,7 +110,7 @@ def declare(node, specs, validate=None, on_change=None):
         reason = validate(candidate) if validate is not None else None
         return SetParametersResult(successful=reason is None, reason=reason or '')
 
-    def post_set(params):
+    def post_set(params: list[Any]) -> None:
         changed = {p.name: p.value for p in params
                    if p.name in by_name and values.get(p.name) != p.value}
         values.update(changed)

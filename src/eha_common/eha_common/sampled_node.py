@@ -14,6 +14,8 @@ exception in ``compute`` is logged and counted and never kills the node.
 
 import functools
 import time
+from collections.abc import Callable, Hashable
+from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -41,7 +43,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
     and, where the core has a safe output (the force loop: valve 0), that is published
     instead."""
 
-    def __init__(self, block_name, intra=None, **node_kwargs):
+    def __init__(self, block_name: str, intra: Any = None, **node_kwargs: Any) -> None:
         self.block = blocks.block(block_name)
         super().__init__(self.block.name, **node_kwargs)
         self.intra = intra
@@ -73,7 +75,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                              window=50 if self.lockstep else 2 * read_profile.depth,
                              every_state=self.off_path)
         self.guard_init([i.topic for i in b.inputs])
-        self._stale = {}                # input name -> age when first reported stale
+        self._stale: dict[str, int] = {}  # input name -> age when first reported stale
         self.compute_errors = 0
         self.exit_code = 0
         self.done = False
@@ -96,11 +98,15 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         lagged_subs = []
         for i in lagged:
             handle = functools.partial(self._input, i.name, i.topic)
-            lagged_subs.append(subscribe(
-                self, intra, JointState, i.topic,
-                lambda data, t=i.topic, h=handle: self.receive(t, data, h),
-                lambda ns, v, t=i.topic, h=handle: self.receive_values(t, ns, v, h),
-                read_profile, b.priority))
+
+            def on_data(data: bytes, t: str = i.topic, h: Callable[..., object] = handle) -> Any:
+                return self.receive(t, data, h)
+
+            def on_values(ns: int, v: tuple[float, ...], t: str = i.topic,
+                          h: Callable[..., object] = handle) -> Any:
+                return self.receive_values(t, ns, v, h)
+            lagged_subs.append(subscribe(self, intra, JointState, i.topic, on_data, on_values,
+                                         read_profile, b.priority))
         lagged_subs = [sub for sub in lagged_subs if sub is not None]
         #: real time: the inputs of step k-1 are read when the state of step k arrives (they
         #: are taken from their readers then, not waited on: one wake-up of this process per
@@ -114,16 +120,16 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.create_timer(1.0, self._publish_diagnostics)
 
     # -- callbacks -----------------------------------------------------------------------
-    def _on_params(self, values):
+    def _on_params(self, values: dict[str, Any]) -> None:
         self.params = values
         self.core.apply(values)
 
-    def _poll_inputs(self):
+    def _poll_inputs(self) -> None:
         """Real time: take what the lagged inputs' readers hold (before a state is used)."""
         for sub in self.polled_subscriptions:
             drain(sub)
 
-    def _state(self, ns, state):
+    def _state(self, ns: int, state: tuple[float, ...]) -> None:
         if self.polled_subscriptions:       # (the state came over DDS or in-process)
             self._poll_inputs()
         k = round(ns / self._ts_ns)
@@ -132,21 +138,21 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
             return
         self._release()
 
-    def _input(self, name, topic, ns, values):
+    def _input(self, name: str, topic: str, ns: int, values: tuple[float, ...]) -> None:
         k = round(ns / self._ts_ns)
         if not self.sync.add_input(name, k, values):
             self._refused_stamp(topic, k)
             return
         self._release()
 
-    def _refused_stamp(self, topic, k):
+    def _refused_stamp(self, topic: str, k: int) -> None:
         if k >= self.sync.next_step - 1:  # outside the window, not merely late
             self.log(('stamp', topic),
                      f'{topic}: sample stamped for step {k} refused (at step '
                      f'{self.sync.next_step}; window {self.sync.window} steps; '
                      f'{self.sync.stats.rejected_stamps} refused so far)')
 
-    def _check_ages(self, k, t, state):
+    def _check_ages(self, k: int, t: float, state: tuple[float, ...]) -> Any:
         """Realtime: warn about stale inputs; the core's safe output if one is stale."""
         limit = self.params['realtime.stale_periods']
         stale = {n: a for n, a in self.sync.ages.items() if a >= limit}
@@ -165,12 +171,12 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
             return self.core.safe(k, t, state)
         return None
 
-    def unmatched(self):
+    def unmatched(self) -> list[tuple[str, int, int]]:
         """[(topic, matched, expected)] of this node's publishers still short of readers."""
         return [(t, self._pubs[t].get_subscription_count(), n)
                 for t, n in self._expected.items() if self._pubs[t].get_subscription_count() < n]
 
-    def _barrier(self):
+    def _barrier(self) -> bool:
         """Wait (once) until every publisher has matched its expected readers (lockstep; in
         real time the chain never waits: it says who is missing and goes on)."""
         end = time.monotonic() + (self.params['startup.timeout'] if self.lockstep else 0.0)
@@ -190,7 +196,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                 return True
             time.sleep(0.005)
 
-    def _release(self):
+    def _release(self) -> None:
         for k, state, prev in self.sync.pop_ready():
             t = k * self.ts
             try:
@@ -212,7 +218,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
                 events.clear()
                 self._publish_diagnostics()
 
-    def _publish_diagnostics(self):
+    def _publish_diagnostics(self) -> None:
         st = self.sync.stats
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f'{self.get_name()}: inputs',
                                   message='ok', hardware_id='eha')
@@ -236,10 +242,10 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
 
-    def exit_status(self):
+    def exit_status(self) -> int:
         return self.guard_exit(self.exit_code)
 
-    def finish(self, quiet=0.1, timeout=1.0):
+    def finish(self, quiet: float = 0.1, timeout: float = 1.0) -> None:
         """End of the run: a real-time block off the critical path first steps through the
         states still waiting in its reader (until none arrived for ``quiet`` seconds, at
         most ``timeout``), then the spool file (if any) is closed, complete on disk."""
@@ -261,7 +267,8 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         close_spool(self)
 
     # -- spinning ------------------------------------------------------------------------
-    def hot_timers(self):
+    def hot_timers(self) -> tuple[tuple[Callable[[], float | None], Callable[[], object],
+                                         float], ...]:
         """(due, fire, period) triples for the loop; none for a sample-driven block."""
         return ()
 
@@ -277,12 +284,13 @@ class RateLimitedLog:
     period itself, at the chain's real-time priority: each late period made the next one
     later. Here a suppressed line costs a dictionary lookup."""
 
-    def __init__(self, logger, period=1.0, clock=time.monotonic):
+    def __init__(self, logger: Any, period: float = 1.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.logger, self.period, self.clock = logger, float(period), clock
-        self._last = {}
-        self._left_out = {}
+        self._last: dict[Hashable, float] = {}
+        self._left_out: dict[Hashable, int] = {}
 
-    def __call__(self, key, text, level='warn'):
+    def __call__(self, key: Hashable, text: str, level: str = 'warn') -> bool:
         now = self.clock()
         last = self._last.get(key)
         if last is not None and now - last < self.period:
@@ -291,7 +299,7 @@ class RateLimitedLog:
         self._last[key] = now
         n = self._left_out.pop(key, 0)
         if n:
-            text += f' ({n} more like this in the last {now - last:.1f} s)'
+            text += f' ({n} more like this in the last {now - cast(float, last):.1f} s)'
         # one call site per severity: rclpy refuses a call site whose severity changes
         if level == 'info':
             self.logger.info(text)
@@ -302,8 +310,8 @@ class RateLimitedLog:
         return True
 
 
-def block_main(block_name):
+def block_main(block_name: str) -> Callable[[list[str] | None], int]:
     """``main(args)`` of the executable of a downstream block."""
-    def main(args=None):
+    def main(args: list[str] | None = None) -> int:
         return run(lambda: SampledNode(block_name), args, name=block_name)
     return main

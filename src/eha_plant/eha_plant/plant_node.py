@@ -30,6 +30,8 @@ Timing statistics go to ``/diagnostics`` once a second and at the end.
 
 import sys
 import time
+from collections.abc import Callable
+from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eha_common.guard import ChainGuard
@@ -55,7 +57,7 @@ BLOCK = blocks.PLANT
 
 class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
 
-    def __init__(self, intra=None, **node_kwargs):
+    def __init__(self, intra: Any = None, **node_kwargs: Any) -> None:
         super().__init__(BLOCK.name, **node_kwargs)
         self.intra = intra
         self.log = RateLimitedLog(self.get_logger())
@@ -64,7 +66,8 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         p = self.params
         self.ts = p['control_period']
         self.lockstep = p['mode'] == 'lockstep'
-        self.n_steps = int(round(p['duration'] / self.ts)) if p['duration'] > 0 else None
+        self.n_steps: int | None = (int(round(p['duration'] / self.ts)) if p['duration'] > 0
+                                    else None)
         self.core = BLOCK.make_core(p, self.ts)
         self.core.warm_up()
         self.k = 0
@@ -78,8 +81,9 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self.guard_init([T.COMMAND])
         self.wait_recorder = self.lockstep and p['lockstep.wait_for_recorder']
         self.acked = -1            # last step the recorder holds on every sampled topic
-        self.waiting = None        # 'recorder' while held back by it, 'pace' by max_speed
-        self._pace_anchor = None   # (step, wall time) the lockstep.max_speed schedule runs from
+        self.waiting: str | None = None  # 'recorder': held back by it, 'pace': by max_speed
+        #: (step, wall time) the lockstep.max_speed schedule runs from
+        self._pace_anchor: tuple[int, float] | None = None
 
         profile = qos.control_qos(p['mode'])
         self.spool = open_spool(p, self.get_name(), intra)
@@ -101,7 +105,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
                                   self._on_progress, self._progress, profile))
         self.hot_subscriptions = [sub for sub in subs if sub is not None]
         self._ts_ns = int(round(self.ts * 1e9))
-        self.next_tick = None
+        self.next_tick: float | None = None
         self.create_service(SetBool, T.INJECT_FAULT, self._on_inject_fault)
         for name, ftype in FAULT_TYPES.items():
             if ftype.service != T.INJECT_FAULT:
@@ -109,7 +113,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
 
         self.started = False
         self._t_wait = time.monotonic()
-        self._graph_ok_since = None
+        self._graph_ok_since: float | None = None
         self._last_progress = time.monotonic()
         self._startup_timer = self.create_timer(0.02, self._startup_check)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -118,14 +122,14 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
             f'duration = {p["duration"]:g} s, waiting for the other nodes')
 
     # -- parameters ----------------------------------------------------------------------
-    def _on_params(self, values):
+    def _on_params(self, values: dict[str, Any]) -> None:
         if values['lockstep.max_speed'] != self.params['lockstep.max_speed']:
             self._pace_anchor = (self.k, time.monotonic())   # the new speed from here on
         self.params = values
         self.core.apply(values)
 
     # -- start-up: wait until every block of the control chain is there (StartBarrier) ---
-    def _startup_check(self):
+    def _startup_check(self) -> None:
         if self.started:
             return
         now = time.monotonic()
@@ -147,7 +151,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self._startup_timer.cancel()
         self.get_logger().info('all nodes present: starting')
         self.stats.start(time.monotonic())
-        self._pace_anchor = (0, self.stats.t_start)
+        self._pace_anchor = (0, cast(float, self.stats.t_start))
         self._publish_sample()
         if self.lockstep:
             self._last_progress = time.monotonic()
@@ -156,7 +160,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
             self.next_tick = time.monotonic() + self.ts
 
     # -- publishing a sample -----------------------------------------------------------
-    def _pace_time(self):
+    def _pace_time(self) -> float | None:
         """Lockstep with ``lockstep.max_speed``: when sample k may go out (None: at once)."""
         speed = self.params['lockstep.max_speed']
         if not self.lockstep or speed <= 0.0 or self._pace_anchor is None:
@@ -164,13 +168,13 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         k0, t0 = self._pace_anchor
         return t0 + (self.k - k0) * self.ts / speed
 
-    def _paced(self):
+    def _paced(self) -> None:
         """The hot loop's timer: sample k's time has come."""
         if self.waiting == 'pace' and not self.done:
             self._last_progress = time.monotonic()
             self._publish_sample()
 
-    def _publish_sample(self):
+    def _publish_sample(self) -> None:
         if self.wait_recorder and self.k - self.acked > qos.RECORDER_WINDOW:
             self.waiting = 'recorder'
             return
@@ -189,7 +193,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         for topic, values in self.core.sample(self.k, t).items():
             self._pubs[topic].publish(t, values)
 
-    def _advance(self, u):
+    def _advance(self, u: float) -> None:
         """Integrate [t_k, t_k+1] with u held, then publish sample k+1 (or finish)."""
         try:
             self.core.advance(u)
@@ -206,7 +210,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self._publish_sample()
 
     # -- inputs --------------------------------------------------------------------------
-    def _on_progress(self, data):
+    def _on_progress(self, data: bytes) -> None:
         try:
             ns, _ = T.decode_vector(T.RECORDER_PROGRESS, data, self.key)
         except T.ForeignSample as exc:
@@ -216,7 +220,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
             return
         self._progress(ns, None)
 
-    def _progress(self, ns, _values):
+    def _progress(self, ns: int, _values: object) -> None:
         k = round(ns / self._ts_ns)
         if k <= self.acked:
             return
@@ -228,7 +232,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
             self.waiting = None
             self._finish()
 
-    def _command(self, ns, values):
+    def _command(self, ns: int, values: tuple[float, ...]) -> None:
         u = values[0]
         k = round(ns / self._ts_ns)
         if not self.started or self.done:
@@ -247,7 +251,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         elif k > self.u_step:
             self.u, self.u_step = u, k
 
-    def _lockstep_watchdog(self):
+    def _lockstep_watchdog(self) -> None:
         if self.done:
             return
         waited = time.monotonic() - self._last_progress
@@ -268,7 +272,8 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
                        f'{writer} on {T.COMMAND} within {waited:.2f} s{hint}')
 
     # -- real-time mode ------------------------------------------------------------------
-    def hot_timers(self):
+    def hot_timers(self) -> tuple[tuple[Callable[[], float | None], Callable[[], None],
+                                         float], ...]:
         """(due, fire, period): the real-time tick; lockstep (sample-driven): the pace of
         ``lockstep.max_speed``."""
         if self.lockstep:
@@ -276,10 +281,10 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
                      self._paced, self.ts),)
         return ((self.realtime_deadline, self.realtime_tick, self.ts),)
 
-    def realtime_deadline(self):
+    def realtime_deadline(self) -> float | None:
         return None if self.done else self.next_tick
 
-    def realtime_tick(self):
+    def realtime_tick(self) -> None:
         if self.done or self.next_tick is None:
             return
         now = time.monotonic()
@@ -297,15 +302,15 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
                      f'valve set to 0 ({self.watchdog_trips} periods so far)')
         self._advance(u)
 
-    def finish(self):
+    def finish(self) -> None:
         close_spool(self)
         time.sleep(0.2)  # let the last messages (final diagnostics) leave
 
     # -- fault services (one per registry.FAULT_TYPES entry; docs/faults.md) ----------
-    def _fault_service(self, name):
+    def _fault_service(self, name: str) -> Callable[[Any, Any], Any]:
         return lambda request, response: self._on_fault(name, request, response)
 
-    def _on_fault(self, name, request, response):
+    def _on_fault(self, name: str, request: Any, response: Any) -> Any:
         """SetBool on a fault type's service: true starts it now, false clears it; a fault
         already acting (true) or none to clear (false) is refused with nothing changed."""
         t = self.k * self.ts
@@ -334,22 +339,22 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self.get_logger().info(response.message)
         return response
 
-    def _on_inject_fault(self, request, response):
+    def _on_inject_fault(self, request: Any, response: Any) -> Any:
         return self._on_fault('leakage', request, response)
 
     # -- end of run, diagnostics ---------------------------------------------------------
-    def _counters(self):
+    def _counters(self) -> dict[str, int]:
         return {'steps': self.k, 'watchdog_trips': self.watchdog_trips,
                 'dropped_commands': self.dropped, 'rejected_stamps': self.rejected_stamps,
                 'valve_clamps': self.core.clamped, 'foreign_samples': self.foreign_samples}
 
-    def exit_status(self):
+    def exit_status(self) -> int:
         return self.guard_exit(self.exit_code)
 
-    def _finish(self):
+    def _finish(self) -> None:
         self.done = True
         self._publish_diagnostics()
-        s = self.stats.summary(time.monotonic())
+        s: dict[str, Any] = self.stats.summary(time.monotonic())
         self.get_logger().info(
             f'run complete: t = {self.k * self.ts:.3f} s, {self.k} steps in '
             f'{s["wall_time"]:.2f} s wall ({s["speed_factor"]:.2f}x real time)')
@@ -357,16 +362,16 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self.get_logger().info('timing: ' + ' '.join(
             f'{k}={v:.6g}' if isinstance(v, float) else f'{k}={v}' for k, v in s.items()))
 
-    def _fail(self, text):
+    def _fail(self, text: str) -> None:
         self.get_logger().error(text)
         self.exit_code = 1
         self.done = True
         self._publish_diagnostics()
 
-    def _publish_diagnostics(self):
+    def _publish_diagnostics(self) -> None:
         if not self.started:
             return
-        s = self.stats.summary(time.monotonic())
+        s: dict[str, Any] = self.stats.summary(time.monotonic())
         if not self.done:
             self.get_logger().info(f'progress: t = {self.k * self.ts:.3f} s, '
                                    f'({s["speed_factor"]:.2f}x real time)')
@@ -385,7 +390,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self.diag_pub.publish(arr)
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> int:
     return run(PlantNode, args, name='plant')
 
 

@@ -5,32 +5,45 @@ writer and readers of every other chain topic, and in lockstep the readers of /c
 composed layout the endpoints of this process count too (eha_common.intra).
 """
 
+from typing import TYPE_CHECKING, Any
+
 from eha_common import blocks
 from eha_common import topics as T
 
+if TYPE_CHECKING:                  # the mixin's methods are those of an rclpy Node
+    from rclpy.node import Node as _NodeBase
+else:
+    _NodeBase = object
 
-class StartBarrier:
+
+class StartBarrier(_NodeBase):
     """Mixin of the plant node (an rclpy Node with ``_pubs``, ``command_sub``, ``clock_pub``,
     ``intra`` and ``params``): :meth:`_graph_missing` names what is not there yet."""
 
-    def _writer_count(self, topic):
+    intra: Any
+    params: dict[str, Any]
+    _pubs: dict[str, Any]
+    command_sub: Any
+    clock_pub: Any
+
+    def _writer_count(self, topic: str) -> int:
         """Writers of ``topic`` in the graph, or in this process (composed layout)."""
         if self.intra is not None and topic in self.intra:
             return len(self.intra.writers(topic))
         return self.count_publishers(topic)
 
-    def _reader_names(self, topic):
+    def _reader_names(self, topic: str) -> list[str]:
         """Readers of ``topic`` in the graph and, composed, in this process."""
         names = [i.node_name for i in self.get_subscriptions_info_by_topic(topic)]
         return names + (self.intra.readers(topic) if self.intra is not None else [])
 
-    def _expected_readers(self, topic):
+    def _expected_readers(self, topic: str) -> list[str]:
         names = [b.name for b in blocks.readers_of(topic)]
         return names + ['recorder'] * self.params['startup.extra_subscribers']
 
-    def _graph_missing(self):
+    def _graph_missing(self) -> list[str]:
         """What the block table expects and the graph does not show yet (named)."""
-        missing = []
+        missing: list[str] = []
         for topic, pub in self._pubs.items():
             want = len(self._expected_readers(topic))
             if pub.get_subscription_count() < want:
@@ -53,7 +66,7 @@ class StartBarrier:
                                f'readers of {T.CLOCK}')
         return [m for m in missing if m]
 
-    def _missing_readers(self, topic):
+    def _missing_readers(self, topic: str) -> str:
         want = self._expected_readers(topic)
         have = self._reader_names(topic)
         gone = list(want)
