@@ -28,7 +28,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
-from typing import Any, TypeVar, overload
+from typing import Any, TypeVar, cast, overload
 
 #: the packages whose functions the kernels compile (their sources name the cache)
 CORE_PACKAGES = ('eha_plant', 'eha_controller', 'eha_observers', 'eha_bringup')
@@ -137,7 +137,7 @@ def _import_numba() -> ModuleType:
     lines to an active measurement; one that runs has imported coverage already)."""
     block = 'coverage' not in sys.modules
     if block:
-        sys.modules['coverage'] = None  # type: ignore[assignment]  # `import coverage` raises ImportError
+        cast(Any, sys.modules)['coverage'] = None  # `import coverage` raises ImportError
     try:
         import numba
     finally:
