@@ -17,7 +17,7 @@ Values = Mapping[str, Any]
 @dataclass(frozen=True)
 class ParamSpec:
     name: str
-    default: object
+    default: Any  # a ROS parameter value: bool, int, float, str or a list of one of them
     description: str
     min: float | None = None
     max: float | None = None

@@ -265,7 +265,7 @@ class Case:
     label: str
     fault: str | None = None
     t0: float | None = None
-    fault_parameters: tuple[tuple[str, float | str], ...] = ()
+    fault_parameters: tuple[tuple[str, Any], ...] = ()
 
 
 CASES = {
@@ -295,7 +295,7 @@ CASES = {
 }
 
 
-def fault_rows(case: 'str | Case', severity: float = 1.0) -> dict[str, float | str]:
+def fault_rows(case: 'str | Case', severity: float = 1.0) -> dict[str, Any]:
     """{plant row: value} that schedule ``case``'s fault at ``severity`` (a factor on each
     magnitude of FaultType.magnitude, about its neutral value; 0: no fault at all, the
     fault-free twin). Empty for a case without a fault. ValueError for a bad severity."""

@@ -310,7 +310,7 @@ class RateLimitedLog:
         return True
 
 
-def block_main(block_name: str) -> Callable[[list[str] | None], int]:
+def block_main(block_name: str) -> Callable[..., int]:
     """``main(args)`` of the executable of a downstream block."""
     def main(args: list[str] | None = None) -> int:
         return run(lambda: SampledNode(block_name), args, name=block_name)
