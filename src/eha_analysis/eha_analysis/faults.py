@@ -22,12 +22,15 @@ Definitions (t_f: first sample with fault_active = 1; t_a: first sample with ala
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any, TypedDict
 
 import numpy as np
+import numpy.typing as npt
 
 from eha_analysis import paired
-from eha_analysis.metrics import RunningStats, TrackingAccumulator, tracking_metrics
-from eha_analysis.series import NotStreamable, SampleSteps
+from eha_analysis.metrics import RunningStats, Stats, TrackingAccumulator, tracking_metrics
+from eha_analysis.series import FloatArray, NotStreamable, SampleSteps
 from eha_common import registry
 
 SETTLE = 1.0             # s after the onset before cf_hat is scored
@@ -38,22 +41,48 @@ RECOVERY_FLOOR = 1e-6
 RECOVERY_WINDOW = 0.1
 
 
-def _first(mask):
+class FaultScores(TypedDict):
+    """What :func:`fault_scores` (and :meth:`FaultAccumulator.result`) return (module
+    docstring; times [s], tracking [mm])."""
+    t_fault: float | None
+    fault_types: list[str]
+    t_alarm: float | None
+    detection_delay: float | None
+    false_alarm: bool
+    false_alarm_time: float | None
+    detected: list[str]
+    isolated: str | None
+    isolated_correctly: bool | None
+    cf_hat_error: float | None
+    cf_hat_final: float | None
+    cf_final: float | None
+    pre_fault: Stats | None
+    post_fault: Stats | None
+    paired: paired.PairedScores | None
+    paired_note: str | None
+    monitor: bool
+
+
+def _first(mask: npt.NDArray[np.bool_]) -> int | None:
     idx = np.nonzero(mask)[0]
     return int(idx[0]) if idx.size else None
 
 
-def _lowest(code):
+def _lowest(code: float) -> str | None:
     names = registry.fault_names(code)
     return names[0] if names else None
 
 
-def fault_scores(t, truth, alarm=None, e=None, e_twin=None):
+def fault_scores(t: npt.ArrayLike, truth: Mapping[str, npt.ArrayLike],
+                 alarm: Mapping[str, npt.ArrayLike] | None = None,
+                 e: npt.ArrayLike | None = None,
+                 e_twin: npt.ArrayLike | None = None) -> FaultScores:
     """Scores of one run -> JSON-able dict. ``truth``: {'fault_active', 'fault_code', 'cf'}
     arrays on ``t``; ``alarm``: {'alarm', 'alarm_code', 'cf_hat'} arrays on ``t`` (None: no
     monitor recorded); ``e``: tracking error [m] on ``t`` (None: no tracking scores);
     ``e_twin``: the fault-free twin's error on ``t`` (None: no paired scores)."""
     t = np.asarray(t, float)
+    assert isinstance(t, np.ndarray)
     active = np.asarray(truth['fault_active'], float) >= 0.5
     i_f = _first(active)
     t_f = float(t[i_f]) if i_f is not None else None
@@ -61,12 +90,13 @@ def fault_scores(t, truth, alarm=None, e=None, e_twin=None):
     union = 0
     for c in np.unique(np.round(codes[active])).astype(int) if active.any() else ():
         union |= int(c)
-    out = {'t_fault': t_f, 'fault_types': list(registry.fault_names(union)),
-           't_alarm': None, 'detection_delay': None, 'false_alarm': False,
-           'false_alarm_time': None, 'detected': [], 'isolated': None,
-           'isolated_correctly': None, 'cf_hat_error': None, 'cf_hat_final': None,
-           'cf_final': None, 'pre_fault': None, 'post_fault': None, 'paired': None,
-           'paired_note': None, 'monitor': alarm is not None}
+    out: FaultScores = {
+        't_fault': t_f, 'fault_types': list(registry.fault_names(union)),
+        't_alarm': None, 'detection_delay': None, 'false_alarm': False,
+        'false_alarm_time': None, 'detected': [], 'isolated': None,
+        'isolated_correctly': None, 'cf_hat_error': None, 'cf_hat_final': None,
+        'cf_final': None, 'pre_fault': None, 'post_fault': None, 'paired': None,
+        'paired_note': None, 'monitor': alarm is not None}
     if alarm is not None:
         on = np.asarray(alarm['alarm'], float) >= 0.5
         i_a = _first(on)
@@ -92,41 +122,42 @@ def fault_scores(t, truth, alarm=None, e=None, e_twin=None):
                 out['cf_hat_final'] = float(cfh[-1])
                 out['cf_final'] = float(cf[-1])
     if e is not None and t_f is not None:
-        e = np.asarray(e, float)
-        tm = tracking_metrics(t, e, t_f)
+        ea: FloatArray = np.asarray(e, float)
+        tm = tracking_metrics(t, ea, t_f)
         pre = (t >= 1.0) & (t < t_f - 1e-9)
-        out['pre_fault'] = (tracking_metrics(t[pre], e[pre])['full'] if pre.any()
+        out['pre_fault'] = (tracking_metrics(t[pre], ea[pre])['full'] if pre.any()
                             else tm['pre_fault'])
         out['post_fault'] = tm['post_fault']
         if e_twin is not None:
-            out['paired'] = paired.paired_scores(t, e, e_twin, t_f)
+            out['paired'] = paired.paired_scores(t, ea, e_twin, t_f)
         else:
             out['paired_note'] = paired.NO_TWIN
     return out
 
 
-def rows(fs):
+def rows(fs: FaultScores | None) -> list[tuple[str, Any]]:
     """(quantity, value) pairs for the per-run tables (eha_analysis.scoring.detail_rows)."""
     if not fs:
         return []
-    out = [('fault types', ','.join(fs['fault_types']) or 'none'),
+    out: list[tuple[str, Any]] = [
+           ('fault types', ','.join(fs['fault_types']) or 'none'),
            ('alarm [s]', fs['t_alarm']), ('detection delay [s]', fs['detection_delay']),
            ('false alarm', fs['false_alarm']), ('isolated as', fs['isolated'] or '-'),
            ('isolated correctly', fs['isolated_correctly'])]
     if fs['cf_hat_error'] is not None:
         out += [('RMS(cf_hat - cf) [m^3/(s Pa^0.5)]', fs['cf_hat_error']),
                 ('cf_hat final', fs['cf_hat_final']), ('cf final', fs['cf_final'])]
-    for window in ('pre_fault', 'post_fault'):
-        if fs[window]:
+    for window, stats in (('pre_fault', fs['pre_fault']), ('post_fault', fs['post_fault'])):
+        if stats:
             for key, name in (('erms', 'eRMS'), ('emax', 'emax')):
                 out.append((f'{name} {window} (from 1 s) [mm]' if window == 'pre_fault'
-                            else f'{name} {window} [mm]', fs[window][key]))
+                            else f'{name} {window} [mm]', stats[key]))
     if fs['t_fault'] is not None and fs['pre_fault']:
         out += paired.rows(fs.get('paired'))
     return out
 
 
-def _fmt(x):
+def _fmt(x: object) -> str:
     if x is None:
         return '-'
     if isinstance(x, bool):
@@ -136,7 +167,7 @@ def _fmt(x):
     return str(x)
 
 
-def markdown(scores):
+def markdown(scores: list[dict[str, Any]]) -> str:
     """One table: a row per run with a fault or a monitor (label, controller, fault types,
     onset, alarm, delay, false alarm, isolation, cf_hat error, eRMS pre/post, recovery)."""
     head = ('run', 'controller', 'fault', 'onset [s]', 'alarm [s]', 'delay [s]',
@@ -176,32 +207,38 @@ class FaultAccumulator:
     :class:`eha_analysis.series.NotStreamable`.
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._rs = RunningStats
         self.tracking = TrackingAccumulator()
         self.pre_from_1s = RunningStats()
-        self.t_f = None
+        self.t_f: float | None = None
         self.code_f = None
         self.union = 0
-        self.t_a = None
-        self.acode_a = self.code_a = None
-        self.last = None              # (acode, cf_hat, cf) of the last sample
+        self.t_a: float | None = None
+        self.acode_a: float | None = None
+        self.code_a: float | None = None
+        # (acode, cf_hat, cf) of the last sample
+        self.last: tuple[float, float | None, float] | None = None
         self.cf_err = RunningStats()
-        self.monitor = None
-        self.has_e = None
+        self.monitor: bool | None = None
+        self.has_e: bool | None = None
         self.steps = SampleSteps()
         self.n = 0
-        self._pre = (np.empty(0), np.empty(0))  # last 2 s of (t, e) before the onset
-        self._win = None              # moving-RMS window length [samples]
-        self._tail = np.empty(0)      # the last win - 1 values of e^2
-        self.level = self.band = None
+        # last 2 s of (t, e) before the onset
+        self._pre: tuple[FloatArray, FloatArray] = (np.empty(0), np.empty(0))
+        self._win: int | None = None  # moving-RMS window length [samples]
+        self._tail: FloatArray = np.empty(0)  # the last win - 1 values of e^2
+        self.level: float | None = None
+        self.band: float | None = None
         self._outside_last = False    # the last sample seen is outside the band
-        self._t_after = None          # t of the sample after the last outside one
+        self._t_after: float | None = None  # t of the sample after the last outside one
         self._any_outside = False
         self._post = 0
 
-    def add(self, t, truth, alarm=None, e=None):
-        t = np.asarray(t, float)
+    def add(self, t_in: npt.ArrayLike, truth: Mapping[str, npt.ArrayLike],
+            alarm: Mapping[str, npt.ArrayLike] | None = None,
+            e: npt.ArrayLike | None = None) -> None:
+        t: FloatArray = np.asarray(t_in, float)
         if t.size == 0:
             return
         self.monitor = alarm is not None
@@ -234,7 +271,7 @@ class FaultAccumulator:
         if e is not None:
             self._tracking(t, np.asarray(e, float), i_f)
 
-    def _tracking(self, t, e, i_f):
+    def _tracking(self, t: FloatArray, e: FloatArray, i_f: int | None) -> None:
         t_f = self.t_f
         self.tracking.add(t, e, t_f)
         if t_f is None:
@@ -249,7 +286,7 @@ class FaultAccumulator:
             self._pre = (pt[keep], pe[keep])
         if i_f is not None:
             self._onset()
-        if self._win is None:
+        if self._win is None or t_f is None or self.band is None:
             ee = e * e
             self._tail = np.concatenate((self._tail, ee))[-4096:]
             return
@@ -272,12 +309,13 @@ class FaultAccumulator:
             self._t_after = float(t[0])
         self._tail = ee[-(n - 1):] if n > 1 else ee[:0]
 
-    def _window(self):
+    def _window(self) -> int | None:
         med = self.steps.median()
         return None if med is None else max(1, int(round(RECOVERY_WINDOW / float(med))))
 
-    def _onset(self):
+    def _onset(self) -> None:
         t_f = self.t_f
+        assert t_f is not None
         pt, pe = self._pre
         pre = (pt >= max(1.0, t_f - 2.0)) & (pt < t_f - 1e-9)
         if pre.any():
@@ -290,16 +328,19 @@ class FaultAccumulator:
         self._win = self._window() or 1
         self._pre = (np.empty(0), np.empty(0))
 
-    def result(self):
+    def result(self) -> FaultScores:
         t_f = self.t_f
-        out = {'t_fault': t_f, 'fault_types': list(registry.fault_names(self.union)),
-               't_alarm': None, 'detection_delay': None, 'false_alarm': False,
-               'false_alarm_time': None, 'detected': [], 'isolated': None,
-               'isolated_correctly': None, 'cf_hat_error': None, 'cf_hat_final': None,
-               'cf_final': None, 'pre_fault': None, 'post_fault': None,
-               'paired': None, 'paired_note': None, 'monitor': bool(self.monitor)}
+        out: FaultScores = {
+            't_fault': t_f, 'fault_types': list(registry.fault_names(self.union)),
+            't_alarm': None, 'detection_delay': None, 'false_alarm': False,
+            'false_alarm_time': None, 'detected': [], 'isolated': None,
+            'isolated_correctly': None, 'cf_hat_error': None, 'cf_hat_final': None,
+            'cf_final': None, 'pre_fault': None, 'post_fault': None,
+            'paired': None, 'paired_note': None, 'monitor': bool(self.monitor)}
         if self.monitor:
+            assert self.last is not None        # set by every add with a monitor
             if self.t_a is not None:
+                assert self.acode_a is not None
                 out['t_alarm'] = self.t_a
                 out['detected'] = list(registry.fault_names(self.last[0]))
                 out['isolated'] = _lowest(self.acode_a)
@@ -331,6 +372,7 @@ class FaultAccumulator:
             elif self._outside_last:
                 rt = None
             else:
+                assert self._t_after is not None    # a sample followed the last outside one
                 rt = float(self._t_after - t_f)
             self.recovery_time = rt          # the former definition, not reported
             out['paired_note'] = paired.NO_TWIN

@@ -9,11 +9,13 @@ case 2; Table 3 gives -72.3 % and -48.4 %), and the same for ea (text: -79.8 %, 
 Table 3: -79.8 %, -60.9 %). The text claims nothing for emax.
 """
 
+from __future__ import annotations
+
 METRICS = ('erms', 'ea', 'emax')
 CONTROLLERS = ('dbc', 'bsmcdo', 'proposed')
 
 #: {(case, trajectory): {controller: (eRMS, ea, emax)}} [mm]
-TABLES = {
+TABLES: dict[tuple[str, str], dict[str, tuple[float, float, float]]] = {
     ('case1', 'ramp'): {'dbc': (0.1027, 0.1103, 0.2644), 'bsmcdo': (0.0637, 0.0726, 0.2381),
                         'proposed': (0.0351, 0.0298, 0.1954)},
     ('case1', 'vfs'): {'dbc': (0.0986, 0.1009, 0.1542), 'bsmcdo': (0.0727, 0.0869, 0.1194),
@@ -25,25 +27,26 @@ TABLES = {
 }
 #: the improvements the paper's text claims [%], by metric: each stands only beside the
 #: metric it claims (vfs case 2: eRMS -73.9 / -48.4, ea -79.8 / -60.8; nothing for emax)
-TEXT_CLAIMS = {
+TEXT_CLAIMS: dict[str, dict[tuple[str, str], dict[str, float]]] = {
     'erms': {('case2', 'vfs'): {'dbc': -73.9, 'bsmcdo': -48.4}},
     'ea': {('case2', 'vfs'): {'dbc': -79.8, 'bsmcdo': -60.8}},
 }
 
 
-def text_claims(case, trajectory, metric='erms'):
+def text_claims(case: str, trajectory: str, metric: str = 'erms') -> dict[str, float] | None:
     """{baseline: claimed improvement [%]} of the text for this row and metric, or None."""
     return TEXT_CLAIMS.get(metric, {}).get((case, trajectory))
 
 
-def improvement(proposed, baseline):
+def improvement(proposed: float | None, baseline: float | None) -> float | None:
     """Relative change of the proposed controller's value over a baseline's [%]."""
     if baseline is None or proposed is None or baseline == 0:
         return None
     return 100.0 * (proposed - baseline) / baseline
 
 
-def paper_values(case, trajectory, metric='erms'):
+def paper_values(case: str, trajectory: str,
+                 metric: str = 'erms') -> dict[str, float] | None:
     row = TABLES.get((case, trajectory))
     if row is None:
         return None
@@ -51,15 +54,17 @@ def paper_values(case, trajectory, metric='erms'):
     return {c: v[i] for c, v in row.items()}
 
 
-def _cell(x, fmt='{:.4f}'):
+def _cell(x: float | None, fmt: str = '{:.4f}') -> str:
     return '-' if x is None else fmt.format(x)
 
 
-def _pct(x):
+def _pct(x: float | None) -> str:
     return '-' if x is None else f'{x:+.1f} %'
 
 
-def side_by_side(sets, metric='erms', still=None):
+def side_by_side(sets: dict[str, dict[tuple[str, str, str], dict[str, float]]],
+                 metric: str = 'erms',
+                 still: dict[str, dict[str, float]] | None = None) -> str:
     """Markdown: for every (case, trajectory) of the paper's tables, the paper's values and
     ours for each named set, with the proposed controller's improvement over DBC and BSMCDO
     (the text's claim beside the paper's row, for the metric it claims only).
@@ -70,7 +75,8 @@ def side_by_side(sets, metric='erms', still=None):
     lines = [head + (' motionless piston |' if still is not None else ''),
              '|---|---|---|---|---|---|---|---|' + ('---|' if still is not None else '')]
     for (case, traj) in TABLES:
-        rows = [('paper (as printed)', paper_values(case, traj, metric))]
+        rows: list[tuple[str, dict[str, float | None]]] = [
+            ('paper (as printed)', dict(paper_values(case, traj, metric) or {}))]
         for name, results in sets.items():
             rows.append((name, {c: results.get((c, traj, case), {}).get(metric)
                                 for c in CONTROLLERS}))

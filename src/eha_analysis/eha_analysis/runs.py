@@ -8,9 +8,14 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+from eha_analysis.series import FloatArray
 from eha_common import registry
 from eha_common import topics as node_io
+
+if TYPE_CHECKING:
+    from eha_analysis.bag import BagData
 
 #: Order of the timing keys the plant publishes (others follow alphabetically).
 TIMING_KEYS = ('mode', 'steps', 'speed_factor', 'period_jitter_p50_us', 'period_jitter_p99_us',
@@ -19,18 +24,19 @@ TIMING_KEYS = ('mode', 'steps', 'speed_factor', 'period_jitter_p50_us', 'period_
 
 
 
-def choices():
+def choices() -> dict[str, tuple[str, ...]]:
     """{run key: known values in report order} (from eha_common.registry)."""
     return {'controller': registry.controller_names(), 'trajectory': registry.TRAJECTORIES,
             'case': registry.CASE_NAMES, 'mode': registry.MODES}
 
 
 
-def run_info(data):
+def run_info(data: BagData | StreamedRun) -> dict[str, str]:
     """controller / trajectory / case / mode of a run, per key from the first source that has
     it: metadata.yaml custom_data (the recorder writes it), params.yaml beside the bag, the
     bag's name (tokens that are registry names); '?' only if none has it."""
-    sources = [getattr(data, 'custom_data', None) or {}, data.params or {}]
+    sources: list[dict[str, Any]] = [getattr(data, 'custom_data', None) or {},
+                                     data.params or {}]
     info = {}
     tokens = re.split(r'[_/]', data.label)
     for key, known in choices().items():
@@ -43,7 +49,7 @@ def run_info(data):
 
 
 
-def plant_timing(diagnostics):
+def plant_timing(diagnostics: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """Key-values of the plant's last diagnostics status, in TIMING_KEYS order."""
     for name, values in diagnostics.items():
         if 'plant' in name:
@@ -54,8 +60,8 @@ def plant_timing(diagnostics):
 
 
 
-#: the curves the figures draw: name -> (topic, field or (field, minus topic, field), scale)
-CURVES = {
+#: the curves the figures draw: name -> (topic, field, scale)
+CURVES: dict[str, tuple[str, str, float]] = {
     'z_d': (node_io.REFERENCE, 'z_d', 1e3),
     'z': (node_io.STATE, 'z', 1e3),
     'sigma1': (node_io.TRUTH, 'sigma1', 1.0),
@@ -74,15 +80,15 @@ class StreamedRun:
     (``curves``: name -> (t, y), see :data:`CURVES`, plus 'e' = z - z_d and 'e_true' =
     z_true - z_d in mm) and which of them are not all zero; memory independent of length."""
     path: Path
-    curves: dict
-    nonzero: dict
-    topics: set
-    params: dict
-    custom_data: dict
+    curves: dict[str, tuple[FloatArray, FloatArray]]
+    nonzero: dict[str, bool]
+    topics: set[str]
+    params: dict[str, Any]
+    custom_data: dict[str, Any]
     finalized: bool
-    warnings: list
-    missing: list
+    warnings: list[str]
+    missing: list[str]
 
     @property
-    def label(self):
+    def label(self) -> str:
         return self.path.name.removesuffix('.mcap')

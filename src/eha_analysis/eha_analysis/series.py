@@ -5,20 +5,33 @@ pieces (:class:`StreamJoin`), and the min/max envelope of a series arriving in p
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
+import numpy.typing as npt
+
+#: float64 samples [SI units]
+FloatArray = npt.NDArray[np.float64]
+#: indices into a series
+IndexArray = npt.NDArray[np.intp]
+#: stamps [ns]
+StampArray = npt.NDArray[np.int64]
+#: a series: {'t': stamps [s], field: values}, equal-length arrays
+Series = dict[str, FloatArray]
 
 
 class NotStreamable(Exception):
     """This bag cannot be streamed with ``load_bag``'s exact semantics (use ``load_bag``):
     raised by the readers in pieces (eha_analysis.stream) and by :class:`StreamJoin`."""
 
-def stamps_ns(t):
+def stamps_ns(t: npt.ArrayLike) -> StampArray:
     """header.stamp [ns] of t [s], as :func:`join` matches them."""
     return np.round(np.asarray(t) * 1e9).astype(np.int64)
 
 
 
-def join(a, b, *fields_b):
+def join(a: Mapping[str, FloatArray], b: Mapping[str, FloatArray],
+         *fields_b: str) -> tuple[IndexArray, list[FloatArray]]:
     """Values of ``fields_b`` of series b at the samples of series a (matched on t_k)."""
     ka, kb = stamps_ns(a['t']), stamps_ns(b['t'])
     _, ia, ib = np.intersect1d(ka, kb, assume_unique=False, return_indices=True)
@@ -35,14 +48,14 @@ class StreamJoin:
     (those past the last stamp another series has shown); at most ``limit`` of them, else
     :class:`NotStreamable` (one series lagging by more than that)."""
 
-    def __init__(self, n, limit=400_000):
+    def __init__(self, n: int, limit: int = 400_000) -> None:
         self.n = n
         self.limit = limit
-        self._keys = [np.empty(0, np.int64) for _ in range(n)]
-        self._cols = [None] * n
-        self._last = [None] * n
+        self._keys: list[StampArray] = [np.empty(0, np.int64) for _ in range(n)]
+        self._cols: list[Series | None] = [None] * n
+        self._last: list[int | None] = [None] * n
 
-    def add(self, i, t, cols):
+    def add(self, i: int, t: npt.ArrayLike, cols: Mapping[str, FloatArray]) -> None:
         """Series i's next samples: stamps t [s], cols {name: array}."""
         keys = stamps_ns(t)
         if keys.size == 0:
@@ -51,21 +64,24 @@ class StreamJoin:
                 (self._last[i] is not None and keys[0] <= self._last[i]):
             raise NotStreamable('stamps not strictly increasing')
         self._last[i] = int(keys[-1])
-        if self._cols[i] is None or self._keys[i].size == 0:
+        held = self._cols[i]
+        if held is None or self._keys[i].size == 0:
             self._keys[i], self._cols[i] = keys, dict(cols)
         else:
             self._keys[i] = np.concatenate((self._keys[i], keys))
-            self._cols[i] = {k: np.concatenate((self._cols[i][k], v)) for k, v in cols.items()}
+            self._cols[i] = {k: np.concatenate((held[k], v)) for k, v in cols.items()}
         if self._keys[i].size > self.limit:
             raise NotStreamable('a series lags the others too far')
 
-    def pop(self):
+    def pop(self) -> tuple[StampArray, list[Series] | None]:
         """(stamps [ns], [cols of series i at them]) matched so far (may be empty)."""
-        if any(c is None for c in self._cols):
+        cols = self._held()
+        if cols is None:
             return np.empty(0, np.int64), None
-        fast = self._prefix()
+        fast = self._prefix(cols)
         if fast is not None:
             return fast
+        last = [x for x in self._last if x is not None]     # every series has shown a piece
         common = self._keys[0]
         for k in self._keys[1:]:
             common = np.intersect1d(common, k, assume_unique=True)
@@ -73,24 +89,32 @@ class StreamJoin:
         for i in range(self.n):
             keys = self._keys[i]
             hit = np.isin(keys, common, assume_unique=True)
-            out.append({k: v[hit] for k, v in self._cols[i].items()})
+            out.append({k: v[hit] for k, v in cols[i].items()})
             # keep what may still match: past every other series' last stamp, or held by
             # every other series that has already passed it
             keep = ~hit
             for j in range(self.n):
                 if j != i:
-                    keep &= (keys > self._last[j]) | np.isin(keys, self._keys[j],
+                    keep &= (keys > last[j]) | np.isin(keys, self._keys[j],
                                                              assume_unique=True)
             self._keys[i] = keys[keep]
-            self._cols[i] = {k: v[keep] for k, v in self._cols[i].items()}
+            self._cols[i] = {k: v[keep] for k, v in cols[i].items()}
         return common, out
 
+    def _held(self) -> list[Series] | None:
+        """The columns held of every series; None until every series has shown a piece."""
+        cols = self._cols
+        if any(c is None for c in cols):
+            return None
+        return [c for c in cols if c is not None]
 
-    def _prefix(self):
+
+    def _prefix(self, cols_held: list[Series]) -> tuple[StampArray, list[Series]] | None:
         """pop() where the series held agree on their first m stamps (m: the shortest) and
         at most one holds more (the case of a recorded run: every topic stamped alike):
         the same result without the set operations; None otherwise."""
         keys = self._keys
+        last = [x for x in self._last if x is not None]     # every series has shown a piece
         m = min(k.size for k in keys)
         longer = [i for i, k in enumerate(keys) if k.size > m]
         if len(longer) > 1:
@@ -98,19 +122,19 @@ class StreamJoin:
         k0 = keys[longer[0] if longer else 0][:m]
         if any(not np.array_equal(k[:m], k0) for k in keys):
             return None
-        out = [{c: v[:m] for c, v in cols.items()} for cols in self._cols]
+        out = [{c: v[:m] for c, v in cols.items()} for cols in cols_held]
         for i in range(self.n):
             if i in longer:
                 rest = keys[i][m:]
                 keep = np.ones(rest.size, bool)
                 for j in range(self.n):
                     if j != i:     # as pop: past every other series' last stamp (none holds it)
-                        keep &= rest > self._last[j]
+                        keep &= rest > last[j]
                 self._keys[i] = rest[keep]
-                self._cols[i] = {c: v[m:][keep] for c, v in self._cols[i].items()}
+                self._cols[i] = {c: v[m:][keep] for c, v in cols_held[i].items()}
             else:
                 self._keys[i] = keys[i][:0]
-                self._cols[i] = {c: v[:0] for c, v in self._cols[i].items()}
+                self._cols[i] = {c: v[:0] for c, v in cols_held[i].items()}
         return k0, out
 
 
@@ -122,18 +146,22 @@ class Envelope:
     and maximum of each bucket of b consecutive samples (b doubles, merging neighbours,
     whenever there would be more than 2 * pairs buckets), and the first and last sample."""
 
-    def __init__(self, pairs=1000):
+    def __init__(self, pairs: int = 1000) -> None:
         self.pairs = pairs
-        self._t, self._y = [], []          # raw pieces while short
+        self._t: list[FloatArray] = []     # raw pieces while short
+        self._y: list[FloatArray] = []
         self._raw = 0
-        self.b = None                      # samples per bucket once long
-        self._bk = None                    # (tmin, ymin, tmax, ymax) arrays
-        self._carry = (np.empty(0), np.empty(0))
-        self.first = self.last = None
+        self.b: int | None = None          # samples per bucket once long
+        # (tmin, ymin, tmax, ymax) arrays once long
+        self._bk: tuple[FloatArray, ...] = ()
+        self._carry: tuple[FloatArray, FloatArray] = (np.empty(0), np.empty(0))
+        self.first: tuple[float, float] | None = None
+        self.last: tuple[float, float] | None = None
         self.nonzero = False
 
-    def add(self, t, y):
-        t, y = np.asarray(t, float), np.asarray(y, float)
+    def add(self, t_in: npt.ArrayLike, y_in: npt.ArrayLike) -> None:
+        t: FloatArray = np.asarray(t_in, float)
+        y: FloatArray = np.asarray(y_in, float)
         if y.size == 0:
             return
         self.nonzero = self.nonzero or bool(np.any(y != 0))
@@ -147,7 +175,7 @@ class Envelope:
             if self._raw <= 4 * self.pairs:
                 return
             t, y = np.concatenate(self._t), np.concatenate(self._y)
-            self._t = self._y = None
+            self._t, self._y = [], []
             self.b = 1
             self._bk = (np.empty(0),) * 4
         ct, cy = self._carry
@@ -164,7 +192,7 @@ class Envelope:
         while self._bk[0].size > 2 * self.pairs:
             self._merge()
 
-    def _merge(self):
+    def _merge(self) -> None:
         m = (self._bk[0].size // 2) * 2
         tmin, ymin, tmax, ymax = (a[:m].reshape(-1, 2) for a in self._bk)
         rest = tuple(a[m:] for a in self._bk)
@@ -172,6 +200,7 @@ class Envelope:
         hi = np.where(ymax[:, 1] > ymax[:, 0], 1, 0)
         r = np.arange(tmin.shape[0])
         merged = (tmin[r, lo], ymin[r, lo], tmax[r, hi], ymax[r, hi])
+        assert self.b is not None
         self.b *= 2
         # an odd last bucket goes back to the carry's front: its samples are gone, so keep
         # it as its two extremes (at most two samples, still within one bucket)
@@ -182,7 +211,7 @@ class Envelope:
                            np.concatenate(([p[1] for p in pts], cy)))
         self._bk = merged
 
-    def curve(self):
+    def curve(self) -> tuple[FloatArray, FloatArray]:
         """(t, y) to draw."""
         if self.b is None:
             if not self._t:
@@ -190,6 +219,7 @@ class Envelope:
             return np.concatenate(self._t), np.concatenate(self._y)
         tmin, ymin, tmax, ymax = self._bk
         ct, cy = self._carry
+        assert self.first is not None and self.last is not None     # set by the first add
         t = np.concatenate((tmin, tmax, ct, [self.first[0], self.last[0]]))
         y = np.concatenate((ymin, ymax, cy, [self.first[1], self.last[1]]))
         order = np.argsort(t, kind='stable')
@@ -206,11 +236,11 @@ class SampleSteps:
 
     LIMIT = 100_000                # distinct steps at the most
 
-    def __init__(self):
-        self.counts = {}
-        self.t_last = None
+    def __init__(self) -> None:
+        self.counts: dict[float, int] = {}
+        self.t_last: float | None = None
 
-    def add(self, t):
+    def add(self, t: FloatArray) -> bool:
         """Count the steps of the (non-empty) piece ``t``; False once there are more than
         ``LIMIT`` distinct ones (the caller cannot stream the series)."""
         d = np.diff(t) if self.t_last is None else np.diff(np.concatenate(([self.t_last], t)))
@@ -220,13 +250,14 @@ class SampleSteps:
         self.t_last = float(t[-1])
         return len(self.counts) <= self.LIMIT
 
-    def median(self):
+    def median(self) -> float | None:
         """The median step [s] (None before the second sample)."""
         total = sum(self.counts.values())
         if total == 0:
             return None
         want = [(total - 1) // 2, total // 2]
-        got, acc = [], 0
+        got: list[float] = []
+        acc = 0
         for v in sorted(self.counts):
             c = self.counts[v]
             while want and want[0] < acc + c:
