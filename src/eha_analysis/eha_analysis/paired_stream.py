@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Iterator
 
 import numpy as np
+import numpy.typing as npt
 
 from eha_analysis import paired as P
-from eha_analysis.series import SampleSteps
+from eha_analysis.series import FloatArray, SampleSteps
 
 #: samples held in memory by :class:`PairedStream`: a run up to this long is scored by
 #: :func:`paired_scores` itself (bit for bit); a longer one in pieces of this many
@@ -20,7 +22,7 @@ IN_MEMORY = 1 << 18
 
 
 
-def _percentile_ranks(n):
+def _percentile_ranks(n: int) -> tuple[int, int, np.float64]:
     """(lower rank, upper rank, weight) of np.percentile(x, paired.QUANTILE) of n values
     ('linear': numpy's virtual index, its floor and the next, clipped as numpy clips)."""
     vi = np.float64(n - 1) * np.true_divide(P.QUANTILE, 100)
@@ -31,19 +33,19 @@ def _percentile_ranks(n):
 
 
 
-def _lerp(a, b, g):
+def _lerp(a: float, b: float, g: np.float64) -> float:
     """numpy's interpolation between the order statistics a and b with weight g."""
-    a, b = np.float64(a), np.float64(b)
-    diff = b - a
+    a64, b64 = np.float64(a), np.float64(b)
+    diff = b64 - a64
     with np.errstate(invalid='ignore'):
-        r = a + diff * g
+        r = a64 + diff * g
         if g >= 0.5:
-            r = b - diff * (1 - g)
+            r = b64 - diff * (1 - g)
     return float(r)
 
 
 
-def _order_keys(x):
+def _order_keys(x: FloatArray) -> npt.NDArray[np.uint64]:
     """uint64 keys of float64 x that sort as the floats do (negatives reversed)."""
     bits = np.ascontiguousarray(x, np.float64).view(np.uint64)
     neg = (bits >> np.uint64(63)).astype(bool)
@@ -55,16 +57,16 @@ class _Spill:
     """Rows of float64 columns written to an unlinked temporary file and read back in
     pieces: memory independent of the number of rows (the file holds them)."""
 
-    def __init__(self, ncols):
+    def __init__(self, ncols: int) -> None:
         self.ncols = ncols
         self.n = 0
         self._f = tempfile.TemporaryFile()
 
-    def add(self, *cols):
+    def add(self, *cols: FloatArray) -> None:
         np.column_stack(cols).astype(np.float64).tofile(self._f)
         self.n += len(cols[0])
 
-    def pieces(self, size):
+    def pieces(self, size: int) -> Iterator[tuple[int, FloatArray]]:
         """(start row, (n, ncols) array) of every piece of ``size`` rows, in order."""
         self._f.flush()
         self._f.seek(0)
@@ -75,12 +77,12 @@ class _Spill:
             yield start, rows
             start += rows.shape[0]
 
-    def close(self):
+    def close(self) -> None:
         self._f.close()
 
 
 
-def _kth(spill, col, k, piece):
+def _kth(spill: _Spill, col: int, k: int, piece: int) -> float:
     """The k-th smallest (0-based) value of column ``col`` of ``spill``: the keys'
     histogram 16 bits at a time, then the values of the one bucket left (few), in memory
     bounded by 65536 counts and ``piece`` rows."""
@@ -106,12 +108,12 @@ def _kth(spill, col, k, piece):
             hit = np.nonzero(_order_keys(x) == prefix)[0]
             if hit.size:
                 return float(x[hit[0]])
-    vals = []
+    parts = []
     for _s, rows in spill.pieces(piece):
         x = rows[:, col]
         keys = _order_keys(x)
-        vals.append(x[(keys >> np.uint64(shift)) == prefix])
-    vals = np.concatenate(vals)
+        parts.append(x[(keys >> np.uint64(shift)) == prefix])
+    vals = np.concatenate(parts)
     return float(np.partition(vals, k - below)[k - below])
 
 
@@ -130,28 +132,28 @@ class PairedStream:
     compensation instead of numpy's pairwise sum of the whole array: equal to about
     1e-15 relative."""
 
-    def __init__(self, piece=None):
+    def __init__(self, piece: int | None = None) -> None:
         self.piece = int(piece if piece is not None else IN_MEMORY)
         self._spill = _Spill(3)
         self._steps = SampleSteps()
 
-    def add(self, t, e, e_twin):
-        t, e, e_twin = P.as_arrays(t, e, e_twin)
-        if t.size == 0:
+    def add(self, t: npt.ArrayLike, e: npt.ArrayLike, e_twin: npt.ArrayLike) -> None:
+        ta, ea, eb = P.as_arrays(t, e, e_twin)
+        if ta.size == 0:
             return
-        if not self._steps.add(t):
+        if not self._steps.add(ta):
             raise ValueError('paired metrics: too many different sample steps to stream')
-        self._spill.add(t, e, e_twin)
+        self._spill.add(ta, ea, eb)
 
     @property
-    def n(self):
+    def n(self) -> int:
         return self._spill.n
 
-    def close(self):
+    def close(self) -> None:
         """Drop the samples (the temporary file) without a result."""
         self._spill.close()
 
-    def result(self, t_onset, t_end=None):
+    def result(self, t_onset: float | None, t_end: float | None = None) -> P.PairedScores:
         try:
             if self.n <= self.piece:
                 rows = np.concatenate([r for _s, r in self._spill.pieces(self.piece)]) \
@@ -161,7 +163,7 @@ class PairedStream:
         finally:
             self._spill.close()
 
-    def _pieces(self, t_onset, t_end):
+    def _pieces(self, t_onset: float | None, t_end: float | None) -> P.PairedScores:
         if t_onset is None or not math.isfinite(float(t_onset)):
             raise ValueError(f'paired metrics: the onset must be a finite time, got '
                              f'{t_onset!r}')
@@ -171,16 +173,19 @@ class PairedStream:
         win = _Spill(3)                 # (t, moving RMS of e_twin, of e - e_twin) over W
         sums = {'e': [0.0, 0.0], 'tw': [0.0, 0.0]}
 
-        def neumaier(acc, x):
+        def neumaier(acc: list[float], x: float) -> None:
             s = acc[0] + x
             acc[1] += (acc[0] - s) + x if abs(acc[0]) >= abs(x) else (x - s) + acc[0]
             acc[0] = s
-        carry = {'tw': (np.zeros(1), 0.0), 'd': (np.zeros(1), 0.0)}   # c history, last
-        peak, nw, t_endw = -math.inf, 0, None
+        # c history, last
+        carry: dict[str, tuple[FloatArray, float]] = {'tw': (np.zeros(1), 0.0),
+                                                     'd': (np.zeros(1), 0.0)}
+        peak, nw = -math.inf, 0
+        t_endw: float | None = None
         for start, rows in self._spill.pieces(self.piece):
             t, e, et = rows[:, 0], rows[:, 1], rows[:, 2]
             d = np.where(np.isfinite(e), e - et, np.inf)
-            m = {}
+            m: dict[str, FloatArray] = {}
             for key, x in (('tw', et), ('d', d)):
                 hist, last = carry[key]
                 cc = np.cumsum(np.concatenate(([last], x * x)))      # c[start .. end]
@@ -211,8 +216,9 @@ class PairedStream:
         finally:
             win.close()
 
-    def _window_scores(self, win, t0, nw, t_endw, sums, peak):
-        def rms(acc):
+    def _window_scores(self, win: _Spill, t0: float, nw: int, t_endw: float | None,
+                       sums: dict[str, list[float]], peak: float) -> P.PairedScores:
+        def rms(acc: list[float]) -> float:
             return math.sqrt((acc[0] + acc[1]) / nw) if nw else math.nan
         a, b = rms(sums['e']), rms(sums['tw'])
         if not math.isfinite(a):
@@ -221,13 +227,16 @@ class PairedStream:
             degr = 1.0 if a == 0.0 else math.inf
         else:
             degr = a / b
+        rt: float | None
         if not nw:
             floor, band, rt = 0.0, P.BAND_MIN, None
         else:
             k_lo, k_hi, g = _percentile_ranks(nw)
             floor = _lerp(_kth(win, 1, k_lo, self.piece), _kth(win, 1, k_hi, self.piece), g)
             band = max(P.BAND_FACTOR * floor, P.BAND_MIN)
-            last, t_after, t_lastw = None, None, None
+            last: int | None = None
+            t_after: float | None = None
+            t_lastw: float | None = None
             pending = False             # the previous piece ended outside the band
             for start, rows in win.pieces(self.piece):
                 t, m = rows[:, 0], rows[:, 2]
@@ -244,10 +253,12 @@ class PairedStream:
                 t_lastw = float(t[-1])
             if last is None:
                 rt = 0.0
-            elif last >= nw - 1 or t_lastw - t_after < P.HOLD - 1e-9:
+            elif last >= nw - 1:
                 rt = None
             else:
-                rt = float(t_after - t0)
+                # a sample of W follows the last one outside the band
+                assert t_lastw is not None and t_after is not None
+                rt = None if t_lastw - t_after < P.HOLD - 1e-9 else float(t_after - t0)
         return {'t_onset': t0, 't_end': t_endw,
                 'degradation': degr,
                 'peak_deviation': (peak if nw else math.nan) * 1e3, 'recovery_time': rt,

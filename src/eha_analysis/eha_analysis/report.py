@@ -16,15 +16,24 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from eha_analysis import faults, paper_tables, scoring
+from eha_analysis.runs import Score, StreamedRun
+
+if TYPE_CHECKING:
+    from eha_analysis.bag import BagData
+
+#: a scored run and what the figures draw of it
+Run = tuple[Score, 'BagData | StreamedRun']
 
 
-def summary_lines(scores, window='from_1s'):
+def summary_lines(scores: Sequence[Score], window: str = 'from_1s') -> list[str]:
     """Plain sentences: best controller per case x trajectory by eRMS, and overall wins."""
     lines = []
-    wins = {}
+    wins: dict[str, int] = {}
     for case, traj, best, val, runner, rval in scoring.winners(scores, window):
         wins[best] = wins.get(best, 0) + 1
         if runner != '-' and math.isfinite(rval) and rval > 0:
@@ -49,7 +58,9 @@ def summary_lines(scores, window='from_1s'):
     return lines
 
 
-def write_report(runs, out_dir, *, failures=(), title='EHA controller comparison', notes=()):
+def write_report(runs: Sequence[Run], out_dir: str | Path, *,
+                 failures: Iterable[tuple[str, str]] = (),
+                 title: str = 'EHA controller comparison', notes: Iterable[str] = ()) -> Path:
     """runs: [(score, BagData)]; failures: [(run name, message)]. Returns report.md's path."""
     from eha_analysis.plots import write_plots
     out = Path(out_dir)
@@ -92,7 +103,7 @@ def write_report(runs, out_dir, *, failures=(), title='EHA controller comparison
     return path
 
 
-def write_fault_report(runs, out_dir):
+def write_fault_report(runs: Sequence[Run], out_dir: str | Path) -> list[Path]:
     """faults.md, faults.csv and figures/faults/<label>.png (error with the onset and the
     alarm marked) for [(score, BagData or runs.StreamedRun)]; returns the paths written."""
     out = Path(out_dir)

@@ -22,6 +22,11 @@ TIMING_KEYS = ('mode', 'steps', 'speed_factor', 'period_jitter_p50_us', 'period_
                'latency_p50_us', 'latency_p99_us', 'late_commands', 'missed_commands',
                'watchdog_trips', 'on_time_fraction')
 
+#: the score of one run (eha_analysis.scoring.score_data, streamed.score_stream): JSON-able,
+#: keys as built there ('bag', 'label', the run_info keys, 'tracking', 'faults', 'timing',
+#: 'warnings', ...)
+Score = dict[str, Any]
+
 
 
 def choices() -> dict[str, tuple[str, ...]]:

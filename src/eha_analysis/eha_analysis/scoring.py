@@ -14,28 +14,43 @@ import io
 import json
 import math
 import warnings
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from eha_analysis import bag as bagmod
-from eha_analysis.faults import fault_scores
+from eha_analysis.faults import FaultScores, fault_scores
 from eha_analysis.faults import rows as fault_rows
 from eha_analysis.metrics import rms, tracking_metrics
-from eha_analysis.runs import plant_timing, run_info
-from eha_analysis.series import NotStreamable, join
+from eha_analysis.runs import Score, StreamedRun, plant_timing, run_info
+from eha_analysis.series import FloatArray, NotStreamable, Series, join
 from eha_analysis.streamed import score_stream
 from eha_common import registry
 from eha_common import topics as node_io
 
 WINDOWS = ('full', 'from_1s', 'pre_fault', 'post_fault')
 METRICS = (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax'))
+#: {case: (columns, [(trajectory, metric, [value per column])])} of :func:`tables`
+Tables = dict[str, tuple[list[str], list[tuple[str, str, list[float | None]]]]]
 
 
-def score_data(data):
+class Winner(NamedTuple):
+    """One row of :func:`winners` (values in mm; runner-up '-' and NaN when alone)."""
+    case: str
+    trajectory: str
+    best: str
+    value: float
+    runner_up: str
+    runner_value: float
+
+
+def score_data(data: bagmod.BagData) -> Score:
     """Score one decoded bag (:class:`eha_analysis.bag.BagData`) -> a JSON-able dict."""
     series = data.series
     notes = list(data.warnings)
-    out = {'bag': str(data.path), 'label': data.label, **run_info(data),
+    out: Score = {'bag': str(data.path), 'label': data.label, **run_info(data),
            'finalized': data.finalized, 'missing_topics': list(data.missing),
            'counts': dict(data.counts)}
     state = series.get(node_io.STATE)
@@ -83,22 +98,23 @@ def score_data(data):
     return out
 
 
-def _fault_scores(series, truth, ref):
+def _fault_scores(series: dict[str, Series], truth: Series | None,
+                  ref: Series | None) -> FaultScores | None:
     """eha_analysis.faults scores on the truth's samples (None without a truth, or when the
     run has neither a fault nor a monitor)."""
     alarm_series = series.get(node_io.ALARM)
     if truth is None or (alarm_series is None and not (truth['fault_active'] >= 0.5).any()):
         return None
     t = truth['t']
-    alarm = None
+    alarm: dict[str, FloatArray] | None = None
     if alarm_series is not None:
         ia, values = join(truth, alarm_series, 'alarm', 'alarm_code', 'cf_hat')
         t = t[ia]
         alarm = dict(zip(('alarm', 'alarm_code', 'cf_hat'), values, strict=True))
     else:
         ia = np.arange(t.size)
-    tr = {k: truth[k][ia] for k in ('fault_active', 'fault_code', 'cf') if k in truth}
-    e = None
+    tr: Series = {k: truth[k][ia] for k in ('fault_active', 'fault_code', 'cf') if k in truth}
+    e: FloatArray | None = None
     if ref is not None and 'z_true' in truth:
         ib, (z_d,) = join({'t': t}, ref, 'z_d')
         t, e = t[ib], truth['z_true'][ia][ib] - z_d
@@ -107,7 +123,8 @@ def _fault_scores(series, truth, ref):
     return fault_scores(t, tr, alarm, e)
 
 
-def score_bag(path, reader='stream'):
+def score_bag(path: str | Path,
+              reader: str = 'stream') -> tuple[Score, StreamedRun | bagmod.BagData]:
     """Score one bag -> (score, run); warnings in the result.
 
     Streaming (:func:`eha_analysis.streamed.score_stream`, memory independent of the run's
@@ -140,7 +157,7 @@ def score_bag(path, reader='stream'):
 
 # --------------------------------------------------------------------------- tables
 
-def _fmt(x, digits=4):
+def _fmt(x: object, digits: int = 4) -> str:
     if x is None:
         return '-'
     if isinstance(x, float):
@@ -150,7 +167,7 @@ def _fmt(x, digits=4):
     return str(x)
 
 
-def _columns(scores):
+def _columns(scores: Sequence[Score]) -> list[str]:
     """Unique column labels: the controller, with the bag label if ambiguous."""
     labels = []
     for s in scores:
@@ -160,28 +177,27 @@ def _columns(scores):
     return labels
 
 
-def _order(values, preferred):
+def _order(values: Iterable[str], preferred: Iterable[str]) -> list[str]:
     """values, unique, in the registry's order; unknown ones after, alphabetically."""
-    preferred = tuple(preferred)
-    return sorted(set(values), key=lambda v: (preferred.index(v) if v in preferred
-                                              else len(preferred), v))
+    pref = tuple(preferred)
+    return sorted(set(values), key=lambda v: (pref.index(v) if v in pref else len(pref), v))
 
 
-def tables(scores, window='full'):
+def tables(scores: Sequence[Score], window: str = 'full') -> Tables:
     """{case: (columns, rows)} with rows [(trajectory, metric, [value per column])]."""
-    result = {}
+    result: Tables = {}
     labels = dict(zip((id(s) for s in scores), _columns(scores), strict=False))
     for case in _order([s['case'] for s in scores], registry.CASE_NAMES):
         group = [s for s in scores if s['case'] == case]
-        columns = []
+        columns: list[str] = []
         for ctl in _order([s['controller'] for s in group], registry.controller_names()):
             for s in group:
                 if s['controller'] == ctl and labels[id(s)] not in columns:
                     columns.append(labels[id(s)])
-        rows = []
+        rows: list[tuple[str, str, list[float | None]]] = []
         for traj in _order([s['trajectory'] for s in group], registry.TRAJECTORIES):
             for key, name in METRICS:
-                values = []
+                values: list[float | None] = []
                 for col in columns:
                     match = [s for s in group if s['trajectory'] == traj
                              and labels[id(s)] == col]
@@ -192,9 +208,9 @@ def tables(scores, window='full'):
     return result
 
 
-def detail_rows(s):
+def detail_rows(s: Score) -> list[tuple[str, Any]]:
     """(quantity, value) pairs of one score for the per-bag details."""
-    rows = []
+    rows: list[tuple[str, Any]] = []
     for window in WINDOWS:
         if s['tracking'] and window in s['tracking']:
             for key, name in METRICS:
@@ -213,7 +229,7 @@ def detail_rows(s):
     return rows
 
 
-def markdown(scores, window='full'):
+def markdown(scores: Sequence[Score], window: str = 'full') -> str:
     out = []
     for case, (columns, rows) in tables(scores, window).items():
         out.append(f'### {case}: tracking error, window {window}\n')
@@ -226,7 +242,7 @@ def markdown(scores, window='full'):
     labels = [s['label'] for s in scores]
     out.append('| quantity | ' + ' | '.join(labels) + ' |')
     out.append('|---|' + '---|' * len(labels))
-    quantities = []
+    quantities: list[str] = []
     for s in scores:
         for q, _ in detail_rows(s):
             if q not in quantities:
@@ -239,7 +255,7 @@ def markdown(scores, window='full'):
     return '\n'.join(out) + '\n'
 
 
-def to_csv(scores):
+def to_csv(scores: Sequence[Score]) -> str:
     """Long format: one row per bag x quantity."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator='\n')
@@ -251,7 +267,7 @@ def to_csv(scores):
     return buf.getvalue()
 
 
-def table_csv(scores, window='full'):
+def table_csv(scores: Sequence[Score], window: str = 'full') -> str:
     """The Tables 2-3 layout as CSV: case, trajectory, metric, one column per controller."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator='\n')
@@ -263,7 +279,7 @@ def table_csv(scores, window='full'):
     return buf.getvalue()
 
 
-def _jsonable(x):
+def _jsonable(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if isinstance(x, dict):
@@ -275,11 +291,12 @@ def _jsonable(x):
     return x
 
 
-def to_json(scores):
+def to_json(scores: Sequence[Score]) -> str:
     return json.dumps(_jsonable(scores), indent=2)
 
 
-def winners(scores, window='from_1s', metric='erms'):
+def winners(scores: Sequence[Score], window: str = 'from_1s',
+            metric: str = 'erms') -> list[Winner]:
     """[(case, trajectory, best controller, value, runner-up controller, value)]."""
     out = []
     for case in _order([s['case'] for s in scores], registry.CASE_NAMES):
@@ -292,7 +309,8 @@ def winners(scores, window='from_1s', metric='erms'):
                  and math.isfinite(s['tracking'][window][metric]))
             if ranked:
                 runner = ranked[1] if len(ranked) > 1 else (float('nan'), '-')
-                out.append((case, traj, ranked[0][1], ranked[0][0], runner[1], runner[0]))
+                out.append(Winner(case, traj, ranked[0][1], ranked[0][0], runner[1],
+                                  runner[0]))
     return out
 
 

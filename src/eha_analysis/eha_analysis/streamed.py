@@ -7,20 +7,24 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 
 from eha_analysis import bag as bagmod
-from eha_analysis.faults import FaultAccumulator, fault_scores
+from eha_analysis.faults import FaultAccumulator, FaultScores, fault_scores
 from eha_analysis.metrics import RunningStats, TrackingAccumulator
+from eha_analysis.paired import PairedScores
 from eha_analysis.paired_stream import PairedStream
-from eha_analysis.runs import CURVES, StreamedRun, plant_timing, run_info
-from eha_analysis.series import Envelope, NotStreamable, StreamJoin
+from eha_analysis.runs import CURVES, Score, StreamedRun, plant_timing, run_info
+from eha_analysis.series import Envelope, FloatArray, NotStreamable, Series, StreamJoin
 from eha_analysis.stream import BagStream
 from eha_common import topics as node_io
 
 
-def _error_piece(j, batch, topic, field):
+def _error_piece(j: StreamJoin, batch: dict[str, Series], topic: str,
+                 field: str) -> tuple[FloatArray, FloatArray] | None:
     """Feed ``batch``'s position (``field`` of ``topic``) and reference to the join ``j``
     (a StreamJoin(2)) -> (t [s], e = position - z_d [m]) of the samples it completes, or
     None."""
@@ -35,7 +39,8 @@ def _error_piece(j, batch, topic, field):
     return None
 
 
-def score_stream(path, reader='stream', curves=True):
+def score_stream(path: str | Path, reader: str = 'stream',
+                 curves: bool = True) -> tuple[Score, StreamedRun]:
     """:func:`score_data` of a bag read chunk by chunk (eha_analysis.stream) -> (score,
     :class:`StreamedRun`). Every sum is a running sum (metrics.RunningStats: equal to the
     in-memory scores to about 1e-15 relative; counts, maxima, times and flags exactly).
@@ -53,12 +58,13 @@ def score_stream(path, reader='stream', curves=True):
     j_fault = StreamJoin(len(f_topics)) if present[T] else None
     track_true, track_state = TrackingAccumulator(), TrackingAccumulator()
     n_true = n_state = 0
-    last_true = last_state = None
+    last_true: float | None = None
+    last_state: float | None = None
     obs = {tp: RunningStats() for tp in j_obs}
     u_stats = RunningStats()
-    w_final = None
+    w_final: tuple[float, float] | None = None
     faults = FaultAccumulator()
-    t_fault = None
+    t_fault: float | None = None
     any_active = False
     env = {name: Envelope() for name in (*CURVES, 'e', 'e_true')} if curves else {}
     for batch in stream.batches():
@@ -112,25 +118,26 @@ def score_stream(path, reader='stream', curves=True):
             for i, tp in enumerate(f_topics):
                 if tp in batch:
                     c = batch[tp]
+                    fcols: Series
                     if tp == T:
-                        cols = {k: c[k] for k in ('t', 'fault_active', 'fault_code', 'cf',
-                                                  'z_true')}
+                        fcols = {k: c[k] for k in ('t', 'fault_active', 'fault_code', 'cf',
+                                                   'z_true')}
                     elif tp == R:
-                        cols = {'z_d': c['z_d']}
+                        fcols = {'z_d': c['z_d']}
                     else:
-                        cols = {k: c[k] for k in ('alarm', 'alarm_code', 'cf_hat')}
-                    j_fault.add(i, c['t'], cols)
+                        fcols = {k: c[k] for k in ('alarm', 'alarm_code', 'cf_hat')}
+                    j_fault.add(i, c['t'], fcols)
             _k, got = j_fault.pop()
             if got is not None and got[0]['t'].size:
                 tr = got[0]
                 al = got[f_topics.index(node_io.ALARM)] if node_io.ALARM in f_topics else None
-                e = tr['z_true'] - got[f_topics.index(R)]['z_d'] if R in f_topics else None
+                e_f = tr['z_true'] - got[f_topics.index(R)]['z_d'] if R in f_topics else None
                 faults.add(tr['t'], {k: tr[k] for k in ('fault_active', 'fault_code', 'cf')},
-                           al, e)
+                           al, e_f)
     for tp in node_io.SAMPLED_TOPICS:
         if present[tp] and n_samples[tp] == 0:
             raise NotStreamable(f'{tp}: listed but empty')
-    out = {'bag': str(stream.path), 'label': stream.path.name.removesuffix('.mcap')}
+    out: Score = {'bag': str(stream.path), 'label': stream.path.name.removesuffix('.mcap')}
     run = StreamedRun(path=stream.path, curves={k: v.curve() for k, v in env.items()},
                       nonzero={k: v.nonzero for k, v in env.items()},
                       topics={tp for tp in node_io.SAMPLED_TOPICS if n_samples[tp]},
@@ -151,7 +158,7 @@ def score_stream(path, reader='stream', curves=True):
             notes.append(f'{run.path}: {pos_topic} and /eha/reference share {n} of '
                          f'{n_samples[pos_topic]} / {n_samples[R]} samples')
         out['samples'] = int(n)
-        out['duration'] = float(last) if n else 0.0
+        out['duration'] = float(last) if n and last is not None else 0.0
         out['tracking'] = acc.result(t_fault if use_truth else None)
     else:
         notes.append(f'{run.path}: no tracking metrics (needs /eha/plant/truth or /eha/state, '
@@ -162,6 +169,7 @@ def score_stream(path, reader='stream', curves=True):
             out['observer_rms'][true] = float(np.sqrt(obs[tp].mean_square()))
     if present[node_io.COMMAND]:
         out['u_rms'] = float(np.sqrt(u_stats.mean_square()))
+        assert w_final is not None          # a listed topic has samples (checked above)
         out['wa_norm_final'], out['wc_norm_final'] = w_final
     out['timing'] = plant_timing(stream.diagnostics)
     if not present[T] or (not present[node_io.ALARM] and not any_active):
@@ -174,7 +182,7 @@ def score_stream(path, reader='stream', curves=True):
 
 
 
-def _empty_faults(monitor, has_ref):
+def _empty_faults(monitor: bool, has_ref: bool) -> FaultScores:
     """fault_scores of no common sample."""
     empty = np.empty(0)
     return fault_scores(empty, {'fault_active': empty, 'fault_code': empty, 'cf': empty},
@@ -190,12 +198,12 @@ class TruthErrors:
     ``eha score --twin`` pairs (eha_bringup.commands.score._error); NotStreamable where the
     stamps do not increase."""
 
-    def __init__(self, path, reader='stream'):
+    def __init__(self, path: str | Path, reader: str = 'stream') -> None:
         self.path = path
         self.reader = reader
-        self.has = None
+        self.has: bool | None = None
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[tuple[FloatArray, FloatArray]]:
         T, R = node_io.TRUTH, node_io.REFERENCE
         bs = BagStream(self.path, self.reader)
         j = StreamJoin(2)
@@ -209,7 +217,8 @@ class TruthErrors:
 
 
 
-def paired_from_bags(run_path, twin_path, t_onset, reader='stream'):
+def paired_from_bags(run_path: str | Path, twin_path: str | Path, t_onset: float | None,
+                     reader: str = 'stream') -> PairedScores | None:
     """eha_analysis.paired.paired_scores of a recorded run against its fault-free twin's
     bag, both read in pieces (:class:`TruthErrors`) and joined on t_k
     (paired_stream.PairedStream: memory independent of the runs' length); None when either bag
