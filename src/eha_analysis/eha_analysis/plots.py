@@ -7,30 +7,43 @@ The fault onset (first sample with fault_active = 1) is marked in every figure.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import numpy.typing as npt  # noqa: E402
 
-from eha_analysis.runs import CURVES, StreamedRun  # noqa: E402
-from eha_analysis.series import join  # noqa: E402
+from eha_analysis.runs import CURVES, Run, Score, StreamedRun  # noqa: E402
+from eha_analysis.series import FloatArray, join  # noqa: E402
 from eha_common import registry  # noqa: E402
 from eha_common import topics as node_io  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    from eha_analysis.bag import BagData
+
+#: a curve to draw: (t [s], y)
+Curve = tuple[FloatArray, FloatArray]
 
 #: matplotlib's default cycle, one colour per controller in registry order
 _CYCLE = ('tab:green', 'tab:blue', 'tab:red', 'tab:orange', 'tab:purple', 'tab:brown',
           'tab:pink', 'tab:olive', 'tab:cyan', 'tab:gray')
 
 
-def _index(name, names):
+def _index(name: str, names: Iterable[str]) -> int:
     names = tuple(names)
     return names.index(name) if name in names else len(names)
 
 
-def _order(runs):
+def _order(runs: Sequence[Run]) -> list[Run]:
     names = registry.controller_names()
     return sorted(runs, key=lambda r: (_index(r[0]['controller'], names), r[0]['label']))
 
@@ -40,21 +53,22 @@ def _order(runs):
 ENVELOPE = 1000
 
 
-def envelope(t, y, pairs=ENVELOPE):
+def envelope(t: npt.ArrayLike, y: npt.ArrayLike, pairs: int = ENVELOPE) -> Curve:
     """(t, y) thinned to the minimum and maximum of each of ``pairs`` equal slices, in time
     order (what an oscilloscope draws); short series unchanged."""
-    t, y = np.asarray(t), np.asarray(y)
-    n = len(y)
+    ta: FloatArray = np.asarray(t)
+    ya: FloatArray = np.asarray(y)
+    n = len(ya)
     if n <= 4 * pairs:
-        return t, y
+        return ta, ya
     edges = np.linspace(0, n, pairs + 1).astype(int)
-    lo = np.array([a + np.argmin(y[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
-    hi = np.array([a + np.argmax(y[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+    lo = np.array([a + np.argmin(ya[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+    hi = np.array([a + np.argmax(ya[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
     idx = np.unique(np.concatenate((lo, hi, [0, n - 1])))
-    return t[idx], y[idx]
+    return ta[idx], ya[idx]
 
 
-def curves(data):
+def curves(data: BagData | StreamedRun) -> tuple[dict[str, Curve], dict[str, bool]]:
     """({name: (t, y)} thinned for drawing, {name: not all zero}) of a run: the names of
     :data:`eha_analysis.runs.CURVES` whose topic the run has, 'e' (z - z_d, mm) and
     'e_true' (z_true - z_d, mm). A streamed run (runs.StreamedRun) brings its own
@@ -67,7 +81,9 @@ def curves(data):
                       if tp in has]
         return ({n: data.curves[n] for n in names if n in data.curves},
                 {n: data.nonzero[n] for n in names if n in data.nonzero})
-    series, out, nonzero = data.series, {}, {}
+    series = data.series
+    out: dict[str, Curve] = {}
+    nonzero: dict[str, bool] = {}
     for name, (tp, fld, scale) in CURVES.items():
         if tp in series:
             y = series[tp][fld] * scale if scale != 1.0 else series[tp][fld]
@@ -83,37 +99,37 @@ def curves(data):
     return out, nonzero
 
 
-def _line(ax, curve, **kwargs):
+def _line(ax: Axes, curve: Curve, **kwargs: Any) -> list[Line2D]:
     return ax.plot(*curve, **kwargs)
 
 
-def _mark_fault(ax, t_fault):
+def _mark_fault(ax: Axes, t_fault: float | None) -> None:
     if t_fault is not None:
         ax.axvline(t_fault, color='k', ls='--', lw=0.9, label='fault onset')
 
 
-def _label(score):
+def _label(score: Score) -> str:
     return registry.label(score['controller'])
 
 
-def _color(score):
+def _color(score: Score) -> str | None:
     names = registry.controller_names()
     i = _index(score['controller'], names)
     return _CYCLE[i % len(_CYCLE)] if i < len(names) else None
 
 
-def _fault(runs):
+def _fault(runs: Sequence[Run]) -> float | None:
     return next((s['t_fault'] for s, _ in runs if s['t_fault'] is not None), None)
 
 
-def _save(fig, path):
+def _save(fig: Figure, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
-def fig_response(runs, title, path):
+def fig_response(runs: Sequence[Run], title: str, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4.2))
     ref_done = False
     for score, data in runs:
@@ -130,7 +146,7 @@ def fig_response(runs, title, path):
     return _save(fig, path)
 
 
-def fig_error(runs, title, path):
+def fig_error(runs: Sequence[Run], title: str, path: Path) -> Path:
     n = len(runs)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), sharey=True, squeeze=False)
     t_fault = _fault(runs)
@@ -147,7 +163,7 @@ def fig_error(runs, title, path):
     return _save(fig, path)
 
 
-def fig_observers(runs, title, path):
+def fig_observers(runs: Sequence[Run], title: str, path: Path) -> Path:
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     t_fault = _fault(runs)
     truth_done = False
@@ -173,7 +189,7 @@ def fig_observers(runs, title, path):
     return _save(fig, path)
 
 
-def fig_weights(runs, title, path):
+def fig_weights(runs: Sequence[Run], title: str, path: Path) -> Path:
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
     t_fault = _fault(runs)
     for score, data in runs:
@@ -191,20 +207,21 @@ def fig_weights(runs, title, path):
     return _save(fig, path)
 
 
-FIGURES = (('response', fig_response), ('error', fig_error), ('observers', fig_observers),
+FIGURES: tuple[tuple[str, Callable[[Sequence[Run], str, Path], Path]], ...] = (
+    ('response', fig_response), ('error', fig_error), ('observers', fig_observers),
            ('weights', fig_weights))
 
 
-def write_plots(runs, out_dir):
+def write_plots(runs: Sequence[Run], out_dir: str | Path) -> list[Path]:
     """runs: [(score dict, BagData or runs.StreamedRun)]; writes PNGs per (trajectory,
     case); returns the paths."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    groups = {}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    groups: dict[tuple[str, str], list[Run]] = {}
     for score, data in runs:
         groups.setdefault((score['trajectory'], score['case']), []).append((score, data))
 
-    def gkey(k):
+    def gkey(k: tuple[str, str]) -> tuple[int, int, str, str]:
         t, c = k
         return (_index(t, registry.TRAJECTORIES), _index(c, registry.CASE_NAMES), t, c)
     paths = []
@@ -214,5 +231,5 @@ def write_plots(runs, out_dir):
         for name, func in FIGURES:
             if name == 'weights' and not any('wa_norm' in curves(d)[0] for _, d in group):
                 continue
-            paths.append(func(group, title, out_dir / f'{traj}_{case}_{name}.png'))
+            paths.append(func(group, title, out / f'{traj}_{case}_{name}.png'))
     return paths

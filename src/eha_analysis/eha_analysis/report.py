@@ -18,16 +18,9 @@ import io
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from eha_analysis import faults, paper_tables, scoring
-from eha_analysis.runs import Score, StreamedRun
-
-if TYPE_CHECKING:
-    from eha_analysis.bag import BagData
-
-#: a scored run and what the figures draw of it
-Run = tuple[Score, 'BagData | StreamedRun']
+from eha_analysis.runs import Run, Score
 
 
 def summary_lines(scores: Sequence[Score], window: str = 'from_1s') -> list[str]:

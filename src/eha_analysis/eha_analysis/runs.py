@@ -97,3 +97,7 @@ class StreamedRun:
     @property
     def label(self) -> str:
         return self.path.name.removesuffix('.mcap')
+
+
+#: a scored run and what the figures draw of it (eha_analysis.report, eha_analysis.plots)
+Run = tuple[Score, 'BagData | StreamedRun']
