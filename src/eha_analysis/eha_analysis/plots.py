@@ -209,7 +209,7 @@ def fig_weights(runs: Sequence[Run], title: str, path: Path) -> Path:
 
 FIGURES: tuple[tuple[str, Callable[[Sequence[Run], str, Path], Path]], ...] = (
     ('response', fig_response), ('error', fig_error), ('observers', fig_observers),
-           ('weights', fig_weights))
+    ('weights', fig_weights))
 
 
 def write_plots(runs: Sequence[Run], out_dir: str | Path) -> list[Path]:

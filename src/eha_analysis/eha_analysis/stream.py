@@ -27,13 +27,29 @@ from __future__ import annotations
 
 import struct
 import warnings
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from eha_analysis import bag as bagmod
 from eha_analysis import mcap_records as mr
-from eha_analysis.series import NotStreamable
+from eha_analysis.series import NotStreamable, Series
 from eha_common import topics as node_io
+
+#: {topic: series} of the samples of one batch
+Batch = dict[str, Series]
+#: channel id -> (topic, schema id); schema id -> message type
+Channels = dict[int, tuple[str, int]]
+Schemas = dict[int, str]
+#: channel id -> (n, 3) [payload start, length, log time] of a chunk's messages
+Located = dict[int, npt.NDArray[np.int64]]
+#: a message decoder: raw CDR bytes -> message
+Decoder = Callable[[bytes], Any]
+#: (records, located, mcap_records.Bytes or None) of a chunk
+Chunk = tuple[Any, Located, Any]
 
 BATCH = 20000                   # messages per batch with the rosbags / mcap readers
 GROUP = 8 * 1024 * 1024         # bytes of chunks decoded together by the own reader
@@ -50,26 +66,27 @@ class BagStream:
     channels), for consumers that must decide before reading.
     """
 
-    def __init__(self, path, reader='stream', check_counts=True):
+    def __init__(self, path: str | Path, reader: str = 'stream',
+                 check_counts: bool = True) -> None:
         self.bag = bagmod.open_bag(path)
-        self.path = self.bag.path
+        self.path: Path = self.bag.path
         self.reader = reader
         self.check_counts = check_counts
-        self.counts = {}
-        self.diagnostics = {}
-        self.warnings = list(self.bag.warnings)
-        self.missing = []
-        self._seen = set()
-        self.meta_counts = self.bag.metadata_counts()
+        self.counts: dict[str, int] = {}
+        self.diagnostics: dict[str, dict[str, Any]] = {}
+        self.warnings: list[str] = list(self.bag.warnings)
+        self.missing: list[str] = []
+        self._seen: set[str] = set()
+        self.meta_counts: dict[str, int] | None = self.bag.metadata_counts()
 
     # -- what is known before reading
-    def expected(self, topic):
+    def expected(self, topic: str) -> bool | None:
         if self.meta_counts is not None and self.bag.finalized:
             return self.meta_counts.get(topic, 0) > 0
         return None                             # unknown until read
 
     # -- reading
-    def batches(self):
+    def batches(self) -> Iterator[Batch]:
         sampled = set(node_io.SAMPLED_TOPICS)
         source = self._own() if self.reader == 'stream' else self._through_reader()
         for batch in source:
@@ -78,7 +95,7 @@ class BagStream:
                 yield batch
         self._finish(sampled)
 
-    def _finish(self, sampled):
+    def _finish(self, sampled: set[str]) -> None:
         bag = self.bag
         if self.check_counts and self.meta_counts is not None:
             for topic, n_meta in self.meta_counts.items():
@@ -102,7 +119,8 @@ class BagStream:
         for text in self.warnings:
             warnings.warn(text, bagmod.BagWarning, stacklevel=3)
 
-    def _generic(self, topic, raw, decode, rows):
+    def _generic(self, topic: str, raw: bytes, decode: Decoder,
+                 rows: list[tuple[float, ...]]) -> None:
         n = self.counts.get(topic, 0)
         if topic == node_io.DIAGNOSTICS:
             got = mr.diagnostic_statuses(raw)
@@ -123,14 +141,15 @@ class BagStream:
                                   f'({bagmod._first_line(exc)})') from None
 
     @staticmethod
-    def _columns(topic, rows):
+    def _columns(topic: str, rows: list[tuple[float, ...]]) -> Series:
         arr = np.asarray(rows, dtype=float)
         cols = ('t',) + node_io.FIELDS[topic]
         return {name: arr[:, i].copy() for i, name in enumerate(cols)}
 
-    def _through_reader(self):
+    def _through_reader(self) -> Iterator[Batch]:
         """Batches from rosbags' / mcap's reader (their own message order and decoders)."""
-        rows, pending = {}, 0
+        rows: dict[str, list[tuple[float, ...]]] = {}
+        pending = 0
         for topic, _msgtype, _stamp, raw, decode in bagmod._iter_messages(self.bag,
                                                                           self.reader):
             self.counts[topic] = self.counts.get(topic, 0) + 1
@@ -150,7 +169,7 @@ class BagStream:
         yield {t: self._columns(t, r) for t, r in rows.items() if r}
 
     # -- the own reader
-    def raw(self, topics=None):
+    def raw(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
         """Yield (topic, msgtype, log time [ns], raw CDR bytes) of every message, in file
         order (a recorded bag's log-time order), one chunk in memory; NotStreamable for a
         file whose chunks overlap in log time."""
@@ -167,16 +186,18 @@ class BagStream:
                 topic, sid = channels[cid]
                 yield topic, schemas.get(sid, ''), log, bytes(records[start:start + length])
 
-    def _own(self, located=False):
+    def _own(self, located: bool = False) -> Iterator[Any]:
+        """Batches (:class:`Batch`) or, ``located``, (records, located, channels, schemas) of
+        every chunk, from the own reader."""
         bag = self.bag
         group_size = 1 if located else GROUP
         store = None                    # rosbags' typestore: made when first needed
-        channels = {}                   # id -> (topic, msgtype)
-        schemas = {}                    # id -> name
+        channels: Channels = {}         # id -> (topic, msgtype)
+        schemas: Schemas = {}           # id -> name
         layouts = {t: mr.chunk_layout(t) for t in node_io.FIELDS}
-        decoders = {}
+        decoders: dict[str, Decoder] = {}
         last_end = -1
-        last_log = {}
+        last_log: dict[int, int] = {}
         try:
             f = open(bag.mcap, 'rb')  # noqa: SIM115 - closed below
         except OSError as exc:
@@ -186,8 +207,10 @@ class BagStream:
             size = bag.end if bag.end is not None else f.tell()
             pos = len(bagmod.MCAP_MAGIC)
             f.seek(pos)
-            pending = None              # (records, {channel: index bytes}) of a chunk
-            group, group_bytes = [], 0  # located chunks decoded together (numpy per call)
+            # (records, {channel: index bytes}) of a chunk
+            pending: tuple[Any, dict[int, bytes]] | None = None
+            group: list[Chunk] = []     # located chunks decoded together (numpy per call)
+            group_bytes = 0
             while True:
                 op = None
                 if pos + 9 <= size:
@@ -229,7 +252,7 @@ class BagStream:
                     compression = body[32:32 + clen].decode()
                     off = 32 + clen
                     (rlen,) = struct.unpack_from('<Q', body, off)
-                    records = memoryview(body)[off + 8:off + 8 + rlen]
+                    records: Any = memoryview(body)[off + 8:off + 8 + rlen]
                     if compression:
                         records = self._decompress(compression, records)
                     if start < last_end:
@@ -245,7 +268,7 @@ class BagStream:
             f.close()
 
     @staticmethod
-    def _decompress(compression, data):
+    def _decompress(compression: str, data: Any) -> bytes:
         if compression == 'zstd':
             try:
                 import zstandard
@@ -255,7 +278,9 @@ class BagStream:
         raise NotStreamable(f'chunk compression {compression!r}')
 
 
-    def _decode_group(self, group, schemas, channels, layouts, decoders, store, last_log):
+    def _decode_group(self, group: list[Chunk], schemas: Schemas, channels: Channels,
+                      layouts: dict[str, Any], decoders: dict[str, Decoder], store: Any,
+                      last_log: dict[int, int]) -> Batch:
         """Decode located chunks [(records, per, words or None)] together -> one batch."""
         if len(group) == 1:
             records, per, words = group[0]
@@ -264,8 +289,8 @@ class BagStream:
         else:
             words = mr.Bytes(b''.join([r for r, _p, _w in group]))
             records = None
-            per, shift = {}, 0
-            parts = {}
+            shift = 0
+            parts: dict[int, list[npt.NDArray[np.int64]]] = {}
             for r, p, _w in group:
                 for cid, info in p.items():
                     if shift:
@@ -277,16 +302,18 @@ class BagStream:
         return self._chunk(records, words, per, schemas, channels, layouts, decoders, store,
                            last_log)
 
-    def _locate(self, records, index, schemas, channels):
+    def _locate(self, records: Any, index: dict[int, bytes], schemas: Schemas,
+                channels: Channels) -> tuple[Located, Any]:
         """({channel: (n, 3) [payload start, length, log time]} of one chunk's messages, in
         file order: from its message indexes, else by walking its records; its mcap_records.Bytes or
         None)."""
-        got = mr.message_index(records, index, channels) if index else None
+        got: tuple[Located, Any] | None = (mr.message_index(records, index, channels)
+                                           if index else None)
         if got is not None:
             return got
         unpack = mr.REC.unpack_from
         msg = struct.Struct('<HIQ').unpack_from
-        lists = {}                  # channel id -> [payload start, length, log time, ...]
+        lists: dict[int, list[int]] = {}  # channel id -> [payload start, length, log time, ...]
         pos, n = 0, len(records)
         while pos + 9 <= n:
             op, length = unpack(records, pos)
@@ -303,8 +330,9 @@ class BagStream:
                for cid, lst in lists.items()}
         return per, None
 
-    def _chunk(self, _records, words, per, schemas, channels, layouts, decoders, store,
-               last_log):
+    def _chunk(self, _records: Any, words: Any, per: Located, schemas: Schemas,
+               channels: Channels, layouts: dict[str, Any], decoders: dict[str, Decoder],
+               store: Any, last_log: dict[int, int]) -> Batch:
         """Decode located messages -> batch."""
         # topics in the order of their first message, as the in-memory reader meets them
         order = sorted(per, key=lambda c: per[c][0, 0])
@@ -325,9 +353,10 @@ class BagStream:
             if topic not in node_io.FIELDS:
                 if topic == node_io.DIAGNOSTICS:
                     dec = self._decoder(decoders, store, schemas.get(sid, ''))
-                    for i, (start, ln, _log) in enumerate(info):
-                        self.counts[topic] = count0 + i + 1
-                        self._generic(topic, bytes(words.data[start:start + ln]), dec, [])
+                    for k, (d_start, d_len, _log) in enumerate(info):
+                        self.counts[topic] = count0 + k + 1
+                        self._generic(topic, bytes(words.data[d_start:d_start + d_len]), dec,
+                                      [])
                     self.counts[topic] = count0 + len(info)
                 continue
             layout = layouts[topic]
@@ -357,7 +386,7 @@ class BagStream:
                 for i in np.nonzero(~ok)[0]:
                     start, ln = int(starts[i]), int(lens[i])
                     self.counts[topic] = count0 + int(i) + 1
-                    rows = []
+                    rows: list[tuple[float, ...]] = []
                     self._generic(topic, bytes(words.data[start:start + ln]), dec, rows)
                     t[i] = rows[0][0]
                     vals[i] = rows[0][1:]
@@ -369,10 +398,11 @@ class BagStream:
         return batch
 
     @staticmethod
-    def _decoder(decoders, store, msgtype):
-        dec = decoders.get(msgtype)
-        if dec is None:
-            def dec(raw, msgtype=msgtype):      # the typestore only when a message needs it
-                return bagmod._rosbags_deserialize(store or bagmod.typestore(), msgtype, raw)
-            decoders[msgtype] = dec
-        return dec
+    def _decoder(decoders: dict[str, Decoder], store: Any, msgtype: str) -> Decoder:
+        got = decoders.get(msgtype)
+        if got is None:
+            def dec(raw: bytes, msgtype: str = msgtype) -> Any:   # the typestore only when
+                return bagmod._rosbags_deserialize(store or bagmod.typestore(),  # needed
+                                                   msgtype, raw)
+            decoders[msgtype] = got = dec
+        return got
