@@ -30,6 +30,9 @@ import subprocess
 import sys
 import time
 from array import array
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import IO, Any, NoReturn
 
 from eha_analysis.bag import BagError
 from eha_analysis.bag_writer import BagWriter, offered_yaml
@@ -38,13 +41,13 @@ from eha_common import topics as T
 _LEN = struct.Struct('<Q')
 
 
-def _send(stream, obj):
+def _send(stream: IO[bytes], obj: object) -> None:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
     stream.write(_LEN.pack(len(data)) + data)
     stream.flush()
 
 
-def _recv(stream):
+def _recv(stream: IO[bytes]) -> Any:
     head = stream.read(_LEN.size)
     if len(head) < _LEN.size:
         return None
@@ -58,7 +61,7 @@ def _recv(stream):
 class _Conn:
     """What the recorder needs of a connection here: its topic."""
 
-    def __init__(self, index, topic):
+    def __init__(self, index: int, topic: str) -> None:
         self.id = index
         self.topic = topic
 
@@ -66,8 +69,9 @@ class _Conn:
 class BagProcess:
     """A BagWriter in a child process (see the module docstring)."""
 
-    def __init__(self, path, topics, *, qos=None, flush_period=0.25, custom_data=None,
-                 timeout=30.0):
+    def __init__(self, path: str | Path, topics: Iterable[tuple[str, str]], *,
+                 qos: Mapping[str, Any] | None = None, flush_period: float = 0.25,
+                 custom_data: Mapping[str, Any] | None = None, timeout: float = 30.0) -> None:
         self.path = path
         types = dict(topics)
         self.topics = list(types)
@@ -77,13 +81,16 @@ class BagProcess:
         self._proc = subprocess.Popen(
             [sys.executable, '-m', 'eha_analysis.bag_process'], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, close_fds=True)
-        self._error = None
+        assert self._proc.stdin is not None and self._proc.stdout is not None   # PIPE
+        self._stdin: IO[bytes] = self._proc.stdin
+        self._stdout: IO[bytes] = self._proc.stdout
+        self._error: BagError | None = None
         self._closed = False
         self._counts = [0] * len(self.topics)
         self._last_log = 0              # the log time of the last batch sent [ns]
         self._inbox = b''
         self._reset()
-        _send(self._proc.stdin, ('open', str(path), types, offered, float(flush_period),
+        _send(self._stdin, ('open', str(path), types, offered, float(flush_period),
                                  dict(custom_data or {})))
         reply = self._wait_reply(timeout)
         if reply is None or reply[0] != 'ok':
@@ -91,22 +98,22 @@ class BagProcess:
             self._proc.wait()
             raise BagError(reply[1] if reply else f'{path}: the bag writer process did not '
                            f'start')
-        os.set_blocking(self._proc.stdout.fileno(), False)
+        os.set_blocking(self._stdout.fileno(), False)
 
-    def _reset(self):
+    def _reset(self) -> None:
         self._order = array('h')        # per item: topic index (in-process) or -1-index (raw)
         self._ns = array('q')
         self._values = array('d')
-        self._raw = []
+        self._raw: list[bytes] = []
 
     # -- feeding ---------------------------------------------------------------------------
-    def add_sample(self, topic, ns, values):
+    def add_sample(self, topic: str, ns: int, values: Iterable[float]) -> None:
         """An in-process sample of ``topic`` stamped ``ns`` with ``values`` (floats)."""
         self._order.append(self._index[topic])
         self._ns.append(ns)
         self._values.extend(values)
 
-    def write_batch(self, items, log_time_ns):
+    def write_batch(self, items: Iterable[tuple[_Conn, bytes]], log_time_ns: int) -> int:
         """Raw (connection, CDR bytes) pairs, then send everything pending as one batch
         received at ``log_time_ns``; -> the number of messages sent (in-process included)."""
         for conn, data in items:
@@ -114,11 +121,11 @@ class BagProcess:
             self._raw.append(data)
         return self.send(log_time_ns)
 
-    def write(self, connection, log_time_ns, data):
+    def write(self, connection: _Conn, log_time_ns: int, data: bytes) -> None:
         """One raw message (and what is pending), as BagWriter.write."""
         self.write_batch(((connection, data),), log_time_ns)
 
-    def send(self, log_time_ns):
+    def send(self, log_time_ns: int) -> int:
         """Hand what is pending to the child (one frame); -> the number of messages."""
         self._check()
         n = len(self._order)
@@ -129,27 +136,27 @@ class BagProcess:
                  self._values.tobytes(), self._raw)
         self._reset()
         try:
-            _send(self._proc.stdin, batch)
+            _send(self._stdin, batch)
         except (BrokenPipeError, OSError) as exc:
             self._stopped(exc)
         return n
 
     # -- replies ---------------------------------------------------------------------------
-    def _wait_reply(self, timeout):
+    def _wait_reply(self, timeout: float) -> Any:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            r, _, _ = select.select([self._proc.stdout], [], [], max(0.0, end - time.monotonic()))
+            r, _, _ = select.select([self._stdout], [], [], max(0.0, end - time.monotonic()))
             if r:
-                return _recv(self._proc.stdout)
+                return _recv(self._stdout)
         return None
 
-    def _poll(self):
+    def _poll(self) -> None:
         """Read the child's replies so far (non-blocking). Replies read before the end of
         its output are taken first: an error it sent before ending is the error."""
         ended = False
         try:
             while True:
-                chunk = os.read(self._proc.stdout.fileno(), 65536)
+                chunk = os.read(self._stdout.fileno(), 65536)
                 if not chunk:
                     ended = True
                     break
@@ -167,7 +174,7 @@ class BagProcess:
             self._fail(f'{self.path}: the bag writer process ended unexpectedly '
                        f'(exit code {self._proc.poll()})')
 
-    def _stopped(self, exc, timeout=5.0):
+    def _stopped(self, exc: BaseException, timeout: float = 5.0) -> NoReturn:
         """The pipe to the child broke (``exc``): the child ended. The cause is the error
         it sent before ending (disk full), if it sent one, read here to the end of its
         output; else the broken pipe itself. Always raises."""
@@ -176,58 +183,58 @@ class BagProcess:
                 self._proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 pass
-            os.set_blocking(self._proc.stdout.fileno(), False)
+            os.set_blocking(self._stdout.fileno(), False)
             try:
                 self._poll()
             except OSError:
                 pass
         self._fail(f'{self.path}: the bag writer process stopped ({exc})')
 
-    def _take(self, reply):
+    def _take(self, reply: Sequence[Any]) -> bool:
         """One reply of the child: its counts ('held', 'closed') or its error; True once the
         bag is closed."""
         if reply[0] in ('held', 'closed'):
             self._counts = list(reply[1])
         elif reply[0] == 'error':
             self._fail(reply[1])
-        return reply[0] == 'closed'
+        return bool(reply[0] == 'closed')
 
-    def _fail(self, text):
+    def _fail(self, text: str) -> NoReturn:
         if self._error is None:
             self._error = BagError(text)
         raise self._error
 
-    def _check(self):
+    def _check(self) -> None:
         if self._error is not None:
             raise self._error
 
     @property
-    def error(self):
+    def error(self) -> BagError | None:
         return self._error
 
-    def counts(self):
+    def counts(self) -> dict[str, int]:
         """Messages per topic the child holds (acknowledged)."""
         if self._error is None and not self._closed:
             self._poll()
         return dict(zip(self.topics, self._counts, strict=True))
 
-    def maybe_flush(self):
+    def maybe_flush(self) -> None:
         """The child flushes on its own schedule; here: collect its replies."""
         if self._error is None and not self._closed:
             self._poll()
 
-    def close(self, timeout=60.0):
+    def close(self, timeout: float = 60.0) -> None:
         """Send what is pending, let the child finalize the bag, wait for it."""
         if self._closed:
             return
         try:
             if self._error is None:
                 self.send(self._last_log)     # normally nothing: the recorder drained
-                os.set_blocking(self._proc.stdout.fileno(), True)
-                _send(self._proc.stdin, ('close',))
+                os.set_blocking(self._stdout.fileno(), True)
+                _send(self._stdin, ('close',))
                 end = time.monotonic() + timeout
                 while time.monotonic() < end:
-                    reply = _recv(self._proc.stdout)
+                    reply = _recv(self._stdout)
                     if reply is None:
                         self._fail(f'{self.path}: the bag writer process ended before '
                                    f'closing the bag')
@@ -238,7 +245,7 @@ class BagProcess:
         finally:
             self._closed = True
             try:
-                self._proc.stdin.close()
+                self._stdin.close()
             except OSError:
                 pass
             try:
@@ -250,7 +257,7 @@ class BagProcess:
 
 # ------------------------------------------------------------------------------- the child
 
-def child(stdin, stdout):
+def child(stdin: IO[bytes], stdout: IO[bytes]) -> int:
     """Serve one bag: open, batches, close (or the end of the input: close)."""
     msg = _recv(stdin)
     if msg is None or msg[0] != 'open':
@@ -268,7 +275,7 @@ def child(stdin, stdout):
     key = T.run_key(os.environ.get(T.KEY_ENV, ''))
     sizes = [len(T.FIELDS.get(t, ())) for t in order_topics]   # values of a sampled topic
 
-    def held():
+    def held() -> tuple[int, ...]:
         counts = writer.counts()
         return tuple(counts[t] for t in order_topics)
     try:

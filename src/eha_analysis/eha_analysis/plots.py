@@ -109,7 +109,7 @@ def _mark_fault(ax: Axes, t_fault: float | None) -> None:
 
 
 def _label(score: Score) -> str:
-    return registry.label(score['controller'])
+    return str(registry.label(score['controller']))
 
 
 def _color(score: Score) -> str | None:
