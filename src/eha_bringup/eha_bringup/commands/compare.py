@@ -13,18 +13,40 @@ recovery read "-": eha sim and eha score --twin give them) and figures/faults/*.
 and alarm marked).
 """
 
+import argparse
+import multiprocessing
 import os
+import signal
 import sys
 import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
+from eha_analysis.bag import BagError
+from eha_analysis.report import write_fault_report, write_report
+from eha_analysis.runs import Run
+from eha_analysis.scoring import score_bag
+
+from eha_bringup import gainsets
+from eha_bringup.batch import progress_bar
+from eha_bringup.bringup import bags_dir_problem, run_scenario
 from eha_bringup.commands import UsageError
-from eha_bringup.commands.run import add_system_arguments, check_duration
-from eha_bringup.commands.sim import add_profile_arguments
+from eha_bringup.commands.options import add_profile_arguments, check_duration, resolve_gains
+from eha_bringup.commands.run import add_system_arguments, parse_overrides, with_profile
+from eha_bringup.commands.score import load_scores
 from eha_common import registry
 
+#: one run of :func:`_one`: (i, n, name, controller, trajectory, case, mode, layout, sched,
+#: duration, bags dir, overrides, progress)
+Job = tuple[int, int, str, str, str, str, str, str, str, float | None, str,
+            dict[str, Any] | None, bool]
+#: what :func:`_one` returns: (name, [(run name, message)], score, run) (None: no score)
+Outcome = tuple[str, list[tuple[str, str]], dict[str, Any] | None, Any]
 
-def add_arguments(parser):
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', metavar='DIR',
                         help='report directory (default: reports/compare_<time>)')
     parser.add_argument('--duration', type=float, metavar='S',
@@ -58,12 +80,11 @@ def add_arguments(parser):
                         help='do not run: build the report from these recorded bags')
 
 
-def _score_all(paths, warn):
-    from eha_bringup.commands.score import load_scores
+def _score_all(paths: Sequence[str], warn: Any) -> list[Run]:
     return load_scores(paths, 'stream', warn)
 
 
-def fault_after_end(cases, duration):
+def fault_after_end(cases: Sequence[str], duration: float | None) -> list[str]:
     """One note per case whose fault is scheduled at or after the end of a ``duration`` run
     (such a run is the same as case1)."""
     if duration is None:
@@ -78,7 +99,7 @@ def fault_after_end(cases, duration):
     return notes
 
 
-def fault_onset(t0, duration):
+def fault_onset(t0: float | None, duration: float | None) -> float:
     """The onset of --faults runs: --fault-t0, else 10 s, or half a run shorter than 20 s."""
     if t0 is not None:
         if not (t0 >= 0.0 and t0 < 1e6):
@@ -92,9 +113,8 @@ def fault_onset(t0, duration):
     return 10.0
 
 
-def fault_runs(args):
+def fault_runs(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any]]]:
     """[(name, case, overrides)] of the runs: the cases, or case1 x each --faults type."""
-    from eha_bringup.commands.run import parse_overrides
     base = parse_overrides(args.set)
     if not args.faults:
         return [(c, c, dict(base)) for c in args.cases]
@@ -103,7 +123,7 @@ def fault_runs(args):
             for name in args.faults]
 
 
-def run_jobs(args, n_runs):
+def run_jobs(args: argparse.Namespace, n_runs: int) -> int:
     """How many runs go at once: --jobs, else (lockstep) two per CPU, at most the runs (a
     run's start-up, shutdown and scoring leave its cores idle part of the time: on 2 cores the
     18 runs took 110 s two at a time, 91 s three, 86 s four); real time: one (runs side by
@@ -117,14 +137,10 @@ def run_jobs(args, n_runs):
     return max(1, min(2 * (os.cpu_count() or 1), n_runs))
 
 
-def _one(job):
+def _one(job: Job) -> Outcome:
     """One run and its score, in a worker process: (name, failures, score, data)."""
     i, n, name, ctl, traj, case, mode, layout, sched, duration, bags_dir, overrides, progress = \
         job
-    from eha_analysis.bag import BagError
-    from eha_analysis.scoring import score_bag
-
-    from eha_bringup.bringup import run_scenario
     print(f'eha compare: [{i}/{n}] {name}', file=sys.stderr, flush=True)
     try:
         outcome = run_scenario(ctl, traj, case, mode=mode, layout=layout, duration=duration,
@@ -134,7 +150,7 @@ def _one(job):
         return name, [(name, str(exc))], None, None
     if outcome.returncode == 130:
         return name, [(name, 'interrupted')], None, None
-    failures = []
+    failures: list[tuple[str, str]] = []
     if outcome.returncode != 0:
         failures.append((name, getattr(outcome, 'message', '') or
                          f'exit code {outcome.returncode}'))
@@ -151,33 +167,30 @@ def _one(job):
     return name, failures, score, data
 
 
-def _ignore_sigint():
+def _ignore_sigint() -> None:
     """A worker between runs ignores SIGINT (the parent ends the pool); run_scenario handles
     it during a run and restores this afterwards."""
-    import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_all(jobs, workers, progress=None):
+def _run_all(jobs: Sequence[Job], workers: int,
+             progress: bool | None = None) -> list[Outcome] | None:
     """The results of ``jobs`` in their order; None if interrupted (SIGINT reaches the
     workers' runs too: each stops its nodes and keeps its bag). Several at a time: a progress
     bar of the runs done and left (batch.progress_bar: off when ``progress`` is false or
     stderr is not a terminal)."""
     if workers <= 1:
-        results = []
+        results: list[Outcome] = []
         for job in jobs:
             result = _one(job)
             if result[1] and result[1][-1][1] == 'interrupted':
                 return None
             results.append(result)
         return results
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
     # fork: the workers inherit the imported modules (no second start-up of the venv)
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork'),
                              initializer=_ignore_sigint) as pool:
         try:
-            from eha_bringup.batch import progress_bar
             results = []
             with progress_bar(len(jobs), 'runs', progress) as bar:
                 for result in pool.map(_one, jobs):
@@ -189,32 +202,28 @@ def _run_all(jobs, workers, progress=None):
             return None
 
 
-def run(args):
-    def warn(text):
+def run(args: argparse.Namespace) -> int:
+    def warn(text: str) -> None:
         print(f'eha compare: warning: {text}', file=sys.stderr)
     check_duration(args.duration)
-    from eha_bringup import gainsets
-    from eha_bringup.commands.sim import resolve_gains
     args.gains = resolve_gains(args)
     runs_of = fault_runs(args) if not args.bags else []
     out = Path(args.out or f'reports/compare_{time.strftime("%Y%m%d-%H%M%S")}')
     if args.bags:
         runs = _score_all(args.bags, warn)
-        failures = []
+        failures: list[tuple[str, str]] = []
         notes = [f'Built from {len(runs)} recorded bags.']
     else:
         if out.exists() and not out.is_dir():
             raise UsageError(f'--out {out}: exists and is not a directory')
         if out.exists() and any(out.iterdir()):
             raise UsageError(f'{out}: exists and is not empty (choose another --out)')
-        from eha_bringup.bringup import bags_dir_problem
         problem = bags_dir_problem(out / 'bags')
         if problem:
             raise UsageError(f'--out {problem}')
         fault_notes = [] if args.faults else fault_after_end(args.cases, args.duration)
         for text in fault_notes:
             warn(text)
-        from eha_bringup.commands.run import with_profile
         bags_dir = out / 'bags'
         combos = [(c, t, k) for k in runs_of for t in args.trajectories
                   for c in args.controllers]
@@ -251,11 +260,9 @@ def run(args):
         notes.append(f'Fault runs: case1 with {", ".join(args.faults)} from t = '
                      f'{fault_onset(args.fault_t0, args.duration):g} s; detection and '
                      f'tracking in faults.md (definitions: docs/faults.md).')
-    from eha_analysis.report import write_report
     path = write_report(runs, out, failures=failures, notes=notes)
     print(f'eha compare: report written to {path}', file=sys.stderr)
     if args.faults or any(s.get('faults') for s, _ in runs):
-        from eha_analysis.report import write_fault_report
         written = write_fault_report(runs, out)
         print(f'eha compare: fault report written to {written[0]}', file=sys.stderr)
     for name, message in failures:

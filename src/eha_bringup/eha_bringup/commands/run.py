@@ -8,8 +8,11 @@ Example: eha run --controller proposed --trajectory vfs --case case2
 """
 
 
+import argparse
 import difflib
 import sys
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import yaml
 from eha_analysis.bag import BagError
@@ -32,7 +35,7 @@ from eha_bringup.scheduling import CHOICES
 from eha_common import blocks, registry
 
 
-def add_system_arguments(p, two_hosts=False):
+def add_system_arguments(p: argparse.ArgumentParser, two_hosts: bool = False) -> None:
     """--mode, --layout and --sched (eha run, eha compare; ``two_hosts``: the layout
     two-hosts too, eha run only)."""
     p.add_argument('--mode', default='lockstep', choices=registry.MODES)
@@ -49,7 +52,7 @@ def add_system_arguments(p, two_hosts=False):
                         'one half of the CPUs; normal: the OS defaults')
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_scenario_arguments(p)
     add_system_arguments(p, two_hosts=True)
     p.add_argument('--duration', type=float, help='sim seconds (default: the scenario\'s 30 s)')
@@ -63,20 +66,22 @@ def add_arguments(p):
     add_profile_arguments(p)
 
 
-def profile_overrides(profile, seed, gains_file, controller, compute_delay=False):
+def profile_overrides(profile: str, seed: int, gains_file: str | None, controller: str,
+                      compute_delay: bool = False) -> dict[str, dict[str, Any]]:
     """The sections ``--profile``/``--seed``/``--gains`` add to a run's overrides (nested:
     system.run_overrides puts each under its node), exactly those the engine applies; no
     ``--gains`` (None): the set tuned for the profile (gainsets.default_name)."""
-    out = {}
-    gains_file = gainsets.resolve(gains_file, profile)
-    for key, section in system.gains_sections(load_gains(gains_file, controller)).items():
+    out: dict[str, dict[str, Any]] = {}
+    name = gainsets.resolve(gains_file, profile)
+    for key, section in system.gains_sections(load_gains(name, controller)).items():
         out.setdefault(key, {}).update(section)
     for key, section in profile_sections(profile, seed, compute_delay).items():
         out.setdefault(key, {}).update(section)
     return out
 
 
-def with_profile(overrides, args, controller):
+def with_profile(overrides: Mapping[str, Any], args: argparse.Namespace,
+                 controller: str) -> dict[str, Any]:
     """A run's overrides: ``--set`` values plus the sections of ``--profile``/``--seed``/
     ``--gains`` (eha run, eha compare). ``--set`` wins over the gain file and the scenario
     file: flat ``/**`` entries are overridden by a node's own section (a gain file's, or the
@@ -91,12 +96,12 @@ def with_profile(overrides, args, controller):
     return {**overrides, **nested}
 
 
-def known_parameters():
+def known_parameters() -> dict[str, Any]:
     """{name: ParamSpec} of every block's parameter (for checking --set before starting)."""
     return {s.name: s for b in blocks.BLOCKS for s in b.param_specs()}
 
 
-def parse_value(text):
+def parse_value(text: str) -> Any:
     """The value of a ``--set`` text: an int or a float for every literal Python's int() or
     float() accepts (``4e1``, ``1e-3``, ``40.0e0``, which YAML would read as strings), else
     YAML (booleans, strings, lists)."""
@@ -108,7 +113,7 @@ def parse_value(text):
     return yaml.safe_load(text)
 
 
-def _coerce(spec, value):
+def _coerce(spec: Any, value: Any) -> Any:
     """An integer for a float row becomes a float; a whole float for an integer row an int."""
     if isinstance(spec.default, bool) or isinstance(value, bool):
         return value
@@ -121,7 +126,9 @@ def _coerce(spec, value):
     return value
 
 
-def parse_overrides(pairs):
+def parse_overrides(pairs: Iterable[str]) -> dict[str, Any]:
+    """{name: value} of ``--set NAME=VALUE`` pairs, each checked against its block's row;
+    UsageError for an unknown, read-only or refused one."""
     specs = known_parameters()
     out = {}
     for pair in pairs:
@@ -148,7 +155,7 @@ def parse_overrides(pairs):
     return out
 
 
-def check_bag_location(bag, bags_dir):
+def check_bag_location(bag: str | None, bags_dir: str) -> None:
     """UsageError unless ``--bag`` stays inside ``--bags-dir`` and that can hold it."""
     problem = bag_name_problem(bag) if bag is not None else None
     if problem:
@@ -158,7 +165,7 @@ def check_bag_location(bag, bags_dir):
         raise UsageError(f'--bags-dir {problem}')
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     check_duration(args.duration)
     if args.layout == netns.LAYOUT:
         problem = netns.problem()     # before anything is started or created

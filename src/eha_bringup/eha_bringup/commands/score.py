@@ -8,13 +8,25 @@ norms; the plant's timing statistics. Several bags: one side-by-side table per c
 trajectory x metric, columns: controllers). Markdown by default, or --json / --csv.
 """
 
+import argparse
 import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from eha_analysis.bag import BagData, BagError
+from eha_analysis.paired import paired_scores
+from eha_analysis.runs import Run, Score, StreamedRun
+from eha_analysis.scoring import score_bag
+from eha_analysis.series import FloatArray, NotStreamable, join
+from eha_analysis.streamed import paired_from_bags
+
+from eha_analysis import bag as bagmod
+from eha_analysis import scoring
 from eha_bringup.commands import UsageError
+from eha_common import topics as T
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bags', nargs='+', metavar='BAG', help='bag directory or .mcap file')
     fmt = parser.add_mutually_exclusive_group()
     fmt.add_argument('--json', action='store_true', help='print every score as JSON')
@@ -35,12 +47,11 @@ def add_arguments(parser):
                              'loaded (eha_analysis.bag.load_bag)')
 
 
-def load_scores(paths, reader='stream', warn=None):
+def load_scores(paths: Iterable[str | Path], reader: str = 'stream',
+                warn: Callable[[str], None] | None = None) -> list[Run]:
     """[(score, run)] for each path (run: runs.StreamedRun, or BagData in memory);
     UsageError (one line naming the file) on a bad bag."""
-    from eha_analysis.bag import BagError
-    from eha_analysis.scoring import score_bag
-    runs = []
+    runs: list[Run] = []
     for path in paths:
         try:
             score, data = score_bag(path, reader=reader)
@@ -53,11 +64,8 @@ def load_scores(paths, reader='stream', warn=None):
     return runs
 
 
-def _error(data):
+def _error(data: BagData) -> tuple[FloatArray, FloatArray] | None:
     """(t, e = z_true - z_d) of a bag on its truth's samples, or None."""
-    from eha_analysis.series import join
-
-    from eha_common import topics as T
     truth, ref = data.series.get(T.TRUTH), data.series.get(T.REFERENCE)
     if truth is None or ref is None or 'z_true' not in truth:
         return None
@@ -65,11 +73,9 @@ def _error(data):
     return truth['t'][ia], truth['z_true'][ia] - z_d
 
 
-def pair_with_twin(score, data, twin):
+def pair_with_twin(score: Score, data: BagData, twin: BagData) -> None:
     """Put the paired scores of a run with a fault against ``twin`` (BagData) into
     score['faults']['paired'] (eha_analysis.paired, on the samples both have)."""
-    from eha_analysis.paired import paired_scores
-    from eha_analysis.series import join
     fs = score.get('faults')
     run, ref = _error(data), _error(twin)
     if not fs or fs.get('t_fault') is None or run is None or ref is None:
@@ -79,16 +85,11 @@ def pair_with_twin(score, data, twin):
     fs['paired_note'] = None
 
 
-def pair_all(runs, twin_path, reader='stream'):
+def pair_all(runs: Iterable[Run], twin_path: str | Path, reader: str = 'stream') -> None:
     """pair_with_twin for every run with a fault, streamed (streamed.paired_from_bags:
     memory independent of the runs' length) where both bags stream, else in memory
     (``reader='memory'``, or a bag the stream cannot read with load_bag's semantics);
     UsageError (one line naming the file) on a bad bag."""
-    from eha_analysis.runs import StreamedRun
-    from eha_analysis.series import NotStreamable
-    from eha_analysis.streamed import paired_from_bags
-
-    from eha_analysis import bag as bagmod
     try:
         bagmod.open_bag(twin_path)
     except bagmod.BagError as exc:
@@ -107,6 +108,7 @@ def pair_all(runs, twin_path, reader='stream'):
                 (_twin_score, twin), = load_scores([twin_path], 'memory')
             if isinstance(data, StreamedRun):
                 (_s, data), = load_scores([data.path], 'memory')
+            assert isinstance(data, BagData) and isinstance(twin, BagData)  # read in memory
             pair_with_twin(score, data, twin)
             continue
         except bagmod.BagError as exc:
@@ -116,7 +118,7 @@ def pair_all(runs, twin_path, reader='stream'):
             fs['paired_note'] = None
 
 
-def plots_dir(value):
+def plots_dir(value: str) -> Path:
     """The --plots directory, created; UsageError (one line) if it cannot be one."""
     path = Path(value)
     if path.exists() and not path.is_dir():
@@ -129,12 +131,10 @@ def plots_dir(value):
     return path
 
 
-def run(args):
-    from eha_analysis import scoring
-
+def run(args: argparse.Namespace) -> int:
     plots = plots_dir(args.plots) if args.plots else None
 
-    def warn(text):
+    def warn(text: str) -> None:
         print(f'eha score: warning: {text}', file=sys.stderr)
     runs = load_scores(args.bags, args.reader, warn)
     if args.twin:

@@ -14,32 +14,34 @@ eha sim --vs-paper   the paper's Tables 2-3 next to ours for the sets ideal (Sec
                      computed as the paper does (docs/comparison.md)
 """
 
+import argparse
 import json
-import math
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
-from eha_analysis.metrics import tracking_metrics
+from eha_analysis.metrics import Stats, Windows, tracking_metrics
 from eha_analysis.paired import rows as paired_rows
+from eha_controller.gains import ControllerGains
 
 from eha_analysis import paper_tables
 from eha_bringup import batch, gainsets, system
-from eha_bringup.commands import UsageError
-from eha_bringup.commands.options import (
-    add_profile_arguments,
-    add_scenario_arguments,
-    check_duration,
-    fault_severity_rows,
-    load_gains,
-    profile_sections,
-    resolve_gains,
-)
+from eha_bringup.commands import UsageError, options
 from eha_bringup.scenarios import get_scenario
 from eha_bringup.twin import detection, onset, run_with_twin
 from eha_common import registry
 
+#: the gains of a run: a set of gains, or controller -> gains (:class:`GainsOf`)
+Gains = ControllerGains | Callable[[str], ControllerGains]
+#: one run of :func:`_run_one`: (controller, trajectory, case, gains, duration[, sections[,
+#: fault severity]])
+Job = tuple[Any, ...]
+#: {(controller, trajectory, case): the run's tracking metrics}
+Results = dict[tuple[str, str, str], Windows]
 
-def add_arguments(parser):
-    add_scenario_arguments(parser)
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    options.add_scenario_arguments(parser)
     parser.add_argument('--duration', type=str, default=None, help='seconds (default 30)')
     parser.add_argument('--json', action='store_true', help='print the metrics as JSON')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
@@ -50,23 +52,22 @@ def add_arguments(parser):
     parser.add_argument('--vs-paper', action='store_true',
                         help="the paper's Tables 2-3 next to ours for every shipped gain set "
                              'and profile (case1, case2; eRMS, ea, emax)')
-    add_profile_arguments(parser)
+    options.add_profile_arguments(parser)
 
 
-def _duration(text):
+def _duration(text: str | None) -> float | None:
+    """--duration [s]: a number the plant's duration row accepts (options.check_duration)."""
     if text is None:
         return None
     try:
         d = float(text)
     except ValueError:
         raise UsageError(f'--duration must be a number, got {text!r}') from None
-    if not math.isfinite(d) or d <= 0:
-        raise UsageError(f'--duration must be finite and > 0, got {text!r}')
-    check_duration(d)       # the plant's duration row: the range the nodes accept
+    options.check_duration(d)
     return d
 
 
-def _run_one(job):
+def _run_one(job: Job) -> tuple[tuple[str, str, str], Windows]:
     from eha_bringup.jit_engine import run  # numba: only the commands that run it
     controller, trajectory, case, gains, duration, *rest = job
     sections = (rest[0],) if rest and rest[0] else ()
@@ -78,7 +79,7 @@ def _run_one(job):
     return job[:3], result.metrics()
 
 
-def motionless(trajectory, duration=None, ts=1e-3):
+def motionless(trajectory: str, duration: float | None = None, ts: float = 1e-3) -> Stats:
     """The tracking metrics (mm, full window) of a piston that never leaves z_d(0) on
     ``trajectory`` over a run of ``duration`` s (default: the scenario's 30 s): the error
     z_d(0) - z_d(t_k) of ``eha_controller.trajectory.motionless_error``, from the reference
@@ -90,35 +91,37 @@ def motionless(trajectory, duration=None, ts=1e-3):
     return tracking_metrics(np.arange(n) * ts, z_d[0] - z_d)['full']
 
 
-def trajectory_label(trajectory):
+def trajectory_label(trajectory: str) -> str:
     """``trajectory`` with '(held out)' when tuning never sees it."""
     return f'{trajectory} (held out)' if registry.held_out(trajectory) else trajectory
 
 
-def format_tables(results, window='full', gains=None, duration=None, still=None,
-                  cases=None, trajectories=None):
+def format_tables(results: Results, window: str = 'full', gains: str | None = None,
+                  duration: float | None = None, still: dict[str, Stats] | None = None,
+                  cases: Sequence[str] | None = None,
+                  trajectories: Sequence[str] | None = None) -> str:
     """Markdown tables like the paper's Tables 2-3 from {(ctrl, traj, case): metrics}: one
     per case, the held-out trajectories beside vfs/ramp, and a last column with a motionless
     piston's error (``still``: {trajectory: metrics}, computed when not given). ``gains``:
     the set's name; the printed set's tables carry its one-line note (gainsets)."""
     controllers = [c for c in registry.controller_names()
                    if any(k[0] == c for k in results)]
-    cases = [k for k in (cases or registry.CASE_NAMES) if any(r[2] == k for r in results)]
-    trajectories = [t for t in (trajectories or registry.TRAJECTORIES)
-                    if any(r[1] == t for r in results)]
+    case_list = [k for k in (cases or registry.CASE_NAMES) if any(r[2] == k for r in results)]
+    traj_list = [t for t in (trajectories or registry.TRAJECTORIES)
+                 if any(r[1] == t for r in results)]
     if still is None:
-        still = {t: motionless(t, duration) for t in trajectories}
+        still = {t: motionless(t, duration) for t in traj_list}
     lines = []
     if gains is not None:
         lines += [f'Gains: {gainsets.describe(gains)}.' if not gainsets.is_printed(gains)
                   else gainsets.PRINTED_NOTE, '']
-    for case in cases:
+    for case in case_list:
         lines.append(f'### {case} (window: {window}, mm)')
         lines.append('')
         lines.append('| Trajectory | Metric | ' + ' | '.join(map(registry.label, controllers))
                      + ' | Motionless |')
         lines.append('|---|---|' + '---|' * (len(controllers) + 1))
-        for traj in trajectories:
+        for traj in traj_list:
             for metric, label in (('erms', 'eRMS'), ('ea', 'ea'), ('emax', 'emax')):
                 cells = []
                 for c in controllers:
@@ -135,15 +138,17 @@ def format_tables(results, window='full', gains=None, duration=None, still=None,
 class GainsOf:
     """Picklable controller -> ControllerGains (a gain file plus --set)."""
 
-    def __init__(self, gains_file, pairs=()):
+    def __init__(self, gains_file: str | None, pairs: Iterable[str] = ()) -> None:
         self.gains_file, self.pairs = gains_file, tuple(pairs)
 
-    def __call__(self, controller):
-        return load_gains(self.gains_file, controller, self.pairs)
+    def __call__(self, controller: str) -> ControllerGains:
+        return options.load_gains(self.gains_file, controller, self.pairs)
 
 
-def run_table(gains, duration, workers=2, sections=None, cases=None, trajectories=None,
-              controllers=None):
+def run_table(gains: Gains, duration: float | None, workers: int = 2,
+              sections: dict[str, Any] | None = None, cases: Sequence[str] | None = None,
+              trajectories: Sequence[str] | None = None,
+              controllers: Sequence[str] | None = None) -> Results:
     """{(controller, trajectory, case): metrics} of every combination (default: all)."""
     jobs = [(c, t, k, gains, duration, sections) for k in (cases or registry.CASE_NAMES)
             for t in (trajectories or registry.TRAJECTORIES)
@@ -151,7 +156,8 @@ def run_table(gains, duration, workers=2, sections=None, cases=None, trajectorie
     return dict(batch.map_runs(_run_one, jobs, workers, chunksize=None))
 
 
-def paper_sets(seed=0, profiles=None):
+def paper_sets(seed: int = 0,
+               profiles: Sequence[str] | None = None) -> list[tuple[str, str, str]]:
     """[(name, gain set, profile)] of ``--vs-paper``: the Section 4.1 set (ideal), then each
     profile's default set (gainsets.default_name)."""
     sets = [('ideal, Section 4.1 gains', 'printed', 'ideal')]
@@ -162,17 +168,19 @@ def paper_sets(seed=0, profiles=None):
     return sets
 
 
-def vs_paper(duration, workers, seed=0):
+def vs_paper(duration: float | None, workers: int,
+             seed: int = 0) -> tuple[str, dict[str, dict[tuple[str, str, str], Stats]]]:
     """Markdown of the paper's Tables 2-3 next to ours (eha_analysis.paper_tables)."""
-    names, jobs = [], []
+    names: list[str] = []
+    jobs: list[Job] = []
     for name, gains_file, profile in paper_sets(seed):
         for (k, t) in paper_tables.TABLES:
             for c in paper_tables.CONTROLLERS:
                 names.append(name)
                 jobs.append((c, t, k, GainsOf(gains_file), duration,
-                             profile_sections(profile, seed)))
+                             options.profile_sections(profile, seed)))
     out = batch.map_runs(_run_one, jobs, workers, chunksize=None)     # one pool for every set
-    sets = {name: {} for name in names}
+    sets: dict[str, dict[tuple[str, str, str], Stats]] = {name: {} for name in names}
     for name, (key, m) in zip(names, out, strict=True):
         sets[name][key] = m['full']
     still = {t: motionless(t, duration) for t in {t for _, t in paper_tables.TABLES}}
@@ -183,7 +191,7 @@ def vs_paper(duration, workers, seed=0):
     return '\n'.join(text), sets
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     duration = _duration(args.duration)
     if args.workers < 1:
         raise UsageError('--workers must be >= 1')
@@ -195,11 +203,11 @@ def run(args):
         else:
             print(text)
         return 0
-    name = resolve_gains(args)
+    name = options.resolve_gains(args)
     gains = GainsOf(name, args.set)
     for c in registry.controller_names():
         gains(c)            # refuse a bad file or --set before running anything
-    sections = profile_sections(args.profile, args.seed, args.compute_delay)
+    sections = options.profile_sections(args.profile, args.seed, args.compute_delay)
     if args.table:
         results = run_table(gains, duration, args.workers, sections)
         if args.json:
@@ -208,11 +216,9 @@ def run(args):
             print(f'profile {args.profile}, seed {args.seed}')
             print(format_tables(results, gains=name, duration=duration))
         return 0
-    fault_severity_rows(args.case, args.fault_severity)     # refuse a bad severity first
-    if callable(gains):
-        gains = gains(args.controller)
+    options.fault_severity_rows(args.case, args.fault_severity)  # refuse a bad severity first
     result, paired = run_with_twin(args.controller, args.trajectory, args.case,
-                                   args.fault_severity, gains, duration,
+                                   args.fault_severity, gains(args.controller), duration,
                                    (sections,) if sections else ())
     metrics = result.metrics()
     found = detection(result, onset(args.case))
@@ -242,5 +248,5 @@ def run(args):
     return 0
 
 
-def _opt(x):
+def _opt(x: float | None) -> str:
     return '-' if x is None else f'{x:.3f}'

@@ -11,34 +11,45 @@ end); with ``--out`` writes ``sweep.md``, ``sweep_runs.csv``, ``sweep_stats.csv`
 ``sweep.json`` and a box plot ``sweep_erms.png``.
 """
 
+import argparse
 import csv
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from eha_bringup import batch, gainsets, system
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
+from eha_bringup.commands.options import check_duration, load_gains, resolve_gains
+from eha_bringup.commands.tune import RESERVED_SEEDS
+from eha_bringup.scenarios import get_scenario
+from eha_bringup.system import PROFILES
 from eha_bringup.twin import alarm_outcome
 from eha_common import registry
 
 METRICS = ('erms', 'ea', 'emax')
 
+#: {(controller, trajectory, case, run i): {seed, erms, ea, emax, alarm fields}}
+Results = dict[tuple[str, str, str, int], dict[str, Any]]
+#: {(controller, trajectory, case): {metric: {median, p95, worst}, 'alarms': {...}}}
+Stats = dict[tuple[str, str, str], dict[str, dict[str, Any]]]
 
-def run_seed(seed, i):
+
+def run_seed(seed: int, i: int) -> int:
     """The seed of run ``i`` of a sweep seeded ``seed``: never one of the training draws
     (any seed of tune.RESERVED_SEEDS, the pools ``--draws`` takes them from), so a sweep
     evaluates on worlds tuning has not seen."""
-    from eha_bringup.commands.tune import RESERVED_SEEDS
     s = int((int(seed) * 100003 + int(i)) % (2 ** 31 - 1))
     while s in RESERVED_SEEDS:
         s = (s + 2 ** 30) % (2 ** 31 - 1)
     return s
 
 
-def add_arguments(p):
-    from eha_bringup.system import PROFILES
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--controllers', nargs='+', default=list(registry.controller_names()),
                    choices=registry.controller_names())
     p.add_argument('--profile', default='realistic', choices=PROFILES)
@@ -52,21 +63,19 @@ def add_arguments(p):
     p.add_argument('--gains', default=None, metavar='NAME|FILE',
                    help='gain set or file (default: the set tuned for the profile; printed: '
                         'the Section 4.1 gains)')
-    from eha_bringup import batch
     batch.add_arguments(p)
     p.add_argument('--out', default=None, metavar='DIR')
 
 
-def _one(job):
+def _one(job: tuple[str, str, str, int, int, str, float | None, str]
+         ) -> tuple[tuple[str, str, str, int], dict[str, Any]]:
     controller, traj, case, i, seed, profile, duration, gains_file = job
-    from eha_bringup import gainsets, system
-    from eha_bringup.jit_engine import run
-    from eha_bringup.scenarios import get_scenario
+    from eha_bringup.jit_engine import run  # numba: only the commands that run it
     s = run_seed(seed, i)
     sections = (system.profile_sections(profile, s, random_mismatch=True),)
     gains = gainsets.load(gains_file, controller)
     sc = get_scenario(traj, case)
-    alarm = {'false_alarm': False, 't_alarm': None, 'delay': None, 'isolated': None}
+    alarm: dict[str, Any] = {'false_alarm': False, 't_alarm': None, 'delay': None, 'isolated': None}
     try:
         with np.errstate(all='ignore'):
             res = run(controller, sc, gains, duration, sections=sections, monitor=True)
@@ -78,23 +87,23 @@ def _one(job):
                                          **alarm}
 
 
-def sweep(controllers, trajectories, cases, runs, seed, profile='realistic', duration=None,
-          gains_file=None, workers=2):
+def sweep(controllers: Sequence[str], trajectories: Sequence[str], cases: Sequence[str],
+          runs: int, seed: int, profile: str = 'realistic', duration: float | None = None,
+          gains_file: str | None = None, workers: int = 2) -> Results:
     """{(controller, trajectory, case, i): {seed, erms, ea, emax}}; ``gains_file`` None:
     the set tuned for ``profile`` (gainsets.default_name)."""
-    from eha_bringup import gainsets
-    gains_file = gainsets.resolve(gains_file, profile)
-    jobs = [(c, t, k, i, seed, profile, duration, gains_file) for c in controllers
+    name = gainsets.resolve(gains_file, profile)
+    jobs = [(c, t, k, i, seed, profile, duration, name) for c in controllers
             for t in trajectories for k in cases for i in range(runs)]
     return dict(map_runs(_one, jobs, workers))
 
 
-def statistics(results):
+def statistics(results: Results) -> Stats:
     """{(controller, trajectory, case): {metric: {median, p95, worst}}}."""
-    groups = {}
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for (c, t, k, _i), m in results.items():
         groups.setdefault((c, t, k), []).append(m)
-    stats = {}
+    stats: Stats = {}
     for key, ms in groups.items():
         stats[key] = {}
         for metric in METRICS:
@@ -112,12 +121,12 @@ def statistics(results):
     return stats
 
 
-def _s(x):
+def _s(x: float | None) -> str:
     return '-' if x is None else f'{x:.3f}'
 
 
-def markdown(stats, runs, seed, profile, gains=None):
-    from eha_bringup import gainsets
+def markdown(stats: Stats, runs: int, seed: int, profile: str,
+             gains: str | None = None) -> str:
     lines = [f'### eha sweep: {runs} runs, seed {seed}, profile {profile}'
              + (f', gains {gainsets.describe(gains)}' if gains is not None else '')
              + ' (mm, full window)', '',
@@ -144,11 +153,11 @@ def markdown(stats, runs, seed, profile, gains=None):
     return '\n'.join(lines) + '\n'
 
 
-def boxplot(results, path):
+def boxplot(results: Results, path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    groups = {}
+    groups: dict[tuple[str, str, str], list[float]] = {}
     for (c, t, k, _i), m in results.items():
         groups.setdefault((c, t, k), []).append(m['erms'])
     labels = [f'{registry.label(c)}\n{t} {k}' for c, t, k in groups]
@@ -162,8 +171,9 @@ def boxplot(results, path):
     plt.close(fig)
 
 
-def write(out, results, stats, runs, seed, profile, gains=None):
-    out = Path(out)
+def write(out_dir: str | Path, results: Results, stats: Stats, runs: int, seed: int,
+          profile: str, gains: str | None = None) -> None:
+    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'sweep.md').write_text(markdown(stats, runs, seed, profile, gains))
     with open(out / 'sweep_runs.csv', 'w', newline='') as f:
@@ -178,8 +188,9 @@ def write(out, results, stats, runs, seed, profile, gains=None):
         w = csv.writer(f)
         w.writerow(['controller', 'trajectory', 'case', 'metric', 'median', 'p95', 'worst'])
         for (c, t, k), s in stats.items():
-            for m in METRICS:
-                w.writerow([c, t, k, m, s[m]['median'], s[m]['p95'], s[m]['worst']])
+            for metric in METRICS:
+                w.writerow([c, t, k, metric, s[metric]['median'], s[metric]['p95'],
+                            s[metric]['worst']])
     (out / 'sweep.json').write_text(json.dumps(
         {'runs': runs, 'seed': seed, 'profile': profile, 'gains': gains,
          'stats': {'|'.join(k): v for k, v in stats.items()},
@@ -187,13 +198,11 @@ def write(out, results, stats, runs, seed, profile, gains=None):
     boxplot(results, out / 'sweep_erms.png')
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     if args.runs < 1 or args.workers < 1:
         raise UsageError('--runs and --workers must be >= 1')
     if args.duration is not None:
-        from eha_bringup.commands.run import check_duration
         check_duration(args.duration)
-    from eha_bringup.commands.sim import load_gains, resolve_gains
     args.gains = resolve_gains(args)
     for c in args.controllers:
         load_gains(args.gains, c)

@@ -12,20 +12,30 @@ margins: the severity at which the median degradation passes 2x) and
 figures/tolerance_<type>.png (median and p5-p95 band against the physical magnitude).
 """
 
+import argparse
 import json
 import math
 import time
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+
+from eha_bringup import batch
+from eha_bringup import tolerance as tol
 from eha_bringup.commands import UsageError
+from eha_bringup.commands.options import check_duration, load_gains
+from eha_bringup.system import PROFILES
+from eha_bringup.tolerance import POST, SEVERITIES
 from eha_common import registry
 
 PAPER_CONTROLLERS = ('dbc', 'bsmcdo', 'proposed')
 
+#: {(fault type, controller, trajectory): curve (eha_bringup.tolerance.curves)}
+Curves = dict[tuple[str, str, str], dict[str, Any]]
 
-def add_arguments(p):
-    from eha_bringup.system import PROFILES
-    from eha_bringup.tolerance import POST, SEVERITIES
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--out', default='reports/tolerance', metavar='DIR')
     p.add_argument('--profile', default='realistic', choices=PROFILES,
                    help='realistic (default: --seeds random draws per point) or ideal (no '
@@ -40,11 +50,10 @@ def add_arguments(p):
     p.add_argument('--post', type=float, default=POST,
                    help=f's scored after the 10 s onset (default {POST:g}; run = onset + post)')
     p.add_argument('--gains', default='tuned', metavar='NAME|FILE')
-    from eha_bringup import batch
     batch.add_arguments(p)
 
 
-def _num(x, fmt='{:.3g}'):
+def _num(x: float | None, fmt: str = '{:.3g}') -> str:
     if x is None:
         return '-'
     if isinstance(x, float) and math.isinf(x):
@@ -52,8 +61,7 @@ def _num(x, fmt='{:.3g}'):
     return fmt.format(x)
 
 
-def markdown(curves, meta):
-    from eha_bringup import tolerance as tol
+def markdown(curves: Curves, meta: dict[str, Any]) -> str:
     controllers = [c for c in registry.controller_names()
                    if any(k[1] == c for k in curves)]
     trajs = sorted({k[2] for k in curves})
@@ -97,13 +105,10 @@ def markdown(curves, meta):
     return '\n'.join(lines) + '\n'
 
 
-def figures(curves, out):
+def figures(curves: Curves, out: str | Path) -> list[Path]:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    import numpy as np
-
-    from eha_bringup import tolerance as tol
     paths = []
     trajs = sorted({k[2] for k in curves})
     for ftype in tol.SEVERITIES:
@@ -144,15 +149,12 @@ def figures(curves, out):
     return paths
 
 
-def run(args):
-    from eha_bringup import tolerance as tol
+def run(args: argparse.Namespace) -> int:
     if args.seeds < 1 or args.workers < 1:
         raise UsageError('--seeds and --workers must be >= 1')
     if not math.isfinite(args.post) or args.post <= 0:
         raise UsageError(f'--post must be finite and > 0, got {args.post}')
-    from eha_bringup.commands.run import check_duration
     check_duration(tol.ONSET + args.post)
-    from eha_bringup.commands.sim import load_gains
     for c in args.controllers:
         load_gains(args.gains, c)        # refuse a bad gain file before running anything
     start = time.monotonic()
@@ -174,7 +176,7 @@ def run(args):
     (out / 'tolerance.md').write_text('# Tolerance curves\n\n' + md + ''.join(
         f'![{p.stem}](figures/{p.name})\n' for p in figures(curves, out)))
 
-    def clean(v):
+    def clean(v: Any) -> Any:
         if isinstance(v, float) and not math.isfinite(v):
             return None if math.isnan(v) else 'inf'
         if isinstance(v, list):
