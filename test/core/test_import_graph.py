@@ -29,12 +29,13 @@ OPTIONAL_HEAVY = frozenset({
 KNOWN_CYCLES: set = set()
 
 # Function-level imports of project modules (issue 22 counted 91 lines; this test counts
-# every imported module: 183 on 3bd6d10, mostly the commands, which load their modules when
-# they run). A ceiling that may only go down.
-MAX_LOCAL_PROJECT_IMPORTS = 154
+# every imported module: 183 on 3bd6d10, 117 on 8479b61; 51 once the commands import their
+# modules at module level, all but the jitted engine (numba) and the figures (matplotlib)).
+# A ceiling that may only go down.
+MAX_LOCAL_PROJECT_IMPORTS = 51
 # Function-level imports of anything else (the standard library, rclpy, numpy...): not
 # allowed; the ones still there, a ceiling that may only go down.
-MAX_LOCAL_OTHER_IMPORTS = 24
+MAX_LOCAL_OTHER_IMPORTS = 18
 
 MAX_LINES = 400
 # Modules not yet split (issue 22), with their current length as a ceiling: other helpers

@@ -39,17 +39,12 @@ from eha_analysis import mcap_records as mr
 from eha_analysis.series import NotStreamable, Series
 from eha_common import topics as node_io
 
-#: {topic: series} of the samples of one batch
-Batch = dict[str, Series]
-#: channel id -> (topic, schema id); schema id -> message type
-Channels = dict[int, tuple[str, int]]
-Schemas = dict[int, str]
-#: channel id -> (n, 3) [payload start, length, log time] of a chunk's messages
-Located = dict[int, npt.NDArray[np.int64]]
-#: a message decoder: raw CDR bytes -> message
-Decoder = Callable[[bytes], Any]
-#: (records, located, mcap_records.Bytes or None) of a chunk
-Chunk = tuple[Any, Located, Any]
+Batch = dict[str, Series]                   # {topic: series} of the samples of one batch
+Channels = dict[int, tuple[str, int]]       # channel id -> (topic, schema id)
+Schemas = dict[int, str]                    # schema id -> message type
+Located = dict[int, npt.NDArray[np.int64]]  # channel id -> (n, 3) [start, length, log time]
+Decoder = Callable[[bytes], Any]            # raw CDR bytes -> message
+Chunk = tuple[Any, Located, Any]            # (records, located, mcap_records.Bytes or None)
 
 BATCH = 20000                   # messages per batch with the rosbags / mcap readers
 GROUP = 8 * 1024 * 1024         # bytes of chunks decoded together by the own reader
@@ -187,8 +182,7 @@ class BagStream:
                 yield topic, schemas.get(sid, ''), log, bytes(records[start:start + length])
 
     def _own(self, located: bool = False) -> Iterator[Any]:
-        """Batches (:class:`Batch`) or, ``located``, (records, located, channels, schemas) of
-        every chunk, from the own reader."""
+        """Batches, or (``located``) (records, located, channels, schemas) of each chunk."""
         bag = self.bag
         group_size = 1 if located else GROUP
         store = None                    # rosbags' typestore: made when first needed
@@ -207,8 +201,7 @@ class BagStream:
             size = bag.end if bag.end is not None else f.tell()
             pos = len(bagmod.MCAP_MAGIC)
             f.seek(pos)
-            # (records, {channel: index bytes}) of a chunk
-            pending: tuple[Any, dict[int, bytes]] | None = None
+            pending: tuple[Any, dict[int, bytes]] | None = None  # (records, {channel: index})
             group: list[Chunk] = []     # located chunks decoded together (numpy per call)
             group_bytes = 0
             while True:
@@ -276,7 +269,6 @@ class BagStream:
                 raise NotStreamable('zstd chunk without the zstandard module') from None
             return zstandard.ZstdDecompressor().decompressobj().decompress(data)
         raise NotStreamable(f'chunk compression {compression!r}')
-
 
     def _decode_group(self, group: list[Chunk], schemas: Schemas, channels: Channels,
                       layouts: dict[str, Any], decoders: dict[str, Decoder], store: Any,
@@ -401,8 +393,7 @@ class BagStream:
     def _decoder(decoders: dict[str, Decoder], store: Any, msgtype: str) -> Decoder:
         got = decoders.get(msgtype)
         if got is None:
-            def dec(raw: bytes, msgtype: str = msgtype) -> Any:   # the typestore only when
-                return bagmod._rosbags_deserialize(store or bagmod.typestore(),  # needed
-                                                   msgtype, raw)
+            def dec(raw: bytes, msgtype: str = msgtype) -> Any:  # the typestore when needed
+                return bagmod._rosbags_deserialize(store or bagmod.typestore(), msgtype, raw)
             decoders[msgtype] = got = dec
         return got

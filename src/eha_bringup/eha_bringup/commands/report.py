@@ -24,17 +24,27 @@ docs/comparison.md), whose text below the marker line ``MARKER`` (hand-written n
 keeps.
 """
 
+import argparse
 import json
 import math
 import os
+import subprocess
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from eha_analysis.metrics import tracking_metrics
 
+from eha_analysis import paper_tables
+from eha_bringup import batch, cli, gainsets, system
 from eha_bringup.batch import map_runs
-from eha_bringup.commands import UsageError
+from eha_bringup.commands import COMMANDS, UsageError
+from eha_bringup.commands.options import check_duration
+from eha_bringup.commands.sim import motionless
+from eha_bringup.commands.tune import RESERVED_SEEDS
 from eha_bringup.comparison import (
     ABLATION,
     MAIN_CASES,
@@ -49,21 +59,28 @@ from eha_bringup.comparison import (
     over_still,
     paper_order_holds,
 )
+from eha_bringup.scenarios import get_scenario
+from eha_bringup.system import PROFILES
 from eha_common import registry
+
+#: one run of the report: (key, controller, trajectory, case, gain set, gain changes, profile,
+#: seed, duration, fault onset)
+Job = tuple[tuple[Any, ...], str, str, str, str, dict[str, Any], str, int, float | None,
+            float | None]
+#: {key: {erms, ea, emax, ...} or {'diverged': reason}} (comparison's results)
+Results = dict[tuple[Any, ...], dict[str, Any]]
 
 #: the text below this line of the document is hand-written and kept by ``eha report``
 MARKER = '<!-- hand-written notes below: kept by `eha report` -->'
 
 
-def add_arguments(p):
-    from eha_bringup.system import PROFILES
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--out', default='docs/results', metavar='DIR',
                    help='tables, JSON and figures (default docs/results)')
     p.add_argument('--doc', default='docs/comparison.md', metavar='FILE',
                    help='the comparison document to write (default docs/comparison.md)')
     p.add_argument('--profiles', nargs='+', default=list(PROFILES), choices=PROFILES)
     p.add_argument('--duration', type=float, default=None, help='seconds (default 30)')
-    from eha_bringup import batch
     batch.add_arguments(p)
     p.add_argument('--seed', type=int, default=0,
                    help='the noise seed of the tables (default 0; not a training seed)')
@@ -76,15 +93,11 @@ def add_arguments(p):
 
 # --- the runs -----------------------------------------------------------------------------
 
-def _job(job):
+def _job(job: Job) -> tuple[tuple[Any, ...], dict[str, Any]]:
     """One run on the jitted engine: (key, {erms, ea, emax, erms_after, u_rms, u_max,
     clamped}) or (key, {'diverged': reason})."""
     key, controller, traj, case, gains_name, changes, profile, seed, duration, onset = job
-    from eha_analysis.metrics import tracking_metrics
-
-    from eha_bringup import gainsets, system
-    from eha_bringup.jit_engine import run
-    from eha_bringup.scenarios import get_scenario
+    from eha_bringup.jit_engine import run  # numba: only the commands that run it
     gains = gainsets.load(gains_name, controller).replace(**changes)
     try:
         with np.errstate(all='ignore'):
@@ -97,7 +110,7 @@ def _job(job):
     full = m['full']
     if not all(math.isfinite(full[k]) for k in ('erms', 'ea', 'emax')):
         return key, {'diverged': 'non-finite error'}
-    out = {k: float(full[k]) for k in ('erms', 'ea', 'emax')}
+    out: dict[str, Any] = {k: float(full[k]) for k in ('erms', 'ea', 'emax')}
     if onset is not None:
         out['erms_after'] = float(m['post_fault']['erms'])
     out.update(u_rms=float(np.sqrt(np.mean(u ** 2))), u_max=float(np.max(np.abs(u))),
@@ -105,15 +118,16 @@ def _job(job):
     return key, out
 
 
-def _map(jobs, workers):
+def _map(jobs: Sequence[Job], workers: int) -> Results:
     return dict(map_runs(_job, jobs, workers))
 
 
-def plan(profiles, duration=None, seed=0, seeds=(0, 1, 2), faults=True, ablation=True):
+def plan(profiles: Sequence[str], duration: float | None = None, seed: int = 0,
+         seeds: Sequence[int] = (0, 1, 2), faults: bool = True,
+         ablation: bool = True) -> list[Job]:
     """[(section, job)] of every run of the report."""
-    from eha_bringup import gainsets
     controllers = [c.name for c in registry.BUILTIN_CONTROLLERS]
-    jobs = []
+    jobs: list[Job] = []
     for profile in profiles:
         name = gainsets.default_name(profile)
         runs = [(t, k) for k in MAIN_CASES for t in registry.TRAJECTORIES]
@@ -124,7 +138,6 @@ def plan(profiles, duration=None, seed=0, seeds=(0, 1, 2), faults=True, ablation
                 jobs.append((('main', profile, c, traj, case), c, traj, case, name, {},
                              profile, seed, duration, onset_of(case)))
     if 'ideal' in profiles:
-        from eha_analysis import paper_tables
         for case, traj in paper_tables.TABLES:
             for c in paper_tables.CONTROLLERS:
                 jobs.append((('printed', 'ideal', c, traj, case), c, traj, case, 'printed', {},
@@ -144,15 +157,14 @@ def plan(profiles, duration=None, seed=0, seeds=(0, 1, 2), faults=True, ablation
 
 # --- the hook for eha tolerance -------------------------------------------------------------
 
-def tolerance(out, log=print):
+def tolerance(out_dir: str | Path, log: Callable[[str], None] = print
+              ) -> tuple[list[Path], list[Path]] | None:
     """HOOK (issue 19 item 4): the tolerance curves of ``eha tolerance --out OUT``, when that
     command is part of this build; returns (markdown files, figures) it wrote, or None when
     there is no such command yet (the document then says so)."""
-    from eha_bringup import cli
-    from eha_bringup.commands import COMMANDS
     if 'tolerance' not in COMMANDS:
         return None
-    out = Path(out)
+    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log(f'eha report: eha tolerance --out {out}')
     rc = cli.main(['tolerance', '--out', str(out)])
@@ -163,11 +175,11 @@ def tolerance(out, log=print):
 
 # --- the document ---------------------------------------------------------------------------
 
-def _rel(path, doc):
+def _rel(path: str | Path, doc: str | Path) -> str:
     return os.path.relpath(Path(path).resolve(), Path(doc).resolve().parent)
 
 
-def _kept(doc):
+def _kept(doc: str | Path) -> str:
     """The hand-written part of the existing document (from the marker line on)."""
     p = Path(doc)
     if not p.is_file():
@@ -177,8 +189,7 @@ def _kept(doc):
     return text[i:] if i >= 0 else MARKER + '\n'
 
 
-def _commit():
-    import subprocess
+def _commit() -> str:
     try:
         return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
                               text=True, timeout=10).stdout.strip() or 'unknown'
@@ -186,10 +197,8 @@ def _commit():
         return 'unknown'
 
 
-def document(ctx):
+def document(ctx: dict[str, Any]) -> str:
     """The text of docs/comparison.md from the report's context (dict)."""
-    from eha_analysis import paper_tables
-    from eha_bringup import gainsets
     res, doc = ctx['results'], ctx['doc']
     held = ', '.join(registry.HELD_OUT_TRAJECTORIES)
     out = ['# Comparison of the controllers (issue 19; regenerated by `eha report`)', '',
@@ -242,7 +251,7 @@ def document(ctx):
             text, best = fault_table(res, profile)
             out += [f'### {profile}', '', text,
                     f'![{profile} faults]({_rel(ctx["figures"][profile][1], doc)})', '']
-            counts = {}
+            counts: dict[str, int] = {}
             for least, *_ in best.values():
                 counts[least] = counts.get(least, 0) + 1
             if counts:
@@ -288,15 +297,15 @@ def document(ctx):
     return '\n'.join(out) + '\n' + _kept(doc)
 
 
-def most_tolerant(path):
+def most_tolerant(path: str | Path) -> list[str]:
     """Markdown lines naming, per fault type and trajectory of ``eha tolerance``'s JSON, the
     controller with the largest tolerance margin (a margin beyond the grid counts as the
     largest), and the margins of the others beside it."""
-    path = Path(path)
-    if not path.is_file():
+    p = Path(path)
+    if not p.is_file():
         return []
-    curves = json.loads(path.read_text())['curves']
-    groups = {}
+    curves = json.loads(p.read_text())['curves']
+    groups: dict[tuple[str, str], list[tuple[float, str]]] = {}
     for key, c in curves.items():
         ftype, ctl, traj = key.split('|')
         m = c.get('margin_magnitude')
@@ -315,10 +324,7 @@ def most_tolerant(path):
 
 # --- the command ----------------------------------------------------------------------------
 
-def run(args):
-    from eha_bringup.commands.run import check_duration
-    from eha_bringup.commands.sim import motionless
-    from eha_bringup.commands.tune import RESERVED_SEEDS
+def run(args: argparse.Namespace) -> int:
     check_duration(args.duration)
     if args.workers < 1:
         raise UsageError('--workers must be >= 1')

@@ -33,15 +33,26 @@ The one procedure for every controller (docs/paper-mapping.md section 9):
   search leaves the infeasible region first.
 """
 
+import argparse
 import math
 import time
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
+from eha_controller.gains import ControllerGains
 
+from eha_bringup import batch, gainsets, system
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
 from eha_bringup.optuna_search import SAMPLERS, search
+from eha_bringup.scenarios import get_scenario
 from eha_common import registry
+
+#: one training run's row: (run, eRMS [mm], None or the bound it breaks)
+Row = tuple[str, float, str | None]
+#: the search's key of a candidate: (failing runs, cost [mm])
+Key = tuple[float, float]
 
 #: the seeds training draws come from (``--draws N``: the first N; at most MAX_DRAWS): never
 #: an evaluation seed (0, eha sweep's run_seed and eha report skip every one of them)
@@ -77,7 +88,7 @@ GAIN_BOUNDS = {'pid_kp': (1e-2, 1e8), 'pid_ki': (1e-2, 1e11), 'pid_kd': (1e-2, 1
                'adrc_wo': (1e-2, 999.0)}
 
 
-def bounds(name):
+def bounds(name: str) -> tuple[float, float]:
     """(lowest, highest) value the search tries for gain ``name``."""
     return GAIN_BOUNDS.get(name, BOUNDS)
 
@@ -87,7 +98,7 @@ def bounds(name):
 BENCH_TRAIN_SEEDS = BENCH_TRAIN_SEED_POOL[:4]
 
 
-def train_seeds(profile='ideal', draws=None):
+def train_seeds(profile: str = 'ideal', draws: int | None = None) -> tuple[int, ...]:
     """The random draws' seeds of ``profile``'s training worlds: TRAIN_SEEDS /
     BENCH_TRAIN_SEEDS, or the first ``draws`` of their pool (``--draws``)."""
     if profile == 'bench':
@@ -95,13 +106,12 @@ def train_seeds(profile='ideal', draws=None):
     return TRAIN_SEEDS if draws is None else TRAIN_SEED_POOL[:int(draws)]
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--controller', required=True, choices=registry.controller_names())
     p.add_argument('--profile', default='ideal', choices=('ideal', 'bench'),
                    help='ideal (default): the ideal profile and realistic random draws; '
                         'bench: bench random draws BENCH_TRAIN_SEEDS')
     p.add_argument('--out', default=None, help='gain file to write (default gains_tuned_C.yaml)')
-    from eha_bringup import batch
     batch.add_arguments(p)
     p.add_argument('--rounds', type=int, default=3, help='passes per step size (descent)')
     p.add_argument('--search', default=None, choices=('descent', 'optuna'),
@@ -132,12 +142,12 @@ def add_arguments(p):
                         f'worlds, to {TRAIN_POST_FAULT:g} s after the onset)')
 
 
-def train_worlds(profile='ideal', draws=None):
+def train_worlds(profile: str = 'ideal',
+                 draws: int | None = None) -> list[tuple[str, tuple[Any, ...]]]:
     """[(name, sections)]: the ideal profile and the realistic random draws TRAIN_SEEDS, or
     (``bench``) the bench random draws BENCH_TRAIN_SEEDS (each draws every bench magnitude
     within its tolerance range and the model mismatch; the evaluations use the set values
     and seed 0); ``draws``: that many draws of the pool instead (train_seeds)."""
-    from eha_bringup import system
     if profile == 'bench':
         return [(f'bench draw {s}', (system.profile_sections('bench', s,
                                                              random_mismatch=True),))
@@ -147,17 +157,18 @@ def train_worlds(profile='ideal', draws=None):
         for s in train_seeds(profile, draws)]
 
 
-def train_runs(fault_cases=()):
+def train_runs(fault_cases: Iterable[str] = ()) -> list[tuple[str, str]]:
     """[(trajectory, case)]: TRAIN_RUNS and, per fault case, its trajectories under it."""
     return [*TRAIN_RUNS, *((traj, k) for k in fault_cases for traj, _ in TRAIN_RUNS)]
 
 
-def evaluate(controller, gains, duration=None, profile='ideal', draws=None, fault_cases=()):
+def evaluate(controller: str, gains: ControllerGains, duration: float | None = None,
+             profile: str = 'ideal', draws: int | None = None,
+             fault_cases: Iterable[str] = ()) -> list[Row]:
     """[(run, eRMS mm, None or the bound it breaks)] for every world x train_runs()."""
     duration = TRAIN_DURATION if duration is None else duration
-    from eha_bringup.jit_engine import run
-    from eha_bringup.scenarios import get_scenario
-    rows = []
+    from eha_bringup.jit_engine import run  # numba: only the commands that run it
+    rows: list[Row] = []
     for world, sections in train_worlds(profile, draws):
         for traj, case in train_runs(fault_cases):
             where = f'{world} {traj}' + ('' if case == 'case1' else f' {case}')
@@ -183,12 +194,12 @@ def evaluate(controller, gains, duration=None, profile='ideal', draws=None, faul
     return rows
 
 
-def combine(errs, worst=0.0):
+def combine(errs: Sequence[float], worst: float = 0.0) -> float:
     """The cost of the training runs' eRMS: their mean plus ``worst`` x the largest."""
     return float(np.mean(errs) + worst * np.max(errs)) if worst else float(np.mean(errs))
 
 
-def _summary(rows, worst=0.0):
+def _summary(rows: Sequence[Row], worst: float = 0.0) -> tuple[float, str]:
     """(cost, details): combine() of the eRMS, infinite if any run diverges or breaks a
     bound."""
     bad = [f'{why} ({where})' for where, _, why in rows if why]
@@ -198,19 +209,21 @@ def _summary(rows, worst=0.0):
     return combine(errs, worst), f'ok (worst run {max(errs):.4g} mm)'
 
 
-def cost(controller, gains, duration=None, profile='ideal', draws=None, worst=0.0,
-         fault_cases=()):
+def cost(controller: str, gains: ControllerGains, duration: float | None = None,
+         profile: str = 'ideal', draws: int | None = None, worst: float = 0.0,
+         fault_cases: Iterable[str] = ()) -> tuple[float, str]:
     """(cost, details) of gains on the training runs."""
     return _summary(evaluate(controller, gains, duration, profile, draws, fault_cases), worst)
 
 
-def _eval(job):
+def _eval(job: tuple[Any, ...]) -> Key:
     """The search's key: (runs that diverge or break a bound, mean eRMS over every run), so
     that from an infeasible start (the Section 4.1 gains saturate in some draws) the search
     first lowers the number of failing runs; a feasible key is (0, cost)."""
     controller, changes, *rest = job
-    profile, draws, worst, fault_cases = (*rest, *('ideal', None, 0.0, ())[len(rest):])
-    from eha_controller.gains import ControllerGains
+    defaults: tuple[Any, ...] = ('ideal', None, 0.0, ())
+    values: list[Any] = [*rest, *defaults[len(rest):]]
+    profile, draws, worst, fault_cases = values
     try:
         g = ControllerGains().replace(**changes)
     except ValueError:
@@ -219,10 +232,10 @@ def _eval(job):
     return (sum(why is not None for _, _, why in rows), combine([e for _, e, _ in rows], worst))
 
 
-def start_gains(controller, profile='ideal', start=None):
+def start_gains(controller: str, profile: str = 'ideal',
+                start: str | None = None) -> dict[str, float]:
     """{gain: value} every search starts from: ``start`` (a gain set's name or file), else the
     Section 4.1 gains, or (bench) the shipped ideal-trained set."""
-    from eha_controller.gains import ControllerGains
     names = TUNABLE.get(controller)
     if names is None:
         raise UsageError(f'no tunable gains listed for {controller!r}')
@@ -230,20 +243,22 @@ def start_gains(controller, profile='ideal', start=None):
     if profile == 'bench':
         # the bench search starts from the shipped ideal-trained set (``tuned``): from the
         # Section 4.1 gains the proposed controller stays infeasible in the bench draws
-        from eha_bringup import gainsets
         d = gainsets.load('tuned', controller)
     if start is not None:
-        from eha_bringup import gainsets
         d = gainsets.load(start, controller)
     return {n: float(getattr(d, n)) for n in names}
 
 
-def tune(controller, workers=2, rounds=3, log=print, profile='ideal', draws=None, worst=0.0,
-         fault_cases=(), start=None):
-    names = TUNABLE.get(controller)
+def tune(controller: str, workers: int = 2, rounds: int = 3,
+         log: Callable[[str], None] = print, profile: str = 'ideal', draws: int | None = None,
+         worst: float = 0.0, fault_cases: Iterable[str] = (),
+         start: str | None = None) -> tuple[dict[str, float], float, int, float]:
+    """Coordinate descent from start_gains (module docstring) -> (gains, cost [mm], number
+    of evaluations, wall time [s])."""
     cur = start_gains(controller, profile, start)
+    names = TUNABLE[controller]         # start_gains refused a controller without a list
 
-    def mapper(f, xs):
+    def mapper(f: Callable[[Any], Key], xs: Sequence[Any]) -> list[Key]:
         return map_runs(f, xs, workers, desc='candidates')
     t0 = time.monotonic()
     best = _eval((controller, cur, profile, draws, worst, tuple(fault_cases)))
@@ -253,7 +268,7 @@ def tune(controller, workers=2, rounds=3, log=print, profile='ideal', draws=None
         for _ in range(rounds):
             improved = False
             for n in names:
-                cands = []
+                cands: list[dict[str, float]] = []
                 for sgn in (1.0, -1.0):
                     v = cur[n] * 2.0 ** (sgn * step)
                     lo, hi = bounds(n)
@@ -270,19 +285,18 @@ def tune(controller, workers=2, rounds=3, log=print, profile='ideal', draws=None
             if not improved:
                 break
     wall = time.monotonic() - t0
-    best = best[1] if best[0] == 0 else math.inf
-    log(f'{controller}: cost {best:.5g} mm after {evals} evaluations in {wall:.0f} s: {cur}')
-    return cur, best, evals, wall
+    final = best[1] if best[0] == 0 else math.inf
+    log(f'{controller}: cost {final:.5g} mm after {evals} evaluations in {wall:.0f} s: {cur}')
+    return cur, final, evals, wall
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     if args.workers < 1 or args.rounds < 1:
         raise UsageError('--workers and --rounds must be >= 1')
     if args.draws is not None and not 1 <= args.draws <= MAX_DRAWS:
         raise UsageError(f'--draws must be in 1..{MAX_DRAWS}, got {args.draws}')
     if not (math.isfinite(args.worst) and args.worst >= 0.0):
         raise UsageError(f'--worst must be a finite number >= 0, got {args.worst}')
-    from eha_bringup import gainsets
     optuna_only = [o for o in ('trials', 'study', 'sampler') if getattr(args, o) is not None]
     if args.search == 'descent' and optuna_only:
         raise UsageError(f'--{optuna_only[0]} is an option of --search optuna')
