@@ -14,7 +14,8 @@ import argparse
 import os
 
 import numpy as np
-from eha_bringup.commands.sim import GainsOf, profile_sections, run_table
+from eha_bringup.commands.options import profile_sections
+from eha_bringup.commands.sim import GainsOf, run_table
 
 from eha_bringup import batch, gainsets
 from eha_common import registry
