@@ -113,7 +113,7 @@ class BagProcess:
         self._ns.append(ns)
         self._values.extend(values)
 
-    def write_batch(self, items: Iterable[tuple[_Conn, bytes]], log_time_ns: int) -> int:
+    def write_batch(self, items: Iterable[tuple[Any, bytes]], log_time_ns: int) -> int:
         """Raw (connection, CDR bytes) pairs, then send everything pending as one batch
         received at ``log_time_ns``; -> the number of messages sent (in-process included)."""
         for conn, data in items:
@@ -121,7 +121,7 @@ class BagProcess:
             self._raw.append(data)
         return self.send(log_time_ns)
 
-    def write(self, connection: _Conn, log_time_ns: int, data: bytes) -> None:
+    def write(self, connection: Any, log_time_ns: int, data: bytes) -> None:
         """One raw message (and what is pending), as BagWriter.write."""
         self.write_batch(((connection, data),), log_time_ns)
 

@@ -6,14 +6,19 @@ Its own module so that neither command imports the other (``eha sim`` does not l
 ``eha run`` needs).
 """
 
+import argparse
 import math
+from collections.abc import Iterable
+from typing import Any
+
+from eha_controller.gains import ControllerGains
 
 from eha_bringup import gainsets, system
 from eha_bringup.commands import UsageError
 from eha_common import blocks, registry
 
 
-def add_scenario_arguments(p):
+def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """--controller, --trajectory, --case with the registry's choices."""
     p.add_argument('--controller', default=registry.DEFAULT_CONTROLLER,
                    choices=registry.controller_names())
@@ -25,7 +30,7 @@ def add_scenario_arguments(p):
                         'fault-free twin of the same run, default 1)')
 
 
-def add_profile_arguments(parser):
+def add_profile_arguments(parser: argparse.ArgumentParser) -> None:
     """--profile, --seed, --gains (eha sim, eha run)."""
     parser.add_argument('--profile', default='ideal', choices=system.PROFILES,
                         help='ideal (canonical, default), realistic (sensor noise and '
@@ -44,7 +49,7 @@ def add_profile_arguments(parser):
                              '4.1 gains; --set wins')
 
 
-def fault_severity_rows(case, severity):
+def fault_severity_rows(case: str, severity: float) -> dict[str, float]:
     """The plant rows that put ``case``'s fault at ``severity`` over the case's scenario file
     (0: the fault unscheduled); UsageError for a bad severity."""
     try:
@@ -57,7 +62,7 @@ def fault_severity_rows(case, severity):
     return rows
 
 
-def check_duration(value, option='--duration'):
+def check_duration(value: float | None, option: str = '--duration') -> None:
     """UsageError unless ``value`` is a positive duration the plant's ``duration`` row
     accepts (eha_common.blocks.PLANT), so that nothing is started with one it refuses."""
     if value is None:
@@ -70,7 +75,7 @@ def check_duration(value, option='--duration'):
         raise UsageError(f'{option}: {reason}')
 
 
-def profile_sections(profile, seed, compute_delay=False):
+def profile_sections(profile: str, seed: int, compute_delay: bool = False) -> dict[str, Any]:
     """system.profile_sections of ``--profile``/``--seed``/``--compute-delay``; UsageError
     for a seed outside 0..2^31-1."""
     if not 0 <= seed <= 2 ** 31 - 1:
@@ -78,7 +83,7 @@ def profile_sections(profile, seed, compute_delay=False):
     return system.profile_sections(profile, seed, compute_delay=compute_delay)
 
 
-def resolve_gains(args):
+def resolve_gains(args: argparse.Namespace) -> str:
     """``args.gains`` resolved: as given, or the set tuned for ``args.profile`` (gainsets);
     UsageError for a gain file that does not load."""
     name = gainsets.resolve(args.gains, args.profile)
@@ -89,7 +94,8 @@ def resolve_gains(args):
     return name
 
 
-def load_gains(gains_file, controller, pairs=()):
+def load_gains(gains_file: str | None, controller: str,
+               pairs: Iterable[str] = ()) -> ControllerGains:
     """ControllerGains of a controller: a gain file (or the defaults), then --set."""
     try:
         return gainsets.load(gains_file, controller).with_overrides(pairs)
