@@ -19,7 +19,7 @@ assert 'coverage' not in sys.modules, 'numba imported coverage.py'
 run = lambda: jit_engine.run('proposed', get_scenario('vfs', 'case1'),
                              load_gains(None, 'proposed'), 0.2)
 first = run()                     # a compile on a cold cache (saved), else a cached load
-hits = sum(jit_engine._kernel.stats.cache_hits.values())
+hits = sum(jit_engine.last_kernel.function.stats.cache_hits.values())
 print('hits', hits)
 print('registries', 'numba.np.linalg' in sys.modules)
 import numpy as np

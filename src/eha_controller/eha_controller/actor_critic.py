@@ -37,7 +37,7 @@ from collections import namedtuple
 
 import numpy as np
 from eha_plant.dynamics import f3, g3
-from eha_plant.jit import jitable, njit
+from eha_plant.jit import JitStep, jitable, njit
 
 from eha_controller.gains import AC_LAWS
 from eha_controller.ntsmc import check_finite
@@ -130,6 +130,16 @@ class ActorCriticInner:
         u, e3, self.wa, self.wc = actor_critic_law(g, self.params, self.Ts, z, v, F, d,
                                                    alpha2, alpha2_dot, wa, wc, self.centres)
         return InnerOutput(u, e3, wa_norm, wc_norm)
+
+    def jit_law(self) -> JitStep:
+        """eq. (31)-(34) as the jitted closed loop calls it (the weights: its state)."""
+        return JitStep(actor_critic_law, ('gains', 'params', 'Ts', 'z', 'v', 'F', 'sigma2_hat',
+                                          'alpha2', 'alpha2_dot', 'wa', 'wc', 'centres'),
+                       ('u', 'e3', 'wa', 'wc'),
+                       params={'gains': self.gains, 'params': self.params, 'Ts': self.Ts,
+                               'centres': np.ascontiguousarray(self.centres, dtype=float)},
+                       state={'wa': np.array(self.wa, dtype=float),
+                              'wc': np.array(self.wc, dtype=float)})
 
 
 @jitable

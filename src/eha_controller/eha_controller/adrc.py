@@ -23,9 +23,9 @@ x_{k+1} = x_k + Ts x'(x_k, z_k, alpha2_k). At the first step the state starts at
 error). The laws do not use the disturbance observers (they receive 0).
 """
 
-from eha_plant.jit import jitable
+from eha_plant.jit import JitStep, jitable
 
-from eha_controller.ntsmc import OuterOutput, check_finite, ref_values
+from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
 from eha_controller.pidff import StatefulLaw
 
 
@@ -41,8 +41,9 @@ def leso_step(wo, b0, Ts, x1, x2, x3, z, u):
 
 @jitable
 def adrc_outer(g, p, Ts, first, x1, x2, x3, z, zd, zd1, zd2, zd3):
-    """(alpha2 [N], alpha2_dot [N/s], x2 - z_d' [m/s], e1 [m], x1, x2, x3 at k+1) of the LESO
-    state (x1, x2, x3) and y_k; ``first``: start the state at (z, 0, 0)."""
+    """(alpha2 [N], alpha2_dot [N/s], x2 - z_d' [m/s], e1 [m], first, x1, x2, x3 at k+1) of
+    the LESO state (x1, x2, x3) and y_k; ``first``: start the state at (z, 0, 0) (False at
+    k+1)."""
     if first:
         x1, x2, x3 = z, 0.0, 0.0
     wo, wc, m = g.adrc_wo, g.adrc_wc, p.m
@@ -56,7 +57,7 @@ def adrc_outer(g, p, Ts, first, x1, x2, x3, z, zd, zd1, zd2, zd3):
     x3d = wo * wo * wo * eps
     a_dot = (kp * (zd1 - x1d) + kd * (zd2 - x2d) + zd3 - x3d) * m
     n1, n2, n3 = leso_step(wo, b0, Ts, x1, x2, x3, z, a)
-    return a, a_dot, x2 - zd1, z - zd, n1, n2, n3
+    return a, a_dot, x2 - zd1, z - zd, False, n1, n2, n3
 
 
 class ADRCOuter(StatefulLaw):
@@ -77,8 +78,14 @@ class ADRCOuter(StatefulLaw):
         z, v, F = float(z), float(v), float(F)
         check_finite('ADRC position loop', t, z, v, F, float(sigma1_hat_prev),
                      zd, zd1, zd2, zd3)
-        a, a_dot, s, e1, *x = adrc_outer(self.gains, self.params, self.Ts, self.first,
-                                         *self.x, z, zd, zd1, zd2, zd3)
-        self.x = tuple(x)
-        self.first = False
+        a, a_dot, s, e1, self.first, x1, x2, x3 = adrc_outer(
+            self.gains, self.params, self.Ts, self.first, *self.x, z, zd, zd1, zd2, zd3)
+        self.x = (x1, x2, x3)
         return OuterOutput(a, a_dot, s, e1)
+
+    def jit_law(self) -> JitStep:
+        x1, x2, x3 = self.x
+        return JitStep(adrc_outer, ('gains', 'params', 'Ts', 'first', 'x1', 'x2', 'x3', 'z',
+                                    *REF), (*OUTER_FIELDS, 'first', 'x1', 'x2', 'x3'),
+                       params=self._params(),
+                       state={'first': self.first, 'x1': x1, 'x2': x2, 'x3': x3})

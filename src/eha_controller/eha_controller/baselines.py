@@ -16,11 +16,13 @@ BSMCDO) in OuterOutput.s. alpha2_dot is analytic with v' from the model (plus si
 BSMCDO, held constant).
 """
 
+from typing import Any
+
 from eha_plant.dynamics import f3
-from eha_plant.jit import jitable
+from eha_plant.jit import JitStep, jitable
 
 from eha_controller.actor_critic import InnerOutput, input_gain, saturate
-from eha_controller.ntsmc import OuterOutput, check_finite, ref_values
+from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
 
 
 @jitable
@@ -81,6 +83,10 @@ class _Base:
     def reset(self):
         pass
 
+    def _params(self) -> dict[str, Any]:
+        """The parameters every law's jitted step reads (eha_plant.jit.JitStep)."""
+        return {'gains': self.gains, 'params': self.params, 'Ts': self.Ts}
+
 
 class DBCOuter(_Base):
     def step(self, t, z, v, F, ref, sigma1_hat_prev):
@@ -88,6 +94,10 @@ class DBCOuter(_Base):
         z, v, F = float(z), float(v), float(F)
         check_finite('DBC position loop', t, z, v, F, float(sigma1_hat_prev), zd, zd1, zd2, zd3)
         return OuterOutput(*dbc_outer(self.gains, self.params, z, v, F, zd, zd1, zd2, zd3))
+
+    def jit_law(self) -> JitStep:
+        return JitStep(dbc_outer, ('gains', 'params', 'z', 'v', 'F', *REF), OUTER_FIELDS,
+                       params=self._params())
 
 
 class DBCInner(_Base):
@@ -98,6 +108,10 @@ class DBCInner(_Base):
         u, e3 = dbc_inner(self.gains, self.params, v, F, alpha2, alpha2_dot, e2)
         return InnerOutput(u, e3, 0.0, 0.0)
 
+    def jit_law(self) -> JitStep:
+        return JitStep(dbc_inner, ('gains', 'params', 'v', 'F', 'alpha2', 'alpha2_dot', 's'),
+                       ('u', 'e3'), params=self._params())
+
 
 class BSMCDOOuter(_Base):
     def step(self, t, z, v, F, ref, sigma1_hat_prev):
@@ -107,6 +121,10 @@ class BSMCDOOuter(_Base):
         return OuterOutput(*bsmcdo_outer(self.gains, self.params, z, v, F, d,
                                          zd, zd1, zd2, zd3))
 
+    def jit_law(self) -> JitStep:
+        return JitStep(bsmcdo_outer, ('gains', 'params', 'z', 'v', 'F', 'sigma1_hat', *REF),
+                       OUTER_FIELDS, params=self._params())
+
 
 class BSMCDOInner(_Base):
     def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
@@ -115,3 +133,7 @@ class BSMCDOInner(_Base):
         check_finite('BSMCDO force loop', t, z, v, F, d, alpha2, alpha2_dot, s)
         u, e3 = bsmcdo_inner(self.gains, self.params, v, F, d, alpha2, alpha2_dot, s)
         return InnerOutput(u, e3, 0.0, 0.0)
+
+    def jit_law(self) -> JitStep:
+        return JitStep(bsmcdo_inner, ('gains', 'params', 'v', 'F', 'sigma2_hat', 'alpha2',
+                                      'alpha2_dot', 's'), ('u', 'e3'), params=self._params())

@@ -9,14 +9,17 @@ not use the observers (registry ``uses_observers``) receives 0 estimates, in the
 in the nodes alike (both call these cores).
 """
 
+from functools import partial
+
 from eha_common.params import COMMON_PARAMS, ParamSpec
+from eha_plant.jit import JitStep
 from eha_plant.model_params import PLANT_MODEL_PARAMS, plant_parameters
 
 from eha_common import registry
 from eha_common import topics as T
 from eha_controller.gain_params import gain_specs, gains_from
 from eha_controller.ntsmc import OuterOutput
-from eha_controller.trajectory import make_trajectory
+from eha_controller.trajectory import make_trajectory, reference_table
 
 _CONTROLLER = ParamSpec(
     'controller', registry.DEFAULT_CONTROLLER,
@@ -37,6 +40,7 @@ class _LoopCore:
 
     def __init__(self, values, ts):
         entry = registry.controller(values['controller'])
+        self.ts = float(ts)
         self.uses_observers = entry.uses_observers
         self.law = entry.classes()[self.HALF](gains_from(values), plant_parameters(values), ts)
 
@@ -47,6 +51,16 @@ class _LoopCore:
 
     def _estimate(self, values):
         return values[0] if self.uses_observers else 0.0
+
+    def _jit_law(self, estimate: str) -> JitStep | None:
+        """The law's jitted step (its ``jit_law()``: eha_plant.jit.JitStep; None without
+        one), with 0 for the ``estimate`` where the controller does not use the observers
+        (a parameter shadows the signal of its name), as ``_estimate`` gives the law."""
+        declare = getattr(self.law, 'jit_law', None)
+        if declare is None:
+            return None
+        step: JitStep = declare()
+        return step if self.uses_observers else step.with_params(**{estimate: 0.0})
 
 
 class PositionLoopCore(_LoopCore):
@@ -63,6 +77,14 @@ class PositionLoopCore(_LoopCore):
         return {T.REFERENCE: tuple(ref),
                 T.DESIRED_FORCE: (out.alpha2, out.alpha2_dot, out.s, out.e1)}
 
+    def jit_step(self) -> JitStep | None:
+        """The law's jitted step; the reference (its /eha/reference) computed up front."""
+        step = self._jit_law(T.FIELDS[T.SIGMA1][0])
+        if step is None:
+            return None
+        return step.with_table(T.REFERENCE, partial(reference_table, self.trajectory.name,
+                                                    ts=self.ts))
+
 
 class ForceLoopCore(_LoopCore):
     HALF = 1
@@ -76,3 +98,6 @@ class ForceLoopCore(_LoopCore):
         out = self.law.step(t, z, v, f, OuterOutput(*prev['desired']),
                             self._estimate(prev['sigma2']))
         return {T.COMMAND: (out.u, out.e3, out.wa_norm, out.wc_norm)}
+
+    def jit_step(self) -> JitStep | None:
+        return self._jit_law(T.FIELDS[T.SIGMA2][0])

@@ -13,12 +13,16 @@ import math
 from collections import namedtuple
 
 from eha_plant.dynamics import sign
-from eha_plant.jit import jitable
+from eha_plant.jit import JitStep, jitable
 
 from eha_controller.manifold import SlidingManifold, manifold_phi
 
 OuterOutput = namedtuple('OuterOutput', 'alpha2 alpha2_dot s e1')
 ZERO_OUTER = OuterOutput(0.0, 0.0, 0.0, 0.0)
+#: what a position loop's jitted law returns first (JitStep.outputs)
+OUTER_FIELDS = OuterOutput._fields
+#: the reference's fields (/eha/reference), as a position loop's jitted law reads them
+REF = ('z_d', 'z_d_dot', 'z_d_ddot', 'z_d_dddot')
 
 
 @jitable
@@ -70,6 +74,14 @@ class NTSMCOuter:
         mf = self.manifold
         return OuterOutput(*ntsmc_law(self.gains, self.params, mf.k1s, mf.k2s,
                                       z, v, F, d, zd, zd1, zd2, zd3))
+
+    def jit_law(self) -> JitStep:
+        """eq. (15) as the jitted closed loop calls it (eha_plant.jit.JitStep)."""
+        mf = self.manifold
+        return JitStep(ntsmc_law, ('gains', 'params', 'k1s', 'k2s', 'z', 'v', 'F', 'sigma1_hat',
+                                   *REF), OUTER_FIELDS,
+                       params={'gains': self.gains, 'params': self.params, 'k1s': mf.k1s,
+                               'k2s': mf.k2s})
 
 
 @jitable

@@ -32,11 +32,13 @@ arithmetic is ``@jitable`` (the jitted closed loop calls it); the classes hold t
 integrator states.
 """
 
+from typing import Any
+
 from eha_plant.dynamics import f3
-from eha_plant.jit import jitable
+from eha_plant.jit import JitStep, jitable
 
 from eha_controller.actor_critic import InnerOutput, input_gain, saturate
-from eha_controller.ntsmc import OuterOutput, check_finite, ref_values
+from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
 
 
 @jitable
@@ -87,6 +89,10 @@ class StatefulLaw:
     def reset(self):
         raise NotImplementedError
 
+    def _params(self) -> dict[str, Any]:
+        """The parameters every law's jitted step reads (eha_plant.jit.JitStep)."""
+        return {'gains': self.gains, 'params': self.params, 'Ts': self.Ts}
+
 
 class PIDFFOuter(StatefulLaw):
     """Position loop of ``pidff``: PID + velocity/acceleration feedforward -> alpha2."""
@@ -103,6 +109,10 @@ class PIDFFOuter(StatefulLaw):
                                                  z, v, F, zd, zd1, zd2, zd3)
         return OuterOutput(a, a_dot, e1d, e1)
 
+    def jit_law(self) -> JitStep:
+        return JitStep(pidff_outer, ('gains', 'params', 'Ts', 'xi', 'z', 'v', 'F', *REF),
+                       (*OUTER_FIELDS, 'xi'), params=self._params(), state={'xi': self.xi})
+
 
 class PIDFFInner(StatefulLaw):
     """PI force loop with flow compensation and anti-windup at u_max (``pidff``, ``adrc``)."""
@@ -117,3 +127,8 @@ class PIDFFInner(StatefulLaw):
         u, e3, self.xi3 = pi_force_inner(self.gains, self.params, self.Ts, self.xi3, v, F,
                                          alpha2, alpha2_dot)
         return InnerOutput(u, e3, 0.0, 0.0)
+
+    def jit_law(self) -> JitStep:
+        return JitStep(pi_force_inner, ('gains', 'params', 'Ts', 'xi3', 'v', 'F', 'alpha2',
+                                        'alpha2_dot'), ('u', 'e3', 'xi3'),
+                       params=self._params(), state={'xi3': self.xi3})

@@ -22,7 +22,14 @@ at most 57 mm/s x A = 2.3e-5 m^3/s, 2 % of its flow at 10 V and no load (ks u_ma
 """
 
 import math
+import os
 from collections import namedtuple
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+from eha_plant.jit import SOURCE_CACHE
 
 Reference = namedtuple('Reference', 'z_d z_d_dot z_d_ddot z_d_dddot')
 
@@ -156,3 +163,34 @@ def motionless_error(trajectory, t):
     traj = make_trajectory(trajectory) if isinstance(trajectory, str) else trajectory
     z0 = traj(0.0).z_d
     return [z0 - traj(float(x)).z_d for x in t]
+
+
+@lru_cache(maxsize=8)
+def reference_table(name: str, n: int, ts: float) -> npt.NDArray[np.float64]:
+    """(n, 4) z_d and its first three derivatives [m, m/s, m/s^2, m/s^3] at t_k = k Ts, by
+    the trajectory ``name`` (read only: a sweep's runs share it; the position loop's output
+    /eha/reference computed up front for the jitted closed loop). Computed once per source
+    state (30 s: 0.06-0.1 s of Python) and kept beside the kernels in
+    ``eha_plant.jit.SOURCE_CACHE``, whose name changes with this file."""
+    path = None
+    if SOURCE_CACHE is not None:
+        path = Path(SOURCE_CACHE) / f'reference-{name}-{n}-{float(ts).hex()}.npy'
+        try:
+            ref = np.load(path, allow_pickle=False)
+            if ref.shape == (n, 4) and ref.dtype == np.float64:
+                ref.setflags(write=False)
+                return ref
+        except (OSError, ValueError):
+            pass
+    trajectory = make_trajectory(name)
+    ref = np.array([tuple(trajectory(k * ts)) for k in range(n)], dtype=float).reshape(n, 4)
+    ref.setflags(write=False)
+    if path is not None:
+        tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
+        try:
+            with open(tmp, 'wb') as f:
+                np.save(f, ref, allow_pickle=False)
+            os.replace(tmp, path)           # whole or absent for a concurrent reader
+        except OSError:
+            tmp.unlink(missing_ok=True)
+    return ref

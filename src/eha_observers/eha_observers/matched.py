@@ -16,8 +16,26 @@ state-dependent term back through the control: with it BSMCDO diverges (paper-ma
 
 from eha_plant.dynamics import f3, g3
 from eha_plant.jit import jitable
+from eha_plant.parameters import PlantParameters
 
-from eha_observers.zoh_observer import ZOHObserver
+from eha_observers.zoh_observer import ZOHObserver, zoh_update
+
+
+@jitable
+def matched_drive(k: float, p: PlantParameters, vp: float, Fp: float, v: float, F: float,
+                  u_prev: float) -> float:
+    """w_{k-1} of eq. (20) [N/s^2] (kappa2 = k; f3 at the trapezoid average)."""
+    return -k * (f3(0.5 * (vp + v), 0.5 * (Fp + F), p) + g3(Fp, u_prev, p) * u_prev
+                 + k * Fp)
+
+
+@jitable
+def matched_step(k: float, p: PlantParameters, a: float, b: float, first: bool, chi: float,
+                 vp: float, Fp: float, v: float, F: float,
+                 u_prev: float) -> tuple[float, bool, float, float, float]:
+    """(sigma2_hat_k [N/s], first, chi_k, v_k, F_k): one update of eq. (20), x = F."""
+    est, chi = zoh_update(a, b, k, first, chi, F, matched_drive(k, p, vp, Fp, v, F, u_prev))
+    return est, False, chi, v, F
 
 
 class MatchedObserver(ZOHObserver):
@@ -25,17 +43,5 @@ class MatchedObserver(ZOHObserver):
     leakage bias fault); kappa2 [1/s] is the bandwidth."""
 
     name = 'matched observer'
-
-    def measured(self, v, F):
-        return F
-
-    def drive(self, prev, now, u_prev):
-        (vp, Fp), (v, F) = prev, now
-        return matched_drive(self.kappa, self.params, vp, Fp, v, F, u_prev)
-
-
-@jitable
-def matched_drive(k, p, vp, Fp, v, F, u_prev):
-    """w_{k-1} of eq. (20) [N/s^2] (kappa2 = k; f3 at the trapezoid average)."""
-    return -k * (f3(0.5 * (vp + v), 0.5 * (Fp + F), p) + g3(Fp, u_prev, p) * u_prev
-                 + k * Fp)
+    STEP = staticmethod(matched_step)
+    INPUT = 'u'                    # u_{k-1} of /eha/force_loop/command

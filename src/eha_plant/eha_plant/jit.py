@@ -25,7 +25,10 @@ import os
 import re
 import shutil
 import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 #: the packages whose functions the kernels compile (their sources name the cache)
 CORE_PACKAGES = ('eha_plant', 'eha_controller', 'eha_observers', 'eha_bringup')
@@ -109,6 +112,41 @@ def _cache_dir():
     except OSError:
         return None
     return str(path)
+
+
+@dataclass(frozen=True)
+class JitStep:
+    """One block's step as the jitted closed loop calls it, declared by its core (the style
+    of python-control's ``NonlinearIOSystem``: named inputs, outputs, state and parameters).
+
+    ``function`` is ``@jitable`` and is called as ``function(*values of args)``; it returns
+    a tuple holding the values named by ``outputs``, in order. A name in ``args`` is looked up
+    in ``params`` (constants of the run), then ``state`` (the step's own state, initial
+    values), then the fields of ``tables`` (output topics computed up front: topic ->
+    ``f(n)``, an (n, fields) array, row k the values of step k), then the fields of the
+    block's inputs in the block table (``eha_common.blocks``: lag 0 the value of step k,
+    lag 1 that of step k-1; field names ``eha_common.topics.FIELDS``). A name in
+    ``outputs`` is a state's next value, a field of one of the block's output topics, or
+    ``'_'`` (unused). Parameter values are
+    floats, bools, arrays or dataclasses of those (the kernel receives those as named
+    tuples). The Python cores call the same function (one definition of the step)."""
+
+    function: Callable[..., Any]
+    args: tuple[str, ...]
+    outputs: tuple[str, ...]
+    params: Mapping[str, Any] = field(default_factory=dict)
+    state: Mapping[str, Any] = field(default_factory=dict)
+    tables: Mapping[str, Callable[[int], Any]] = field(default_factory=dict)
+
+    def with_params(self, **params: Any) -> 'JitStep':
+        """The same step with ``params`` added (a parameter shadows a signal of its name)."""
+        return JitStep(self.function, self.args, self.outputs, {**self.params, **params},
+                       self.state, self.tables)
+
+    def with_table(self, topic: str, table: Callable[[int], Any]) -> 'JitStep':
+        """The same step with ``topic``'s values of every step computed up front."""
+        return JitStep(self.function, self.args, self.outputs, self.params, self.state,
+                       {**self.tables, topic: table})
 
 
 def _identity(*args, **kwargs):
