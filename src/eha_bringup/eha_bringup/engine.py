@@ -12,8 +12,10 @@ receives 0 estimates here exactly as in the nodes (its core applies ``uses_obser
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from eha_analysis.metrics import tracking_metrics
 from eha_common.registry import controller as controller_entry
 from eha_controller.gains import ControllerGains
@@ -30,25 +32,27 @@ FIELDS = ('t',) + tuple(name for topic in T.SAMPLED_TOPICS for name in T.FIELDS[
 @dataclass
 class SimResult:
     controller: str
-    scenario: object
-    data: dict = field(default_factory=dict)
+    scenario: Any
+    data: dict[str, Any] = field(default_factory=dict)
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         data = self.__dict__.get('data', {})
         if name in data:
             return data[name]
         raise AttributeError(name)
 
     @property
-    def e(self):
+    def e(self) -> npt.NDArray[np.float64]:
         """Tracking error of the true position (the measured one may carry sensor noise)."""
         return self.data['z_true'] - self.data['z_d']
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         return tracking_metrics(self.data['t'], self.e, self.scenario.t_fault)
 
 
-def block_values(controller, scenario, gains=None, params=None, duration=None, sections=()):
+def block_values(controller: str, scenario: Any, gains: ControllerGains | None = None,
+                 params: PlantParameters | None = None, duration: float | None = None,
+                 sections: tuple[dict[str, Any], ...] = ()) -> dict[str, dict[str, Any]]:
     """{block name: parameter values} for one run, as the nodes would resolve them
     (``sections``: further section sets applied last, e.g. system.profile_sections)."""
     sections = (system.plant_sections(params, scenario.Ts), system.gains_sections(gains),
@@ -60,7 +64,10 @@ def block_values(controller, scenario, gains=None, params=None, duration=None, s
     return values
 
 
-def prepare(controller, scenario, gains=None, duration=None, params=None, sections=()):
+def prepare(controller: str, scenario: Any, gains: ControllerGains | None = None,
+            duration: float | None = None, params: PlantParameters | None = None,
+            sections: tuple[dict[str, Any], ...] = ()
+            ) -> tuple[int, float, dict[str, dict[str, Any]]]:
     """(n samples, Ts, {block: values}) of one run, validated (ValueError otherwise)."""
     scenario.validate()
     controller_entry(controller)
@@ -77,8 +84,9 @@ def prepare(controller, scenario, gains=None, duration=None, params=None, sectio
     return n, Ts, block_values(controller, scenario, gains, params, duration, sections)
 
 
-def run_in_process(controller, scenario, gains=None, duration=None, params=None,
-                   sections=()):
+def run_in_process(controller: str, scenario: Any, gains: ControllerGains | None = None,
+                   duration: float | None = None, params: PlantParameters | None = None,
+                   sections: tuple[dict[str, Any], ...] = ()) -> SimResult:
     """Every value of every sampled topic of one run (the reference the ROS system is tested
     against; eha_bringup.jit_engine is the fast path for metrics)."""
     n, Ts, values = prepare(controller, scenario, gains, duration, params, sections)

@@ -289,8 +289,8 @@ def _lines(steps: dict[str, JitStep]) -> Iterator[tuple[str, str]]:
         yield 'step', f'p_{f} = c_{f}'
 
 
-def source(steps: dict[str, JitStep], cache: bool = True) -> tuple[str, tuple[str, ...],
-                                                                   tuple[tuple[str, ...], ...]]:
+def source(steps: dict[str, JitStep], cache: bool = True
+           ) -> tuple[str, tuple[str, ...], tuple[tuple[str, str, str], ...]]:
     """(kernel module source, recorded fields, argument names) of the steps
     ({block name: JitStep}, the blocks that declare one); ValueError on a declaration the
     table cannot wire."""
@@ -304,7 +304,8 @@ def source(steps: dict[str, JitStep], cache: bool = True) -> tuple[str, tuple[st
                          n_rec=len(parts['rec']), recorded=', '.join(parts['rec']),
                          init='\n'.join(f'    {x}' for x in parts.get('init', [])))
     text += PLANT_SAMPLE + '\n'.join(body) + '\n' + PLANT_ADVANCE
-    names = tuple(tuple(a.split('\0')) for a in parts.get('arg', []))
+    names = tuple((b, kind, name) for b, kind, name in
+                  (a.split('\0') for a in parts.get('arg', [])))
     return text, tuple(parts['rec']), names
 
 

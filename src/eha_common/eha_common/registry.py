@@ -42,6 +42,9 @@ class ControllerEntry:
     inner: str
     uses_observers: bool = True
     description: str = ''
+    #: the ControllerGains fields ``eha tune`` searches (a plug-in's; the built-ins':
+    #: eha_bringup/commands/tune.py TUNABLE)
+    tunable: tuple = ()
 
     def classes(self):
         return load(self.outer), load(self.inner)

@@ -33,19 +33,30 @@ plant's RK4 kernel (same switch: EHA_NO_JIT=1 runs it as Python, with the same a
 """
 
 import math
-from collections import namedtuple
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 from eha_plant.dynamics import f3, g3
 from eha_plant.jit import JitStep, jitable, njit
+from eha_plant.parameters import PlantParameters
 
-from eha_controller.gains import AC_LAWS
+from eha_controller.gains import AC_LAWS, ControllerGains
 from eha_controller.ntsmc import check_finite
 
-InnerOutput = namedtuple('InnerOutput', 'u e3 wa_norm wc_norm')
+
+class InnerOutput(NamedTuple):
+    """A force loop's output of step k (/eha/force_loop/command)."""
+
+    u: float
+    e3: float
+    wa_norm: float
+    wc_norm: float
+
 
 @jitable
-def ac_law_code(name):
+def ac_law_code(name: str) -> int:
     """The kernel code of an ``ac_law`` (gains.AC_LAWS): 0 printed, 1 tracking."""
     return 1 if name == 'tracking' else 0
 
@@ -54,8 +65,10 @@ def ac_law_code(name):
 AC_LAW_CODES = {name: ac_law_code(name) for name in AC_LAWS}
 
 
-def _network(wa, wc, centres, x0, x1, x2, bb, Ts, beta_a, beta_c, law=0, beta_e3=0.0,
-             e3=0.0):
+def _network(wa: npt.NDArray[np.float64], wc: npt.NDArray[np.float64],
+             centres: npt.NDArray[np.float64], x0: float, x1: float, x2: float, bb: float,
+             Ts: float, beta_a: float, beta_c: float, law: int = 0, beta_e3: float = 0.0,
+             e3: float = 0.0) -> tuple[float, npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(1/2 wa^T h, wa_next, wc_next): the NN term at x_in = (x0, x1, x2), eq. (29), (33),
     and one Euler step of eq. (32) and (34); law 1 (ac_law 'tracking') adds (beta_e3/2) h e3
     to eq. (34), e3 the force error [N]. law 0 runs the printed laws' arithmetic as before."""
@@ -87,12 +100,12 @@ _network = njit(cache=True)(_network)
 
 
 @jitable
-def saturate(u, u_max):
+def saturate(u: float, u_max: float) -> float:
     return max(-u_max, min(u_max, u))
 
 
 @jitable
-def input_gain(F, w, p):
+def input_gain(F: float, w: float, p: PlantParameters) -> float:
     """g3 for a virtual input w = g3 u (sign(u) = sign(w)), floored at 1e-3 g3(0)."""
     return max(g3(F, w, p), 1e-3 * g3(0.0, 0.0, p))
 
@@ -100,7 +113,7 @@ def input_gain(F, w, p):
 class ActorCriticInner:
     """Force loop of the proposed controller."""
 
-    def __init__(self, gains, params, Ts):
+    def __init__(self, gains: ControllerGains, params: PlantParameters, Ts: float) -> None:
         self.gains = gains.validate()
         self.params = params
         self.Ts = float(Ts)
@@ -108,12 +121,13 @@ class ActorCriticInner:
         self.centres = np.linspace(gains.centre_min, gains.centre_max, int(gains.n_nodes))
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         g = self.gains
         self.wc = np.full(g.n_nodes, float(g.wc0))
         self.wa = np.full(g.n_nodes, float(g.wa0))
 
-    def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, outer_prev: Sequence[float],
+             sigma2_hat_prev: float) -> InnerOutput:
         alpha2, alpha2_dot = float(outer_prev[0]), float(outer_prev[1])
         z, v, F, d = float(z), float(v), float(F), float(sigma2_hat_prev)
         check_finite('force loop', t, z, v, F, d, alpha2, alpha2_dot)
@@ -143,7 +157,11 @@ class ActorCriticInner:
 
 
 @jitable
-def actor_critic_law(g, p, Ts, z, v, F, d, alpha2, alpha2_dot, wa, wc, centres):
+def actor_critic_law(g: ControllerGains, p: PlantParameters, Ts: float, z: float, v: float,
+                     F: float, d: float, alpha2: float, alpha2_dot: float,
+                     wa: npt.NDArray[np.float64], wc: npt.NDArray[np.float64],
+                     centres: npt.NDArray[np.float64]
+                    ) -> tuple[float, float, npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(u [V], e3 [N], wa_next, wc_next): eq. (33) with the weights w_k and one Euler step
     of eq. (32), (34); d = sigma2_hat_{k-1} [N/s]."""
     e3 = F - alpha2

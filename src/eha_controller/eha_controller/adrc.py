@@ -23,14 +23,19 @@ x_{k+1} = x_k + Ts x'(x_k, z_k, alpha2_k). At the first step the state starts at
 error). The laws do not use the disturbance observers (they receive 0).
 """
 
-from eha_plant.jit import JitStep, jitable
+from collections.abc import Iterable
 
+from eha_plant.jit import JitStep, jitable
+from eha_plant.parameters import PlantParameters
+
+from eha_controller.gains import ControllerGains
 from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
 from eha_controller.pidff import StatefulLaw
 
 
 @jitable
-def leso_step(wo, b0, Ts, x1, x2, x3, z, u):
+def leso_step(wo: float, b0: float, Ts: float, x1: float, x2: float, x3: float, z: float,
+              u: float) -> tuple[float, float, float]:
     """One forward-Euler step of the third-order LESO from (x1, x2, x3) with measurement z [m]
     and input u (here alpha2 [N], b0 = 1/m): (x1, x2, x3) at k+1."""
     eps = z - x1
@@ -40,7 +45,9 @@ def leso_step(wo, b0, Ts, x1, x2, x3, z, u):
 
 
 @jitable
-def adrc_outer(g, p, Ts, first, x1, x2, x3, z, zd, zd1, zd2, zd3):
+def adrc_outer(g: ControllerGains, p: PlantParameters, Ts: float, first: bool, x1: float, x2: float,
+               x3: float, z: float, zd: float, zd1: float, zd2: float,
+               zd3: float) -> tuple[float, float, float, float, bool, float, float, float]:
     """(alpha2 [N], alpha2_dot [N/s], x2 - z_d' [m/s], e1 [m], first, x1, x2, x3 at k+1) of
     the LESO state (x1, x2, x3) and y_k; ``first``: start the state at (z, 0, 0) (False at
     k+1)."""
@@ -63,17 +70,18 @@ def adrc_outer(g, p, Ts, first, x1, x2, x3, z, zd, zd1, zd2, zd3):
 class ADRCOuter(StatefulLaw):
     """Position loop of ``adrc``: LESO + PD with bandwidth parametrisation -> alpha2."""
 
-    def __init__(self, gains, params, Ts):
+    def __init__(self, gains: ControllerGains, params: PlantParameters, Ts: float) -> None:
         if gains.adrc_wo * float(Ts) >= 1.0:
             raise ValueError(f'gain adrc_wo must be < 1/Ts = {1.0 / float(Ts):g} rad/s (the '
                              f'Euler LESO), got {gains.adrc_wo!r}')
         super().__init__(gains, params, Ts)
 
-    def reset(self):
+    def reset(self) -> None:
         self.x = (0.0, 0.0, 0.0)   # LESO state (z [m], z' [m/s], f [m/s^2])
         self.first = True
 
-    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
+             sigma1_hat_prev: float) -> OuterOutput:
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F = float(z), float(v), float(F)
         check_finite('ADRC position loop', t, z, v, F, float(sigma1_hat_prev),

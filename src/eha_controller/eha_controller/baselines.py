@@ -16,17 +16,21 @@ BSMCDO) in OuterOutput.s. alpha2_dot is analytic with v' from the model (plus si
 BSMCDO, held constant).
 """
 
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 from eha_plant.dynamics import f3
 from eha_plant.jit import JitStep, jitable
+from eha_plant.parameters import PlantParameters
 
 from eha_controller.actor_critic import InnerOutput, input_gain, saturate
+from eha_controller.gains import ControllerGains
 from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
 
 
 @jitable
-def dbc_outer(g, p, z, v, F, zd, zd1, zd2, zd3):
+def dbc_outer(g: ControllerGains, p: PlantParameters, z: float, v: float, F: float, zd: float,
+              zd1: float, zd2: float, zd3: float) -> tuple[float, float, float, float]:
     """DBC position loop: (alpha2 [N], alpha2_dot [N/s], e2 [m/s], e1 [m])."""
     m, kb, k1, k2 = p.m, p.kb, g.k1, g.gamma1          # k2 = gamma1 (Section 4.1)
     e1 = z - zd
@@ -44,7 +48,8 @@ def dbc_outer(g, p, z, v, F, zd, zd1, zd2, zd3):
 
 
 @jitable
-def dbc_inner(g, p, v, F, alpha2, alpha2_dot, e2):
+def dbc_inner(g: ControllerGains, p: PlantParameters, v: float, F: float, alpha2: float,
+              alpha2_dot: float, e2: float) -> tuple[float, float]:
     """DBC force loop: (u [V], e3 [N])."""
     e3 = F - alpha2
     w = alpha2_dot - f3(v, F, p) - g.k3 * e3 - e2
@@ -52,7 +57,9 @@ def dbc_inner(g, p, v, F, alpha2, alpha2_dot, e2):
 
 
 @jitable
-def bsmcdo_outer(g, p, z, v, F, d, zd, zd1, zd2, zd3):
+def bsmcdo_outer(g: ControllerGains, p: PlantParameters, z: float, v: float, F: float, d: float,
+                 zd: float, zd1: float, zd2: float,
+                 zd3: float) -> tuple[float, float, float, float]:
     """BSMCDO position loop with sigma1_hat = d [N]: (alpha2, alpha2_dot, s, e1)."""
     m, kb, k1, k2, eta = p.m, p.kb, g.k1, g.gamma1, g.eta
     e1 = z - zd
@@ -67,7 +74,8 @@ def bsmcdo_outer(g, p, z, v, F, d, zd, zd1, zd2, zd3):
 
 
 @jitable
-def bsmcdo_inner(g, p, v, F, d, alpha2, alpha2_dot, s):
+def bsmcdo_inner(g: ControllerGains, p: PlantParameters, v: float, F: float, d: float,
+                 alpha2: float, alpha2_dot: float, s: float) -> tuple[float, float]:
     """BSMCDO force loop with sigma2_hat = d [N/s]: (u [V], e3 [N])."""
     e3 = F - alpha2
     w = -f3(v, F, p) + alpha2_dot - d - g.k3 * e3 - s
@@ -75,12 +83,12 @@ def bsmcdo_inner(g, p, v, F, d, alpha2, alpha2_dot, s):
 
 
 class _Base:
-    def __init__(self, gains, params, Ts):
+    def __init__(self, gains: ControllerGains, params: PlantParameters, Ts: float) -> None:
         self.gains = gains.validate()
         self.params = params
         self.Ts = float(Ts)
 
-    def reset(self):
+    def reset(self) -> None:
         pass
 
     def _params(self) -> dict[str, Any]:
@@ -89,7 +97,8 @@ class _Base:
 
 
 class DBCOuter(_Base):
-    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
+             sigma1_hat_prev: float) -> OuterOutput:
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F = float(z), float(v), float(F)
         check_finite('DBC position loop', t, z, v, F, float(sigma1_hat_prev), zd, zd1, zd2, zd3)
@@ -101,7 +110,8 @@ class DBCOuter(_Base):
 
 
 class DBCInner(_Base):
-    def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, outer_prev: Sequence[float],
+             sigma2_hat_prev: float) -> InnerOutput:
         alpha2, alpha2_dot, e2 = (float(x) for x in outer_prev[:3])
         z, v, F = float(z), float(v), float(F)
         check_finite('DBC force loop', t, z, v, F, float(sigma2_hat_prev), alpha2, alpha2_dot, e2)
@@ -114,7 +124,8 @@ class DBCInner(_Base):
 
 
 class BSMCDOOuter(_Base):
-    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
+             sigma1_hat_prev: float) -> OuterOutput:
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
         check_finite('BSMCDO position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
@@ -127,7 +138,8 @@ class BSMCDOOuter(_Base):
 
 
 class BSMCDOInner(_Base):
-    def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, outer_prev: Sequence[float],
+             sigma2_hat_prev: float) -> InnerOutput:
         alpha2, alpha2_dot, s = (float(x) for x in outer_prev[:3])
         z, v, F, d = float(z), float(v), float(F), float(sigma2_hat_prev)
         check_finite('BSMCDO force loop', t, z, v, F, d, alpha2, alpha2_dot, s)

@@ -10,6 +10,7 @@ in the nodes alike (both call these cores).
 """
 
 from functools import partial
+from typing import Any
 
 from eha_common.params import COMMON_PARAMS, ParamSpec
 from eha_plant.jit import JitStep
@@ -38,18 +39,20 @@ FORCE_LOOP_PARAMS = COMMON_PARAMS + PLANT_MODEL_PARAMS + gain_specs('force_loop'
 class _LoopCore:
     HALF = 0                      # 0: outer, 1: inner
 
-    def __init__(self, values, ts):
+    law: Any                      # the controller's half (eha_common.registry)
+
+    def __init__(self, values: dict[str, Any], ts: float) -> None:
         entry = registry.controller(values['controller'])
         self.ts = float(ts)
         self.uses_observers = entry.uses_observers
         self.law = entry.classes()[self.HALF](gains_from(values), plant_parameters(values), ts)
 
-    def apply(self, values):
+    def apply(self, values: dict[str, Any]) -> None:
         # the laws read .gains and .params at every step: the change applies at the next
         self.law.gains = gains_from(values)
         self.law.params = plant_parameters(values)
 
-    def _estimate(self, values):
+    def _estimate(self, values: tuple[float, ...]) -> float:
         return values[0] if self.uses_observers else 0.0
 
     def _jit_law(self, estimate: str) -> JitStep | None:
@@ -66,11 +69,12 @@ class _LoopCore:
 class PositionLoopCore(_LoopCore):
     HALF = 0
 
-    def __init__(self, values, ts):
+    def __init__(self, values: dict[str, Any], ts: float) -> None:
         super().__init__(values, ts)
         self.trajectory = make_trajectory(values['trajectory'])
 
-    def compute(self, k, t, state, prev):
+    def compute(self, k: int, t: float, state: tuple[float, float, float],
+                prev: dict[str, tuple[float, ...]]) -> dict[str, tuple[float, ...]]:
         z, v, f = state
         ref = self.trajectory(t)
         out = self.law.step(t, z, v, f, ref, self._estimate(prev['sigma1']))
@@ -89,11 +93,13 @@ class PositionLoopCore(_LoopCore):
 class ForceLoopCore(_LoopCore):
     HALF = 1
 
-    def safe(self, k, t, state):
+    def safe(self, k: int, t: float,
+             state: tuple[float, float, float]) -> dict[str, tuple[float, ...]]:
         """The safe output when an input is stale (real time): valve closed."""
         return {T.COMMAND: (0.0, 0.0, 0.0, 0.0)}
 
-    def compute(self, k, t, state, prev):
+    def compute(self, k: int, t: float, state: tuple[float, float, float],
+                prev: dict[str, tuple[float, ...]]) -> dict[str, tuple[float, ...]]:
         z, v, f = state
         out = self.law.step(t, z, v, f, OuterOutput(*prev['desired']),
                             self._estimate(prev['sigma2']))

@@ -6,6 +6,8 @@ Pure data (no ROS).
 """
 
 import dataclasses
+from collections.abc import Mapping
+from typing import Any
 
 from eha_common.params import ParamSpec
 from eha_observers.gains import OWNER as OBSERVER
@@ -74,7 +76,7 @@ _CHOICES = {'ac_law': AC_LAWS}
 _READ_ONLY = {'n_nodes', 'centre_min', 'centre_max'}
 
 
-def gain_specs(block=None):
+def gain_specs(block: str | None = None) -> tuple[ParamSpec, ...]:
     """The ``gains.*`` rows of loop ``block`` (every loop's rows if None; the observers'
     rows are eha_observers.gains.gain_specs)."""
     defaults = ControllerGains()
@@ -83,6 +85,8 @@ def gain_specs(block=None):
         if f.name in OBSERVER or (block is not None and OWNER[f.name] != block):
             continue
         value = getattr(defaults, f.name)
+        lo: float | None
+        hi: float | None
         lo, hi = _RANGES.get(f.name, (0.0, 1e9))
         if isinstance(value, (bool, str)):
             lo = hi = None
@@ -93,7 +97,7 @@ def gain_specs(block=None):
     return tuple(specs)
 
 
-def gains_from(values):
+def gains_from(values: Mapping[str, Any]) -> ControllerGains:
     """Validated ControllerGains from the ``gains.*`` entries of a parameter dict (the gains
     a block does not own keep their defaults: it does not use them)."""
     return ControllerGains(**{k.split('.', 1)[1]: v for k, v in values.items()

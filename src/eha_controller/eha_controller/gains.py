@@ -4,7 +4,9 @@ the paper leaves open (each documented in docs/paper-mapping.md).
 
 import dataclasses
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 from eha_observers.gains import KAPPA1, KAPPA2
 
@@ -13,7 +15,7 @@ from eha_observers.gains import KAPPA1, KAPPA2
 AC_LAWS = ('printed', 'tracking')
 
 
-def split_assignment(pair):
+def split_assignment(pair: str) -> tuple[str, str]:
     """('NAME', 'VALUE') of a 'NAME=VALUE' string (CLI --set); ValueError otherwise."""
     name, sep, text = pair.partition('=')
     name = name.strip()
@@ -73,11 +75,11 @@ class ControllerGains:
     adrc_wc: float = 50.0  # controller bandwidth w_c [rad/s]: kp = w_c^2, kd = 2 w_c
 
     @property
-    def k2(self):
+    def k2(self) -> float:
         """The baselines' second gain ("k2 = gamma1", Section 4.1)."""
         return self.gamma1
 
-    def validate(self):
+    def validate(self) -> 'ControllerGains':
         """Raise ValueError naming the offending field."""
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
@@ -112,13 +114,13 @@ class ControllerGains:
             raise ValueError('gain centre_min must not exceed centre_max')
         return self
 
-    def replace(self, **changes):
+    def replace(self, **changes: Any) -> 'ControllerGains':
         return dataclasses.replace(self, **changes).validate()
 
-    def with_overrides(self, pairs):
+    def with_overrides(self, pairs: Iterable[str]) -> 'ControllerGains':
         """Apply 'NAME=VALUE' strings (CLI --set); raises ValueError for bad names/values."""
         types = {f.name: f.type for f in dataclasses.fields(self)}
-        changes = {}
+        changes: dict[str, Any] = {}
         for pair in pairs:
             name, text = split_assignment(pair)
             if name not in types:

@@ -15,13 +15,14 @@ from eha_plant.jit import jitable
 
 
 @jitable
-def remark3_coefficients(eta_s, nu):
+def remark3_coefficients(eta_s: float, nu: float) -> tuple[float, float]:
     """(k1s, k2s) of Remark 3."""
     return (2.0 - nu) * eta_s ** (nu - 1.0), (nu - 1.0) * eta_s ** (nu - 2.0)
 
 
 @jitable
-def manifold_phi(e1, eta, lam, eta_s, k1s, k2s):
+def manifold_phi(e1: float, eta: float, lam: float, eta_s: float, k1s: float,
+                 k2s: float) -> tuple[float, float, float]:
     """(phi, phi', phi'') of eq. (11) / Remark 3 at e1 [m]."""
     a = abs(e1)
     sg = sign(e1)
@@ -40,13 +41,13 @@ class SlidingManifold:
     """phi(e1) of eq. (11) and its first two derivatives; the position loop
     (eha_controller.ntsmc) forms s = m e1' + phi(e1) and s'."""
 
-    def __init__(self, eta, lam, eta_s, nu):
+    def __init__(self, eta: float, lam: float, eta_s: float, nu: float) -> None:
         self.eta = float(eta)
         self.lam = float(lam)
         self.eta_s = float(eta_s)
         self.nu = float(nu)
         self.k1s, self.k2s = remark3_coefficients(self.eta_s, self.nu)
 
-    def phi(self, e1):
+    def phi(self, e1: float) -> tuple[float, float, float]:
         """(phi, phi', phi'') at e1."""
         return manifold_phi(e1, self.eta, self.lam, self.eta_s, self.k1s, self.k2s)

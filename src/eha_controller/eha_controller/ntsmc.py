@@ -10,14 +10,25 @@ d/dt sig(s)^theta = theta |s|^(theta-1) s'.
 """
 
 import math
-from collections import namedtuple
+from collections.abc import Iterable
+from typing import NamedTuple
 
 from eha_plant.dynamics import sign
 from eha_plant.jit import JitStep, jitable
+from eha_plant.parameters import PlantParameters
 
+from eha_controller.gains import ControllerGains
 from eha_controller.manifold import SlidingManifold, manifold_phi
 
-OuterOutput = namedtuple('OuterOutput', 'alpha2 alpha2_dot s e1')
+
+class OuterOutput(NamedTuple):
+    """A position loop's output of step k (/eha/position_loop/desired_force)."""
+
+    alpha2: float
+    alpha2_dot: float
+    s: float
+    e1: float
+
 ZERO_OUTER = OuterOutput(0.0, 0.0, 0.0, 0.0)
 #: what a position loop's jitted law returns first (JitStep.outputs)
 OUTER_FIELDS = OuterOutput._fields
@@ -26,18 +37,18 @@ REF = ('z_d', 'z_d_dot', 'z_d_ddot', 'z_d_dddot')
 
 
 @jitable
-def sig(x, a):
+def sig(x: float, a: float) -> float:
     """sig(x)^a = |x|^a sign(x)."""
     return abs(x) ** a * sign(x)
 
 
-def check_finite(where, *values):
+def check_finite(where: str, *values: float) -> None:
     for x in values:
         if not math.isfinite(x):
             raise ValueError(f'{where}: non-finite input {x!r}')
 
 
-def ref_values(ref):
+def ref_values(ref: Iterable[float]) -> tuple[float, ...]:
     values = tuple(float(x) for x in ref)
     if len(values) != 4:
         raise ValueError('reference must hold (z_d, z_d_dot, z_d_ddot, z_d_dddot)')
@@ -47,27 +58,29 @@ def ref_values(ref):
 class NTSMCOuter:
     """Position loop of the proposed controller (eq. 11, 15, Remark 3)."""
 
-    def __init__(self, gains, params, Ts):
+    def __init__(self, gains: ControllerGains, params: PlantParameters, Ts: float) -> None:
         self.gains = gains.validate()
         self.params = params
         self.Ts = float(Ts)
-        self._manifold_key = None
-        self._manifold = None
+        self._manifold_key: tuple[float, ...] | None = None
+        self._manifold: SlidingManifold | None = None
 
     @property
-    def manifold(self):
+    def manifold(self) -> SlidingManifold:
         """The manifold phi(e1) of the current .gains (they may be replaced at run time)."""
         g = self.gains
         key = (g.eta, g.lam, g.eta_s, g.nu)
         if key != self._manifold_key:
             self._manifold = SlidingManifold(*key)
             self._manifold_key = key
+        assert self._manifold is not None
         return self._manifold
 
-    def reset(self):
+    def reset(self) -> None:
         pass
 
-    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
+             sigma1_hat_prev: float) -> OuterOutput:
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
         check_finite('position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
@@ -85,7 +98,9 @@ class NTSMCOuter:
 
 
 @jitable
-def ntsmc_law(g, p, k1s, k2s, z, v, F, d, zd, zd1, zd2, zd3):
+def ntsmc_law(g: ControllerGains, p: PlantParameters, k1s: float, k2s: float, z: float, v: float,
+              F: float, d: float, zd: float, zd1: float, zd2: float,
+              zd3: float) -> tuple[float, float, float, float]:
     """(alpha2 [N], alpha2_dot [N/s], s [N], e1 [m]) of eq. (15) from the measured state, the
     reference and sigma1_hat_{k-1} = d [N]; k1s, k2s of Remark 3 (manifold.py)."""
     m, kb = p.m, p.kb

@@ -32,17 +32,22 @@ arithmetic is ``@jitable`` (the jitted closed loop calls it); the classes hold t
 integrator states.
 """
 
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 from eha_plant.dynamics import f3
 from eha_plant.jit import JitStep, jitable
+from eha_plant.parameters import PlantParameters
 
 from eha_controller.actor_critic import InnerOutput, input_gain, saturate
+from eha_controller.gains import ControllerGains
 from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
 
 
 @jitable
-def pidff_outer(g, p, Ts, xi, z, v, F, zd, zd1, zd2, zd3):
+def pidff_outer(g: ControllerGains, p: PlantParameters, Ts: float, xi: float, z: float, v: float,
+                F: float, zd: float, zd1: float, zd2: float,
+                zd3: float) -> tuple[float, float, float, float, float]:
     """(alpha2 [N], alpha2_dot [N/s], e1' [m/s], e1 [m], xi_next [m s]) from y_k, r_k and the
     integrator state xi = sum of Ts e1 [m s]."""
     m, kb = p.m, p.kb
@@ -63,7 +68,8 @@ def pidff_outer(g, p, Ts, xi, z, v, F, zd, zd1, zd2, zd3):
 
 
 @jitable
-def pi_force_inner(g, p, Ts, xi3, v, F, alpha2, alpha2_dot):
+def pi_force_inner(g: ControllerGains, p: PlantParameters, Ts: float, xi3: float, v: float,
+                   F: float, alpha2: float, alpha2_dot: float) -> tuple[float, float, float]:
     """(u [V], e3 [N], xi3_next [N s]) of the PI force loop with flow compensation, from y_k,
     the position loop's (alpha2, alpha2_dot) of step k-1 and the integrator state xi3."""
     e3 = F - alpha2
@@ -80,13 +86,13 @@ class StatefulLaw:
     """A law with its own integrator or observer state: validated gains, the nominal model,
     Ts [s], and ``reset()`` (the state at step 0)."""
 
-    def __init__(self, gains, params, Ts):
+    def __init__(self, gains: ControllerGains, params: PlantParameters, Ts: float) -> None:
         self.gains = gains.validate()
         self.params = params
         self.Ts = float(Ts)
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         raise NotImplementedError
 
     def _params(self) -> dict[str, Any]:
@@ -97,10 +103,11 @@ class StatefulLaw:
 class PIDFFOuter(StatefulLaw):
     """Position loop of ``pidff``: PID + velocity/acceleration feedforward -> alpha2."""
 
-    def reset(self):
+    def reset(self) -> None:
         self.xi = 0.0              # integral of e1 [m s]
 
-    def step(self, t, z, v, F, ref, sigma1_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
+             sigma1_hat_prev: float) -> OuterOutput:
         zd, zd1, zd2, zd3 = ref_values(ref)
         z, v, F = float(z), float(v), float(F)
         check_finite('PIDFF position loop', t, z, v, F, float(sigma1_hat_prev),
@@ -117,10 +124,11 @@ class PIDFFOuter(StatefulLaw):
 class PIDFFInner(StatefulLaw):
     """PI force loop with flow compensation and anti-windup at u_max (``pidff``, ``adrc``)."""
 
-    def reset(self):
+    def reset(self) -> None:
         self.xi3 = 0.0             # integral of e3 [N s]
 
-    def step(self, t, z, v, F, outer_prev, sigma2_hat_prev):
+    def step(self, t: float, z: float, v: float, F: float, outer_prev: Sequence[float],
+             sigma2_hat_prev: float) -> InnerOutput:
         alpha2, alpha2_dot = float(outer_prev[0]), float(outer_prev[1])
         z, v, F = float(z), float(v), float(F)
         check_finite('PI force loop', t, z, v, F, float(sigma2_hat_prev), alpha2, alpha2_dot)

@@ -23,32 +23,40 @@ at most 57 mm/s x A = 2.3e-5 m^3/s, 2 % of its flow at 10 V and no load (ks u_ma
 
 import math
 import os
-from collections import namedtuple
+from collections.abc import Iterable
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 from eha_plant.jit import SOURCE_CACHE
 
-Reference = namedtuple('Reference', 'z_d z_d_dot z_d_ddot z_d_dddot')
+
+class Reference(NamedTuple):
+    """z_d [m] and its first three derivatives at one time."""
+
+    z_d: float
+    z_d_dot: float
+    z_d_ddot: float
+    z_d_dddot: float
 
 
 class Trajectory:
     name = 'base'
 
-    def __call__(self, t):
+    def __call__(self, t: float) -> Reference:
         raise NotImplementedError
 
 
 class VFS(Trajectory):
     name = 'vfs'
 
-    def __init__(self, offset=0.01, amplitude=0.01):
+    def __init__(self, offset: float = 0.01, amplitude: float = 0.01) -> None:
         self.offset = offset
         self.amplitude = amplitude
 
-    def __call__(self, t):
+    def __call__(self, t: float) -> Reference:
         a, w1, w2 = self.amplitude, math.pi, 0.5 * math.pi
         s1, c1 = math.sin(w1 * t - 0.5 * math.pi), math.cos(w1 * t - 0.5 * math.pi)
         s2, c2 = math.sin(w2 * t), math.cos(w2 * t)
@@ -63,10 +71,10 @@ class VFS(Trajectory):
 class Ramp(Trajectory):
     name = 'ramp'
 
-    def __init__(self, slope=0.01):
+    def __init__(self, slope: float = 0.01) -> None:
         self.slope = slope
 
-    def __call__(self, t):
+    def __call__(self, t: float) -> Reference:
         return Reference(self.slope * t, self.slope, 0.0, 0.0)
 
 
@@ -76,12 +84,14 @@ class Multisine(Trajectory):
 
     name = 'multisine'
 
-    def __init__(self, offset=0.005, frequencies=(0.5, 1.1, 2.3, 5.0), v_amp=0.015):
+    def __init__(self, offset: float = 0.005,
+                 frequencies: tuple[float, ...] = (0.5, 1.1, 2.3, 5.0),
+                 v_amp: float = 0.015) -> None:
         self.offset = float(offset)
         self.omegas = tuple(2.0 * math.pi * float(f) for f in frequencies)
         self.amplitudes = tuple(float(v_amp) / w for w in self.omegas)
 
-    def __call__(self, t):
+    def __call__(self, t: float) -> Reference:
         z, v, a, j = self.offset, 0.0, 0.0, 0.0
         for amp, w in zip(self.amplitudes, self.omegas, strict=True):
             s, c = math.sin(w * t), math.cos(w * t)
@@ -92,7 +102,7 @@ class Multisine(Trajectory):
         return Reference(z, v, a, j)
 
 
-def smoothstep7(s):
+def smoothstep7(s: float) -> tuple[float, float, float, float]:
     """(p, p', p'', p''') of p(s) = 35 s^4 - 84 s^5 + 70 s^6 - 20 s^7 on [0, 1] (0 before,
     1 after): p(0) = 0, p(1) = 1, and p', p'', p''' vanish at both ends."""
     if s <= 0.0:
@@ -114,13 +124,15 @@ class SCurve(Trajectory):
 
     name = 'scurve'
 
-    def __init__(self, start=0.005, first_dwell=0.5,
-                 moves=((0.025, 1.0, 1.0), (0.010, 0.6, 0.8), (0.030, 1.5, 0.5),
-                        (0.005, 1.2, 1.2))):
+    def __init__(self, start: float = 0.005, first_dwell: float = 0.5,
+                 moves: tuple[tuple[float, float, float], ...] = (
+                     (0.025, 1.0, 1.0), (0.010, 0.6, 0.8), (0.030, 1.5, 0.5),
+                     (0.005, 1.2, 1.2))) -> None:
         self.start = float(start)
         if abs(float(moves[-1][0]) - self.start) > 1e-15:
             raise ValueError('the last move of an S-curve must return to its start')
-        self.segments = []           # (t_begin [s], z_from [m], distance [m], move time [s])
+        # (t_begin [s], z_from [m], distance [m], move time [s])
+        self.segments: list[tuple[float, float, float, float]] = []
         t, z = float(first_dwell), self.start
         for target, move, dwell in moves:
             if not (move > 0.0 and dwell >= 0.0):
@@ -131,7 +143,7 @@ class SCurve(Trajectory):
             z = float(target)
         self.first_dwell, self.cycle = float(first_dwell), t - float(first_dwell)
 
-    def __call__(self, t):
+    def __call__(self, t: float) -> Reference:
         if t > self.first_dwell:
             t = self.first_dwell + math.fmod(t - self.first_dwell, self.cycle)
         z = self.start
@@ -146,10 +158,11 @@ class SCurve(Trajectory):
         return Reference(z, 0.0, 0.0, 0.0)
 
 
-TRAJECTORIES = {'vfs': VFS, 'ramp': Ramp, 'multisine': Multisine, 'scurve': SCurve}
+TRAJECTORIES: dict[str, type[Trajectory]] = {'vfs': VFS, 'ramp': Ramp, 'multisine': Multisine,
+                                             'scurve': SCurve}
 
 
-def make_trajectory(name):
+def make_trajectory(name: str) -> Trajectory:
     try:
         return TRAJECTORIES[name]()
     except KeyError:
@@ -157,7 +170,7 @@ def make_trajectory(name):
             from None
 
 
-def motionless_error(trajectory, t):
+def motionless_error(trajectory: 'str | Trajectory', t: Iterable[float]) -> list[float]:
     """e(t) = z_d(0) - z_d(t) [m] at the times ``t`` [s]: the error of a piston that never
     leaves its start, the do-nothing reference of every comparison table."""
     traj = make_trajectory(trajectory) if isinstance(trajectory, str) else trajectory
@@ -176,7 +189,7 @@ def reference_table(name: str, n: int, ts: float) -> npt.NDArray[np.float64]:
     if SOURCE_CACHE is not None:
         path = Path(SOURCE_CACHE) / f'reference-{name}-{n}-{float(ts).hex()}.npy'
         try:
-            ref = np.load(path, allow_pickle=False)
+            ref: npt.NDArray[np.float64] = np.load(path, allow_pickle=False)
             if ref.shape == (n, 4) and ref.dtype == np.float64:
                 ref.setflags(write=False)
                 return ref

@@ -23,7 +23,7 @@ _ROWS = {
 RANGE = (1e-6, 1e5)
 
 
-def gain_specs(block):
+def gain_specs(block: str) -> tuple[ParamSpec, ...]:
     """The ``gains.*`` rows of observer ``block`` (its kappa)."""
     return tuple(ParamSpec(f'gains.{name}', default, text, min=RANGE[0], max=RANGE[1])
                  for name, (default, text) in _ROWS.items() if OWNER[name] == block)

@@ -28,6 +28,7 @@ import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 #: the packages whose functions the kernels compile (their sources name the cache)
@@ -38,7 +39,7 @@ KEEP_CACHES = 24
 _ROS_IMPORT = re.compile(rb'^\s*(?:import|from)\s+rclpy\b', re.MULTILINE)
 
 
-def _in_hash(path, data):
+def _in_hash(path: Path, data: bytes) -> bool:
     """Whether a source file is part of the numerical core (see the module docstring)."""
     return not (path.name == 'cli.py' or path.parent.name == 'commands'
                 or _ROS_IMPORT.search(data))
@@ -49,7 +50,7 @@ _IMPORT = re.compile(rb'^[ \t]*from[ \t]+([\w.]+)[ \t]+import[ \t]+(\([^)]*\)|[^
                      rb'|^[ \t]*import[ \t]+([\w., \t]+)', re.MULTILINE)
 
 
-def _imports(data):
+def _imports(data: bytes) -> set[str]:
     """The module names a source imports (``from M import a, b``: M, M.a and M.b)."""
     out = set()
     for m in _IMPORT.finditer(data):
@@ -66,7 +67,7 @@ def _imports(data):
     return out
 
 
-def _core_sources():
+def _core_sources() -> dict[str, bytes]:
     """{module name: source} of the numerical core (see the module docstring)."""
     here = Path(__file__).resolve().parent.parent
     found = {}
@@ -91,7 +92,7 @@ def _core_sources():
     return {m: found[m] for m in sorted(core)}
 
 
-def _source_hash():
+def _source_hash() -> str:
     h = hashlib.blake2b(digest_size=8)
     for module, data in _core_sources().items():
         h.update(module.encode())
@@ -99,7 +100,7 @@ def _source_hash():
     return h.hexdigest()
 
 
-def _cache_dir():
+def _cache_dir() -> str | None:
     base = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache') / 'eha' / 'numba'
     path = base / _source_hash()
     try:
@@ -149,19 +150,20 @@ class JitStep:
                        {**self.tables, topic: table})
 
 
-def _identity(*args, **kwargs):
+def _identity(*args: Any, **kwargs: Any) -> Any:
     if args and callable(args[0]) and len(args) == 1 and not kwargs:
         return args[0]
     return lambda f: f
 
 
-def _import_numba():
+def _import_numba() -> ModuleType:
     """numba, imported without its coverage support when no coverage measurement runs here
     (``numba.misc.coverage_support`` imports coverage.py, 0.05-0.1 s, only to report jitted
     lines to an active measurement; one that runs has imported coverage already)."""
     block = 'coverage' not in sys.modules
     if block:
-        sys.modules['coverage'] = None        # `import coverage` raises ImportError
+        # `import coverage` raises ImportError (a None entry: the import system's block)
+        sys.modules['coverage'] = None  # type: ignore[assignment]
     try:
         import numba
     finally:
@@ -170,7 +172,7 @@ def _import_numba():
     return numba
 
 
-def _load_cached_without_refresh():
+def _load_cached_without_refresh() -> None:
     """A kernel loaded from the on-disk cache without numba's context refresh: numba's
     ``Cache.load_overload`` first refreshes the target context, which imports and registers
     every typing and lowering registry (0.2-0.4 s of CPU, the largest part of a cached
@@ -185,12 +187,12 @@ def _load_cached_without_refresh():
             and hasattr(cache, '_load_overload') and hasattr(nrt, 'rtsys')):
         return
 
-    def load_overload(self, sig, target_context):
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
         nrt.rtsys.initialize(target_context)
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
 
-    cache.load_overload = load_overload
+    cache.load_overload = load_overload  # type: ignore[method-assign]  # numba's, untyped
 
 
 #: the cache directory named by the numerical core's sources (the kernels', and data derived

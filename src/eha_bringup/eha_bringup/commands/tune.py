@@ -77,6 +77,12 @@ GAIN_BOUNDS = {'pid_kp': (1e-2, 1e8), 'pid_ki': (1e-2, 1e11), 'pid_kd': (1e-2, 1
                'adrc_wo': (1e-2, 999.0)}
 
 
+def tunable(controller):
+    """The gains ``eha tune`` searches: TUNABLE's, else the registry entry's (a plug-in's
+    ``ControllerEntry.tunable``); None without either."""
+    return TUNABLE.get(controller) or tuple(registry.controller(controller).tunable) or None
+
+
 def bounds(name):
     """(lowest, highest) value the search tries for gain ``name``."""
     return GAIN_BOUNDS.get(name, BOUNDS)
@@ -223,7 +229,7 @@ def start_gains(controller, profile='ideal', start=None):
     """{gain: value} every search starts from: ``start`` (a gain set's name or file), else the
     Section 4.1 gains, or (bench) the shipped ideal-trained set."""
     from eha_controller.gains import ControllerGains
-    names = TUNABLE.get(controller)
+    names = tunable(controller)
     if names is None:
         raise UsageError(f'no tunable gains listed for {controller!r}')
     d = ControllerGains()
@@ -240,7 +246,7 @@ def start_gains(controller, profile='ideal', start=None):
 
 def tune(controller, workers=2, rounds=3, log=print, profile='ideal', draws=None, worst=0.0,
          fault_cases=(), start=None):
-    names = TUNABLE.get(controller)
+    names = tunable(controller)
     cur = start_gains(controller, profile, start)
 
     def mapper(f, xs):
