@@ -5,7 +5,9 @@ update, the fault monitor's least squares. ``jitable``: a plain Python function 
 Python when called from Python (scalar speed, the same arithmetic) and is compiled into the
 jitted closed loop (``eha_bringup.jit_engine``) when a jitted function calls it
 (``numba.extending.register_jitable``). With EHA_NO_JIT=1, or without numba, both are the
-identity: everything runs as Python.
+identity: everything runs as Python. ``JitStep``: how a block's core declares its step to
+the jitted closed loop (its ``@jitable`` function with named arguments, outputs, parameters
+and state), from which ``eha_bringup.kernel_source`` generates the kernel.
 
 numba's on-disk cache checks only the source file of the compiled function, not the files of
 the functions it calls; the jitted closed loop calls laws from four packages. So the cache
