@@ -88,6 +88,12 @@ GAIN_BOUNDS = {'pid_kp': (1e-2, 1e8), 'pid_ki': (1e-2, 1e11), 'pid_kd': (1e-2, 1
                'adrc_wo': (1e-2, 999.0)}
 
 
+def tunable(controller: str) -> tuple[str, ...] | None:
+    """The gains ``eha tune`` searches: TUNABLE's, else the registry entry's (a plug-in's
+    ``ControllerEntry.tunable``); None without either."""
+    return TUNABLE.get(controller) or tuple(registry.controller(controller).tunable) or None
+
+
 def bounds(name: str) -> tuple[float, float]:
     """(lowest, highest) value the search tries for gain ``name``."""
     return GAIN_BOUNDS.get(name, BOUNDS)
@@ -236,7 +242,7 @@ def start_gains(controller: str, profile: str = 'ideal',
                 start: str | None = None) -> dict[str, float]:
     """{gain: value} every search starts from: ``start`` (a gain set's name or file), else the
     Section 4.1 gains, or (bench) the shipped ideal-trained set."""
-    names = TUNABLE.get(controller)
+    names = tunable(controller)
     if names is None:
         raise UsageError(f'no tunable gains listed for {controller!r}')
     d = ControllerGains()
@@ -256,7 +262,7 @@ def tune(controller: str, workers: int = 2, rounds: int = 3,
     """Coordinate descent from start_gains (module docstring) -> (gains, cost [mm], number
     of evaluations, wall time [s])."""
     cur = start_gains(controller, profile, start)
-    names = TUNABLE[controller]         # start_gains refused a controller without a list
+    names = tunable(controller) or ()   # start_gains refused a controller without a list
 
     def mapper(f: Callable[[Any], Key], xs: Sequence[Any]) -> list[Key]:
         return map_runs(f, xs, workers, desc='candidates')
