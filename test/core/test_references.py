@@ -109,3 +109,16 @@ def test_the_eha_command_stops_at_start_up(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert err.startswith('eha sim: error: unresolved name')
     assert "blocks.BLOCKS['plant'].core = 'eha_plant.block:PlantCorr'" in err
+
+
+def test_what_a_source_binds_at_module_level():
+    text = ('"""Doc."""\nimport os.path as osp\nfrom x import (a,\n    b as c)\n'
+            'ROWS: tuple = ()\nclass Core:\n    inner = 1\n'
+            'def make():\n    local = 2\n'
+            'if osp:\n    LATE = 3\nelse:\n    def other():\n        pass\n'
+            'try:\n    import numpy as np\nexcept ImportError:\n    np = None\n'
+            'X, (Y, Z) = 1, (2, 3)\nW == 1\n')
+    for name in ('osp', 'a', 'c', 'ROWS', 'Core', 'make', 'LATE', 'other', 'np', 'X', 'Z'):
+        assert blocks._defines('m.py', text, name), name
+    for name in ('b', 'inner', 'local', 'W', 'Doc', 'os'):
+        assert not blocks._defines('m.py', text, name), name

@@ -20,6 +20,7 @@ values) provides:
 
 import ast
 import importlib.util
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -157,9 +158,9 @@ def references() -> tuple[tuple[str, str, str], ...]:
     return tuple(out)
 
 
-def _module_names(module: str, cache: dict[str, set[str] | str]) -> set[str] | str:
-    """The names ``module`` binds at module level, read from its source without running
-    it (its packages' ``__init__`` do run), or why that cannot be done."""
+def _source(module: str, cache: dict[str, str | tuple[str, str]]) -> str | tuple[str, str]:
+    """(file, text) of ``module``'s source, found without running it (its packages'
+    ``__init__`` do run), or why there is none."""
     if module not in cache:
         try:
             spec = importlib.util.find_spec(module)
@@ -170,37 +171,50 @@ def _module_names(module: str, cache: dict[str, set[str] | str]) -> set[str] | s
         if spec is None or not spec.origin or not spec.origin.endswith('.py'):
             cache[module] = why if spec is None else f'{module} is not a Python source file'
         else:
-            tree = ast.parse(Path(spec.origin).read_text(), spec.origin)
-            names: set[str] = set()
-            todo: list[ast.stmt] = list(tree.body)
-            while todo:
-                node = todo.pop()
-                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
-                    names.add(node.name)
-                elif isinstance(node, (ast.Import, ast.ImportFrom)):
-                    names.update((a.asname or a.name).split('.')[0] for a in node.names)
-                elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
-                    targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-                    names.update(n.id for t in targets for n in ast.walk(t)
-                                 if isinstance(n, ast.Name))
-                elif isinstance(node, (ast.If, ast.Try, ast.With, ast.For)):
-                    todo += [*node.body, *getattr(node, 'orelse', ()),
-                             *getattr(node, 'finalbody', ()),
-                             *(st for h in getattr(node, 'handlers', ()) for st in h.body)]
-            cache[module] = names
+            cache[module] = (spec.origin, Path(spec.origin).read_text())
     return cache[module]
 
 
-def _problem(path: str, what: str, load_modules: bool, cache: dict[str, set[str] | str]
-             ) -> str | None:
+def _bound_names(file: str, text: str) -> set[str]:
+    """The names a module's source binds at module level (defs, classes, assignments,
+    imports, also inside top-level if / try / with / for)."""
+    names: set[str] = set()
+    todo: list[ast.stmt] = list(ast.parse(text, file).body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names.update((a.asname or a.name).split('.')[0] for a in node.names)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names.update(n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name))
+        elif isinstance(node, (ast.If, ast.Try, ast.With, ast.For)):
+            todo += [*node.body, *getattr(node, 'orelse', ()), *getattr(node, 'finalbody', ()),
+                     *(st for h in getattr(node, 'handlers', ()) for st in h.body)]
+    return names
+
+
+def _defines(file: str, text: str, name: str) -> bool:
+    """Whether the source binds ``name`` at module level: a def, class or assignment at
+    column 0 (a regular expression, the common case), else :func:`_bound_names` (ast:
+    imports and conditional definitions too; 10x the time)."""
+    n = re.escape(name)
+    if re.search(rf'^(?:(?:async\s+)?def|class)\s+{n}\b|^{n}\s*[:=](?!=)', text, re.MULTILINE):
+        return True
+    return name in _bound_names(file, text)
+
+
+def _problem(path: str, what: str, load_modules: bool,
+             cache: dict[str, str | tuple[str, str]]) -> str | None:
     """Why ``path`` does not name a ``what`` (see :func:`references`), or None."""
     module, sep, attr = path.partition(':')
     if not sep or not module or not attr:
         return 'not of the form package.module:attribute'
-    names = _module_names(module, cache)
-    if isinstance(names, str):
-        return names
-    if attr.split('.')[0] not in names:
+    source = _source(module, cache)
+    if isinstance(source, str):
+        return source
+    if not _defines(*source, attr.split('.')[0]):
         return f'module {module} defines no {attr.split(".")[0]!r}'
     if not load_modules:
         return None
@@ -229,12 +243,13 @@ def _written_at(where: str, path: str) -> str:
 
 def check_references(load_modules: bool = False) -> None:
     """Check every 'module:attr' string of the block table and the registries: its module
-    exists and defines the attribute (read from the sources, nothing imported: a few ms);
+    exists and defines the attribute (read from the sources, nothing imported: 35-45 ms on
+    a 2-core machine at load 16);
     ``load_modules``: also import each and check it names a callable or a tuple of rows.
     Called at the start of the ``eha`` command and of every node executable
     (eha_common.node_process.run), so that a wrong name fails there with its entry, not
     when a core is first built. BadReference naming every bad one."""
-    cache: dict[str, set[str] | str] = {}
+    cache: dict[str, str | tuple[str, str]] = {}
     bad = [f'{where} = {path!r}{_written_at(where, path)}: {why}'
            for where, path, what in references()
            if (why := _problem(path, what, load_modules, cache)) is not None]
