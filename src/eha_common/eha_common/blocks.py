@@ -16,6 +16,10 @@ values) provides:
   (zeros at k = 0), and ``apply(values)`` for an accepted live parameter change;
 - the plant: ``sample(k, t) -> {topic: values}`` (its outputs at t_k),
   ``advance(u, Ts)`` (integrate to t_k+1 with u held) and ``apply(values)``.
+
+The 'module:attr' strings here and in eha_common.registry point at packages above this one
+(no import of them here: no circle); :func:`check_references` checks every one at start-up
+(the ``eha`` command, every node executable) and names the entry of a wrong one.
 """
 
 import ast
