@@ -5,7 +5,7 @@ fault types (the engine, the nodes' parameter choices, the CLI ``choices``, the 
 scoring, tables and figures) derives its list, order and labels from here.
 
 Controllers are also pluggable: a user's package registers one through the Python entry-point
-group ``eha.controllers`` (see docs/architecture.md, "Adding a controller"); the entry point
+group ``eha.controllers`` (see docs/architecture.md section 5, "Extending"); the entry point
 loads a :class:`ControllerEntry` (or a dict of its fields).
 """
 
@@ -34,7 +34,7 @@ class ControllerEntry:
     ``cls(gains: ControllerGains, params: PlantParameters, Ts)``, with
     ``outer.step(t, z, v, F, ref, sigma1_hat_prev) -> OuterOutput`` and
     ``inner.step(t, z, v, F, outer_prev, sigma2_hat_prev) -> InnerOutput``
-    (docs/architecture.md section 3). ``uses_observers``: whether the laws receive the
+    (docs/architecture.md section 4, "Core API"). ``uses_observers``: whether the laws receive the
     observers' estimates (False: they receive 0; the observers still run and are recorded).
     """
 
