@@ -44,7 +44,7 @@ class ControllerEntry:
     description: str = ''
     #: the ControllerGains fields ``eha tune`` searches (a plug-in's; the built-ins':
     #: eha_bringup/commands/tune.py TUNABLE)
-    tunable: tuple = ()
+    tunable: tuple[str, ...] = ()
 
     def classes(self):
         return load(self.outer), load(self.inner)
