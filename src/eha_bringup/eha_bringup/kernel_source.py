@@ -12,7 +12,8 @@ of step k-1, zeros at k = 0), then the plant's advance with u_k (``PLANT_ADVANCE
 no other block reads and that declares no step (the fault monitor) is left out; what it reads
 is recorded (``Kernel.recorded``) for it to run afterwards. Each signal is a local variable:
 ``c_<field>`` its value of step k, ``p_<field>`` that of step k-1 (topic fields are unique
-names, ``eha_common.topics.FIELDS``).
+names, ``eha_common.topics.FIELDS``, checked here); block i's parameters are ``a<i>_<name>``,
+its states ``st<i>_<name>``.
 
 The source is written once per distinct text to the numba cache directory (named by the
 numerical core's sources, ``eha_plant.jit.SOURCE_CACHE``) as ``kernel_<key>.py`` and imported
@@ -210,6 +211,9 @@ def _lines(steps: dict[str, JitStep]) -> Iterator[tuple[str, str]]:
     """('init' | 'step' | 'import' | 'arg' | 'rec' ...) lines of the blocks' part of the
     kernel, in order (see the module docstring); ValueError naming a block and a name the
     table does not provide."""
+    every = [f for t in T.SAMPLED_TOPICS for f in T.FIELDS[t]]
+    if len(every) != len(set(every)):
+        raise ValueError('the kernel names signals by field: the topics\' fields must differ')
     produced = set(T.STATE_FIELDS)          # c_z, c_v, c_F from the plant's sample
     lagged: list[str] = []
     for i, b in enumerate(blocks.DOWNSTREAM):
@@ -240,7 +244,7 @@ def _lines(steps: dict[str, JitStep]) -> Iterator[tuple[str, str]]:
                     yield 'arg', f'{b.name}\0param\0{a}'
                     yield 'sig', var
             elif a in s.state:
-                var = f'x{i}_{_ident(a)}'
+                var = f'st{i}_{_ident(a)}'
             elif a in {f for t in s.tables for f in T.FIELDS[t]}:
                 var = f'c_{a}'
             elif a in inputs:
@@ -255,7 +259,7 @@ def _lines(steps: dict[str, JitStep]) -> Iterator[tuple[str, str]]:
         own = {f for t in b.outputs for f in T.FIELDS[t]}
         for o in s.outputs:
             if o in s.state:
-                outs.append(f'x{i}_{_ident(o)}')
+                outs.append(f'st{i}_{_ident(o)}')
             elif o in own:
                 outs.append(f'c_{o}')
                 produced.add(o)
@@ -266,8 +270,8 @@ def _lines(steps: dict[str, JitStep]) -> Iterator[tuple[str, str]]:
                                  f'states or output fields ({", ".join(own)})')
         for x in s.state:
             yield 'arg', f'{b.name}\0state\0{x}'
-            yield 'sig', f'x{i}_{_ident(x)}_0'
-            yield 'init', f'x{i}_{_ident(x)} = x{i}_{_ident(x)}_0'
+            yield 'sig', f'st{i}_{_ident(x)}_0'
+            yield 'init', f'st{i}_{_ident(x)} = st{i}_{_ident(x)}_0'
         target = ', '.join(outs) + (',' if len(outs) == 1 else '')
         yield 'step', f'{target} = {fn}({", ".join(args)})'
     for f in lagged:
