@@ -39,7 +39,7 @@ from eha_analysis.bag import message_counts, missing_samples
 from eha_bringup.bringup import PROCESS_SPECS, SYSTEM, run_scenario
 from machine import print_state
 
-from eha_bringup import scheduling, system
+from eha_bringup import layouts, scheduling
 
 LAYOUTS = ('composed', 'processes')
 MODES = ('lockstep', 'realtime')
@@ -136,7 +136,7 @@ def describe_sched(mode, layout, rec, sched):
     plan = scheduling.plan(mode, layout, PROCESS_SPECS, sched,
                            spool=layout == 'processes' and rec == 'on')
     groups = {}
-    for _package, _exe, name, _args in system.processes(layout, rec == 'on'):
+    for _package, _exe, name, _args in layouts.processes(layout, rec == 'on'):
         name = name or SYSTEM.name
         s = plan.get(name)
         groups.setdefault(s.describe() if s else 'normal', []).append(name)

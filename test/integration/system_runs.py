@@ -17,23 +17,22 @@ def run_system(controller, trajectory, case, *, bag_path, duration, layout='comp
     the plant, stop in order, keep params.yaml, check the bag), with plant-only overrides.
 
     ``during(sysm, state)`` is called about every 0.1 s while the plant runs (``state['t']``:
-    the plant's last reported sim time). Returns (System, {process: exit code}); every
-    process it started is stopped before it returns or raises.
+    the plant's last reported sim time, from its status). Returns (System, {process: exit
+    code}); every process it started is stopped before it returns or raises.
     """
-    import re
-
     from eha_bringup.bringup import System
-    progress = re.compile(r'(?:progress|run complete): t = ([0-9.]+) s')
+
+    from eha_common import status as node_status
     state = {'t': 0.0}
 
-    def on_line(line):
-        m = progress.search(line)
-        if m:
-            state['t'] = float(m.group(1))
+    def on_status(status):
+        if status.node == 'plant' and status.event in (node_status.PROGRESS,
+                                                       node_status.COMPLETE):
+            state['t'] = float(status.values['t'])
 
     sysm = System(controller, trajectory, case, mode=mode, layout=layout, duration=duration,
                   bag_path=bag_path, overrides=overrides, plant_overrides=plant_overrides,
-                  log_dir=log_dir, on_plant_line=on_line, spool=spool)
+                  log_dir=log_dir, on_status=on_status, spool=spool)
     plant_code = None
     try:
         sysm.start()

@@ -1,5 +1,5 @@
 """The launch file is derived from the block table: what it starts is the plain data of
-``eha_bringup.system.node_actions_data`` (checked here for both layouts, with and without
+``eha_bringup.layouts.node_actions_data`` (checked here for both layouts, with and without
 a recorder), and, where ``launch`` is installed, the entities of generate_launch_description.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from eha_bringup import system
+from eha_bringup import layouts, system
 from eha_common import blocks, registry
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,8 +23,8 @@ def _data(tmp_path, layout, record, bag_path='', mode='lockstep', controller='pr
           duration=None, sub='o'):
     out = tmp_path / sub
     out.mkdir(parents=True, exist_ok=True)
-    return system.node_actions_data(controller, 'vfs', 'case2', mode, layout, record,
-                                    bag_path, duration, overrides_dir=str(out))
+    return layouts.node_actions_data(controller, 'vfs', 'case2', mode, layout, record,
+                                     bag_path, duration, overrides_dir=str(out))
 
 
 def _overrides(entry):
@@ -142,7 +142,7 @@ def test_launch_file_is_derived_from_the_data(tmp_path):
     src = LAUNCH_FILE.read_text()
     tree = ast.parse(src)
     calls = {ast.unparse(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
-    assert 'system.node_actions_data' in calls or 'node_actions_data' in calls, calls
+    assert 'layouts.node_actions_data' in calls, calls
     assert 'Node' in calls and 'OpaqueFunction' in calls
     consts = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)}
     for arg in ('controller', 'trajectory', 'case', 'mode', 'layout', 'record', 'bag_path'):

@@ -36,7 +36,7 @@ LAYOUTS = ('processes', 'composed')
 
 
 def _shm_files():
-    from eha_bringup.bringup import dds_shm_files
+    from eha_bringup.domain import dds_shm_files
     return dds_shm_files()
 
 
@@ -44,7 +44,7 @@ def _stale_new_shm(before):
     """Fast DDS /dev/shm files created since ``before`` that no live process uses (what a
     run of ours would leave behind; other sessions' live processes may add files of their
     own meanwhile, which are in use)."""
-    from eha_bringup.bringup import _in_use
+    from eha_bringup.domain import _in_use
     new = _shm_files() - set(before)
     return new - _in_use(new)
 

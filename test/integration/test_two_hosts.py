@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from eha_analysis.bag import load_bag
 
-from eha_bringup import netns, system
+from eha_bringup import layouts, netns
 from eha_common import blocks
 from eha_common import topics as node_io
 
@@ -178,7 +178,7 @@ def test_every_node_on_its_host_and_an_interrupt_removes_both_namespaces(tmp_pat
         where = {'a': _netns_inode(names[0]), 'b': _netns_inode(names[1])}
         for node, pid in nodes.items():
             inode = os.stat(f'/proc/{pid}/ns/net').st_ino
-            assert inode == where[system.host_of(node)], f'{node} not on its host'
+            assert inode == where[layouts.host_of(node)], f'{node} not on its host'
             env = Path(f'/proc/{pid}/environ').read_bytes().split(b'\0')
             assert b'ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET' in env, node
             assert b'FASTDDS_BUILTIN_TRANSPORTS=UDPv4' in env, node

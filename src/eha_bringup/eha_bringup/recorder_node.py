@@ -45,6 +45,7 @@ from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
 from eha_common.ros_params import NamedUndeclared, declare
 from eha_common.spool import INDEX as SPOOL_INDEX
 from eha_common.spool import SpoolMerge
+from eha_common.status import RECORDING_STOPPED, report
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -220,6 +221,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         self.exit_code = 1
         self.done = True
         self.get_logger().error(f'recording stopped: {exc}')
+        report(self.get_name(), RECORDING_STOPPED, error=str(exc))
 
     def hot_timers(self):
         """The hot loop's schedule in the composed layout: lockstep, a batch every

@@ -17,11 +17,10 @@ declare are ignored), so the engine and the nodes get the same values.
 import argparse
 import dataclasses
 import json
-import os
 import sys
-import tempfile
-import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import yaml
 from eha_controller.gain_params import OWNER
@@ -30,34 +29,38 @@ from eha_controller.trajectory import make_trajectory
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 
-from eha_bringup import netns
-from eha_bringup.scenarios import CASES, TRAJECTORIES, get_scenario
+from eha_bringup.scenarios import CASES, TRAJECTORIES, Scenario, get_scenario
 from eha_common import blocks
 
 #: parameter files every node gets, in order (later files override earlier ones)
 COMMON_FILES = ('plant.yaml', 'gains.yaml')
 ALL = '/**'
 
+#: one node's parameters, {row: value}
+Section = dict[str, Any]
+#: {node name or ALL: Section}, the layout of a parameter file's sections
+Sections = dict[str, Section]
 
-def scenario_file(trajectory, case):
+
+def scenario_file(trajectory: str, case: str) -> str:
     return f'scenario_{trajectory}_{case}.yaml'
 
 
-def plant_sections(params=None, ts=0.001):
+def plant_sections(params: PlantParameters | None = None, ts: float = 0.001) -> Sections:
     p = params or PlantParameters()
     return {ALL: {'control_period': float(ts),
                   **{f'plant.{f.name}': getattr(p, f.name) for f in dataclasses.fields(p)}}}
 
 
-def gains_sections(gains=None):
+def gains_sections(gains: ControllerGains | None = None) -> Sections:
     g = gains or ControllerGains()
-    out = {}
+    out: Sections = {}
     for f in dataclasses.fields(g):
         out.setdefault(OWNER[f.name], {})[f'gains.{f.name}'] = getattr(g, f.name)
     return {b.name: out[b.name] for b in blocks.BLOCKS if b.name in out}
 
 
-def scenario_sections(scenario):
+def scenario_sections(scenario: Scenario) -> Sections:
     sc = scenario
     d = sc.disturbance if sc.disturbance is not None else LumpedDisturbance(enabled=False)
     fault = sc.fault
@@ -74,12 +77,15 @@ def scenario_sections(scenario):
             'position_loop': {'trajectory': sc.trajectory}}
 
 
-def run_sections(controller, mode='lockstep'):
+def run_sections(controller: str, mode: str = 'lockstep') -> Sections:
     return {ALL: {'controller': controller, 'mode': mode}}
 
 
-def run_overrides(controller, mode, *, duration, record, bag_path=None, run_info=None,
-                  overrides=None, plant_overrides=None, spool_dir=None):
+def run_overrides(controller: str, mode: str, *, duration: float, record: bool,
+                  bag_path: str | Path | None = None, run_info: Mapping[str, str] | None = None,
+                  overrides: Mapping[str, Any] | None = None,
+                  plant_overrides: Mapping[str, Any] | None = None,
+                  spool_dir: str | Path | None = None) -> Sections:
     """The sections a run adds to the committed files: timing mode and controller for every
     node, the start barrier's extra reader (the recorder), use_sim_time in lockstep, the
     plant's duration and its waiting for the recorder, the recorder's bag and run labels.
@@ -196,8 +202,10 @@ BENCH_RANGE = {
 }
 
 
-def profile_sections(profile='ideal', seed=0, random_mismatch=False, params=None,
-                     mismatch=None, compute_delay=False):
+def profile_sections(profile: str = 'ideal', seed: int = 0, random_mismatch: bool = False,
+                     params: PlantParameters | None = None,
+                     mismatch: Mapping[str, float] | None = None,
+                     compute_delay: bool = False) -> Sections:
     """The sections a profile adds (applied after the scenario's): every profile the fault
     monitor's thresholds calibrated for it (config/monitor.yaml, :func:`monitor_sections`);
     ``realistic`` also the plant's ``realism.*`` rows and ``seed`` (its noise) and, for every
@@ -255,11 +263,11 @@ def profile_sections(profile='ideal', seed=0, random_mismatch=False, params=None
 MONITOR_FILE = 'monitor.yaml'
 
 
-def monitor_file():
+def monitor_file() -> Path:
     return config_dir() / MONITOR_FILE
 
 
-def monitor_calibration(profile, path=None):
+def monitor_calibration(profile: str, path: str | Path | None = None) -> dict[str, Any] | None:
     """The record of ``profile`` in config/monitor.yaml (thresholds, seeds, quantile,
     margin), or None."""
     path = Path(path) if path else monitor_file()
@@ -269,7 +277,7 @@ def monitor_calibration(profile, path=None):
     return data.get(profile)
 
 
-def monitor_sections(profile):
+def monitor_sections(profile: str) -> Sections:
     """{'fault_monitor': {row: threshold}} of ``profile``'s calibration (docs/faults.md
     section 3), or {} for a profile not calibrated."""
     rec = monitor_calibration(profile)
@@ -278,44 +286,7 @@ def monitor_sections(profile):
     return {'fault_monitor': {k: float(v) for k, v in rec['thresholds'].items()}}
 
 
-#: the layouts with one process per node: ``processes`` and its processes split over two
-#: hosts (``two-hosts``, ``eha run`` only: two network namespaces, eha_bringup.netns)
-PER_PROCESS = ('processes', netns.LAYOUT)
-
-
-def host_a():
-    """The blocks of host A in the two-hosts layout: the plant and the writers of what it
-    reads at step k (the force loop's u_k): the critical path (two hops per step, docs/
-    architecture.md section 2) stays on one host, and the link carries only what the
-    blocks with a whole period of slack exchange with it (the state, the command, and their
-    step k-1 outputs). Every other block and the recorder run on host B."""
-    plant = blocks.PLANT
-    return (plant.name, *(blocks.writer_of(i.topic).name for i in plant.inputs if i.lag == 0))
-
-
-def host_of(name):
-    """'a' or 'b': where the process ``name`` (a block or 'recorder') runs in two-hosts."""
-    return 'a' if name in host_a() else 'b'
-
-
-def processes(layout, record):
-    """[(package, executable, node name or None, arguments)] of a run's processes, the
-    recorder first (composed: one ``eha_system`` that holds every node)."""
-    if layout == 'composed':
-        return [('eha_bringup', 'eha_system', None, ['--record'] if record else [])]
-    if layout not in PER_PROCESS:
-        raise ValueError(f'unknown layout {layout!r} (composed, {", ".join(PER_PROCESS)})')
-    rec = [blocks.RECORDER] if record else []
-    return [(b.package, b.executable, b.name, []) for b in (*rec, *blocks.BLOCKS)]
-
-
-def default_bag_name(controller, trajectory, case, mode):
-    """Unique per run, timestamped as rosbag2 names its bags."""
-    ms = time.time_ns() // 1_000_000 % 1000
-    return f'{controller}_{trajectory}_{case}_{mode}_{time.strftime("%Y%m%d-%H%M%S")}-{ms:03d}'
-
-
-def resolve(block, *section_sets):
+def resolve(block: blocks.Block, *section_sets: Mapping[str, Mapping[str, Any]]) -> Section:
     """{name: value} of every row ``block`` declares: its defaults, then each set's ``/**``
     and ``block.name`` sections in order."""
     specs = block.param_specs()
@@ -332,9 +303,9 @@ def resolve(block, *section_sets):
     return values
 
 
-def _nest(flat):
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
     """{'a.b': 1} -> {'a': {'b': 1}} (the YAML layout ros2 param dump writes)."""
-    out = {}
+    out: dict[str, Any] = {}
     for name, value in flat.items():
         node = out
         *path, leaf = name.split('.')
@@ -344,11 +315,11 @@ def _nest(flat):
     return out
 
 
-def to_yaml(sections):
+def to_yaml(sections: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
     return {key: {'ros__parameters': _nest(flat)} for key, flat in sections.items()}
 
 
-def all_files():
+def all_files() -> dict[str, str]:
     """{file name: YAML text} of every committed parameter file."""
     files = {'plant.yaml': to_yaml(plant_sections()), 'gains.yaml': to_yaml(gains_sections())}
     for tr in TRAJECTORIES:
@@ -359,37 +330,7 @@ def all_files():
     return {name: header + yaml.safe_dump(data, sort_keys=False) for name, data in files.items()}
 
 
-def node_actions_data(controller, trajectory, case, mode, layout, record, bag_path='',
-                      duration=None, config_dir=None, overrides_dir=None):
-    """What the launch file starts, as plain data: [{package, executable, name, parameters,
-    arguments}] (parameters: file paths, later ones win)."""
-    from eha_common import registry
-    if controller not in registry.controller_names():
-        raise ValueError(f'unknown controller {controller!r}')
-    cfg = config_dir or globals()['config_dir']()
-    files = [os.path.join(cfg, f) for f in COMMON_FILES]
-    files.append(os.path.join(cfg, scenario_file(trajectory, case)))
-    if duration is None:
-        with open(files[-1]) as f:
-            duration = yaml.safe_load(f)['plant']['ros__parameters']['duration']
-    if record and not bag_path:
-        bag_path = os.path.join('bags', default_bag_name(controller, trajectory, case,
-                                                                 mode))
-    info = {'controller': controller, 'trajectory': trajectory, 'case': case, 'mode': mode,
-            'layout': layout, 'duration': repr(float(duration)), 'recorded_by': 'ros2 launch'}
-    sections = run_overrides(controller, mode, duration=float(duration), record=record,
-                                    bag_path=os.path.abspath(bag_path) if record else None,
-                                    run_info=info)
-    over = os.path.join(overrides_dir or tempfile.mkdtemp(prefix='eha-launch-'),
-                        'overrides.yaml')
-    with open(over, 'w') as f:
-        yaml.safe_dump(to_yaml(sections), f)
-    return [{'package': package, 'executable': exe, 'name': name,
-             'parameters': [*files, over], 'arguments': args}
-            for package, exe, name, args in processes(layout, record)]
-
-
-def config_dir():
+def config_dir() -> Path:
     """The installed config directory (falls back to the source tree)."""
     try:
         from ament_index_python.packages import get_package_share_directory
@@ -402,7 +343,7 @@ def config_dir():
 DDS_PROFILE = 'fastdds.xml'
 
 
-def dds_environment():
+def dds_environment() -> dict[str, str]:
     """{variable: value}: what every process of a run gets from the bringup and the launch
     file (each one only where you have not set it), and what to export for ``ros2 run``:
     synchronous publication (about 40 % less CPU per delivery, ``bench/bench_delivery.py``
@@ -411,7 +352,7 @@ def dds_environment():
             'FASTRTPS_DEFAULT_PROFILES_FILE': str(Path(config_dir()) / DDS_PROFILE)}
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--write', action='store_true', help='write the files into src config/')
     args = ap.parse_args(argv)

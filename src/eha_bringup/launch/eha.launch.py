@@ -4,7 +4,7 @@ Arguments: controller, trajectory, case (the registry's names), mode (lockstep|r
 layout (composed|processes), record (true|false), bag_path (default: a new timestamped
 directory under bags/, as rosbag2 names its bags), duration (s; default: the scenario's).
 Everything else is derived from the block table and the bringup's parameter sections
-(:func:`eha_bringup.system.node_actions_data`, plain data a test checks); ``eha run``
+(:func:`eha_bringup.layouts.node_actions_data`, plain data a test checks); ``eha run``
 starts the same processes without ros2launch. The launch ends by itself when the plant's
 run is over (the recorder finalising its bag first) and with an error as soon as any
 process exits with one.
@@ -28,7 +28,7 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from eha_bringup import system
+from eha_bringup import layouts, system
 from eha_common import registry
 
 ARGUMENTS = {
@@ -47,7 +47,7 @@ ARGUMENTS = {
 
 def _actions(context):
     get = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
-    data = system.node_actions_data(
+    data = layouts.node_actions_data(
         get['controller'], get['trajectory'], get['case'], get['mode'], get['layout'],
         get['record'].lower() == 'true', get['bag_path'],
         float(get['duration']) if get['duration'] else None,

@@ -39,6 +39,7 @@ from eha_common.registry import FAULT_TYPES
 from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.sampled_node import RateLimitedLog
 from eha_common.spool import clock_message
+from eha_common.status import COMPLETE, PROGRESS, report
 from eha_common.timing_stats import TimingStats
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -353,6 +354,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self.get_logger().info(
             f'run complete: t = {self.k * self.ts:.3f} s, {self.k} steps in '
             f'{s["wall_time"]:.2f} s wall ({s["speed_factor"]:.2f}x real time)')
+        report(self.get_name(), COMPLETE, t=self.k * self.ts, speed=s['speed_factor'])
         s.update(self._counters())
         self.get_logger().info('timing: ' + ' '.join(
             f'{k}={v:.6g}' if isinstance(v, float) else f'{k}={v}' for k, v in s.items()))
@@ -370,6 +372,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         if not self.done:
             self.get_logger().info(f'progress: t = {self.k * self.ts:.3f} s, '
                                    f'({s["speed_factor"]:.2f}x real time)')
+            report(self.get_name(), PROGRESS, t=self.k * self.ts, speed=s['speed_factor'])
         s.update(mode=self.params['mode'], **self._counters())
         status = DiagnosticStatus(name='plant: timing', hardware_id='eha',
                                   level=DiagnosticStatus.OK, message='ok')
