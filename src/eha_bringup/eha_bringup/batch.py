@@ -10,9 +10,22 @@ whatever the scheduler: every job is a pure function of its arguments (seeded wo
 job's result is put back at its index.
 """
 
+import argparse
 import contextlib
 import sys
+from collections.abc import Callable, Iterable, Iterator
 from multiprocessing import Pool
+from multiprocessing.pool import Pool as PoolType
+from typing import Any, Protocol, TypeVar
+
+Job = TypeVar('Job')
+Result = TypeVar('Result')
+
+
+class Bar(Protocol):
+    """What map_runs needs of a progress bar (tqdm's or :class:`_NoBar`)."""
+
+    def update(self, n: int = 1) -> Any: ...
 
 #: the scheduler of a command that does not say (measured in docs/scale.md: the pool starts
 #: in 0.1 s, a LocalCluster in ~3 s plus each worker's engine load, and is no faster
@@ -21,7 +34,8 @@ DEFAULT_SCHEDULER = 'pool'
 
 
 class _Session:
-    def __init__(self, scheduler=DEFAULT_SCHEDULER, workers=2, progress=None):
+    def __init__(self, scheduler: str = DEFAULT_SCHEDULER, workers: int = 2,
+                 progress: bool | None = None) -> None:
         if scheduler not in ('pool', 'local') and not str(scheduler).startswith(
                 ('tcp://', 'tls://', 'inproc://', 'ucx://')):
             raise ValueError(f'--scheduler {scheduler!r}: not pool, local nor an address '
@@ -29,18 +43,18 @@ class _Session:
         self.scheduler = scheduler
         self.workers = workers
         self.progress = progress
-        self._client = None
-        self._cluster = None
-        self._pool = None
+        self._client: Any = None        # distributed.Client (optional heavy dependency)
+        self._cluster: Any = None
+        self._pool: PoolType | None = None
 
-    def pool(self):
+    def pool(self) -> PoolType:
         """The session's process pool (pool scheduler, workers > 1; started on first use and
         kept for every later map, so each worker loads the jitted engine once)."""
         if self._pool is None:
             self._pool = Pool(self.workers)
         return self._pool
 
-    def client(self):
+    def client(self) -> Any:
         """The Dask client (started on first use; None for the pool)."""
         if self.scheduler == 'pool':
             return None
@@ -60,7 +74,7 @@ class _Session:
                                      f'({exc})') from None
         return self._client
 
-    def close(self):
+    def close(self) -> None:
         if self._pool is not None:
             self._pool.close()
             self._pool.join()
@@ -72,10 +86,11 @@ class _Session:
         self._client = self._cluster = None
 
 
-_current = None
+_current: _Session | None = None
 
 
-def session(scheduler=DEFAULT_SCHEDULER, workers=2, progress=None):
+def session(scheduler: str = DEFAULT_SCHEDULER, workers: int = 2,
+            progress: bool | None = None) -> contextlib.AbstractContextManager[_Session]:
     """Every map_runs inside uses ``scheduler`` (``pool``, ``local`` or a Dask scheduler's
     address) with ``workers`` local processes (pool, local), and shows a progress bar when
     ``progress`` is true (None: when stderr is a terminal). A bad ``scheduler`` raises
@@ -84,22 +99,22 @@ def session(scheduler=DEFAULT_SCHEDULER, workers=2, progress=None):
 
 
 @contextlib.contextmanager
-def _scope(new):
+def _scope(new: _Session) -> Iterator[_Session]:
     global _current
     outer, _current = _current, new
     try:
-        yield _current
+        yield new
     finally:
-        _current.close()
+        new.close()
         _current = outer
 
 
-def current_client():
+def current_client() -> Any:
     """The Dask client of the open session, or None (no session, or the pool)."""
     return _current.client() if _current is not None else None
 
 
-def add_arguments(p, workers=2):
+def add_arguments(p: argparse.ArgumentParser, workers: int = 2) -> None:
     """The batch options of every command that runs batches (sweep, tolerance, detect, tune,
     report): --workers, --scheduler, --quiet."""
     p.add_argument('--workers', type=int, default=workers,
@@ -111,14 +126,15 @@ def add_arguments(p, workers=2):
     p.add_argument('--quiet', action='store_true', help='no progress bar')
 
 
-def session_of(args):
+def session_of(args: argparse.Namespace) -> contextlib.AbstractContextManager[_Session]:
     """The session the options of add_arguments ask for."""
     if args.workers < 1:
         raise ValueError('--workers must be >= 1')
     return session(args.scheduler, args.workers, False if args.quiet else None)
 
 
-def progress_bar(total, desc='runs', enabled=None):
+def progress_bar(total: int, desc: str = 'runs',
+                 enabled: bool | None = None) -> contextlib.AbstractContextManager[Bar]:
     """A tqdm bar on stderr (runs done / left), or a no-op when ``enabled`` is false or
     (None) stderr is not a terminal."""
     if enabled is None:
@@ -126,20 +142,22 @@ def progress_bar(total, desc='runs', enabled=None):
     if not enabled or total < 2:
         return contextlib.nullcontext(_NoBar())
     from tqdm import tqdm
-    return tqdm(total=total, desc=desc, unit='run', file=sys.stderr, leave=False,
-                dynamic_ncols=True)
+    bar: contextlib.AbstractContextManager[Bar] = tqdm(
+        total=total, desc=desc, unit='run', file=sys.stderr, leave=False, dynamic_ncols=True)
+    return bar
 
 
 class _NoBar:
-    def update(self, n=1):
+    def update(self, n: int = 1) -> None:
         pass
 
 
-def _chunk(fn, jobs):
+def _chunk(fn: Callable[[Job], Result], jobs: Iterable[Job]) -> list[Result]:
     return [fn(j) for j in jobs]
 
 
-def map_runs(fn, jobs, workers=2, chunksize=1, desc='runs'):
+def map_runs(fn: Callable[[Job], Result], jobs: Iterable[Job], workers: int = 2,
+             chunksize: int | None = 1, desc: str = 'runs') -> list[Result]:
     """[fn(job) for job in jobs], in order: on the open session's Dask cluster, else on
     ``workers`` processes (``chunksize`` None: the pool's own choice), or in this process when
     workers <= 1 or there is at most one job; the results are the same either way."""
@@ -153,7 +171,7 @@ def map_runs(fn, jobs, workers=2, chunksize=1, desc='runs'):
         workers = s.workers
     with progress_bar(len(jobs), desc, progress) as bar:
         if workers <= 1 or len(jobs) <= 1:
-            out = []
+            out: list[Result] = []
             for j in jobs:
                 out.append(fn(j))
                 bar.update(1)
@@ -167,20 +185,22 @@ def map_runs(fn, jobs, workers=2, chunksize=1, desc='runs'):
             return _imap(pool, fn, jobs, chunksize, bar)
 
 
-def _imap(pool, fn, jobs, chunksize, bar):
-    out = []
+def _imap(pool: PoolType, fn: Callable[[Job], Result], jobs: list[Job], chunksize: int,
+          bar: Bar) -> list[Result]:
+    out: list[Result] = []
     for r in pool.imap(fn, jobs, chunksize=chunksize):
         out.append(r)
         bar.update(1)
     return out
 
 
-def _map_dask(client, fn, jobs, chunksize, desc, progress):
+def _map_dask(client: Any, fn: Callable[[Job], Result], jobs: list[Job], chunksize: int,
+              desc: str, progress: bool | None) -> list[Result]:
     from distributed import as_completed
     chunks = [jobs[i:i + chunksize] for i in range(0, len(jobs), chunksize)]
     futures = client.map(_chunk, [fn] * len(chunks), chunks, pure=False)
     index = {f.key: i for i, f in enumerate(futures)}
-    results = [None] * len(chunks)
+    results: list[list[Result]] = [[] for _ in chunks]
     try:
         with progress_bar(len(jobs), desc, progress) as bar:
             for fut in as_completed(futures):

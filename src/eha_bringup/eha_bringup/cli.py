@@ -7,6 +7,8 @@ Thin dispatcher: each subcommand lives in its own module under
 import argparse
 import importlib
 import sys
+from collections.abc import Sequence
+from typing import NoReturn
 
 from eha_bringup.commands import COMMANDS, UsageError
 
@@ -14,11 +16,11 @@ from eha_bringup.commands import COMMANDS, UsageError
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit code 2."""
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f'{self.prog}: error: {message}\n')
 
 
-def build_parser(only=None):
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The parser of every subcommand, or only of ``only`` (a known subcommand's name: the
     others' modules are not imported, which a single ``eha sim`` would pay 0.1-0.3 s for)."""
     parser = _Parser(prog='eha',
@@ -40,7 +42,7 @@ def build_parser(only=None):
     return parser
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(only=argv[0] if argv else None)
     args = parser.parse_args(argv)

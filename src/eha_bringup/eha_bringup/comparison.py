@@ -9,6 +9,9 @@ eRMS after the onset) and V (max |u|), or ``{'diverged': ...}``.
 """
 
 import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,25 +24,33 @@ MAIN_CASES = ('case1', 'case2')
 PAPER_ORDER = ('proposed', 'bsmcdo', 'dbc')
 
 #: the ablation's variants of the proposed controller: (label, gain changes)
-ABLATION = (('AC on', {}), ('AC off', {'use_actor_critic': False}))
+ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (('AC on', {}),
+                                                   ('AC off', {'use_actor_critic': False}))
+
+#: one run's metrics (mm, V), or {'diverged': ...}
+Metrics = Mapping[str, Any]
+#: {section key: metrics} (see the module docstring)
+Results = Mapping[tuple[Any, ...], Metrics]
 
 
 
-def fault_cases():
+def fault_cases() -> tuple[str, ...]:
     """The cases with a fault, but case2 (in the main tables): paired with case1."""
     return tuple(k for k in registry.CASE_NAMES
                  if registry.CASES[k].fault is not None and k not in MAIN_CASES)
 
 
 
-def onset_of(case):
+def onset_of(case: str) -> float:
     """The fault onset [s] of ``case``'s fault, or that of case2 for case1 (its twin)."""
     c = registry.CASES[case]
-    return float(c.t0) if c.t0 is not None else float(registry.CASES['case2'].t0)
+    t0 = c.t0 if c.t0 is not None else registry.CASES['case2'].t0
+    assert t0 is not None           # case2 has a fault
+    return float(t0)
 
 
 
-def ablation_profile(profiles):
+def ablation_profile(profiles: Sequence[str]) -> str:
     """The most physical profile of ``profiles``: bench, else realistic, else the last."""
     for p in ('bench', 'realistic'):
         if p in profiles:
@@ -48,7 +59,7 @@ def ablation_profile(profiles):
 
 
 
-def _fmt(m, keys=('erms', 'ea', 'emax')):
+def _fmt(m: Metrics | None, keys: Sequence[str] = ('erms', 'ea', 'emax')) -> str:
     if m is None:
         return '-'
     if 'diverged' in m:
@@ -57,25 +68,25 @@ def _fmt(m, keys=('erms', 'ea', 'emax')):
 
 
 
-def over_still(e, ref):
+def over_still(e: float, ref: float) -> float:
     """e / ref, NaN where the reference is 0 (a trajectory that has not moved yet)."""
     return e / ref if ref > 0.0 else math.nan
 
 
 
-def ordering(row):
+def ordering(row: Mapping[str, Metrics]) -> list[str]:
     """Controllers by eRMS, best first ({controller: metrics}); diverged runs last."""
     return sorted(row, key=lambda c: row[c].get('erms', math.inf))
 
 
 
-def paper_order_holds(row):
+def paper_order_holds(row: Mapping[str, Metrics]) -> bool:
     order = [c for c in ordering(row) if c in PAPER_ORDER]
     return tuple(order) == PAPER_ORDER
 
 
 
-def main_table(results, profile, still):
+def main_table(results: Results, profile: str, still: Mapping[str, Metrics]) -> str:
     """Markdown: one row per trajectory x case, eRMS / ea / emax per controller (mm), the
     motionless piston's, the worst ratio to it and the largest |u|."""
     ctls = [c.name for c in registry.BUILTIN_CONTROLLERS]
@@ -84,9 +95,10 @@ def main_table(results, profile, still):
              '(best first) |', '|---|---|' + '---|' * (len(ctls) + 4)]
     for case in MAIN_CASES:
         for traj in registry.TRAJECTORIES:
-            row = {c: results.get(('main', profile, c, traj, case)) for c in ctls}
-            if any(v is None for v in row.values()):
+            got = {c: results.get(('main', profile, c, traj, case)) for c in ctls}
+            if any(v is None for v in got.values()):
                 continue
+            row = {c: v for c, v in got.items() if v is not None}
             ratios = [over_still(v['erms'], still[traj]['erms']) if 'erms' in v else math.inf
                       for v in row.values()]
             worst = max((r for r in ratios if not math.isnan(r)), default=math.nan)
@@ -100,17 +112,20 @@ def main_table(results, profile, still):
 
 
 
-def fault_table(results, profile):
+def fault_table(results: Results, profile: str
+                ) -> tuple[str, dict[tuple[str, str], tuple[str, float, str, float]]]:
     """Markdown: per fault case and trajectory, each controller's post-fault eRMS (mm) and
     its ratio to the fault-free twin's on the same window; who degrades least."""
     ctls = [c.name for c in registry.BUILTIN_CONTROLLERS]
     lines = ['| case | trajectory | ' + ' | '.join(registry.label(c) for c in ctls)
              + ' | least degraded | lowest post-fault eRMS |', '|---|---|'
              + '---|' * (len(ctls) + 2)]
-    best = {}
+    best: dict[tuple[str, str], tuple[str, float, str, float]] = {}
     for case in fault_cases():
         for traj in registry.PAPER_TRAJECTORIES:
-            cells, ratio, after = [], {}, {}
+            cells: list[str] = []
+            ratio: dict[str, float] = {}
+            after: dict[str, float] = {}
             for c in ctls:
                 m = results.get(('main', profile, c, traj, case))
                 twin = results.get(('main', profile, c, traj, 'case1'))
@@ -126,8 +141,8 @@ def fault_table(results, profile):
                 cells.append(f'{m["erms_after"]:.4f} (x{ratio[c]:.3g})')
             if not ratio:
                 continue
-            least = min(ratio, key=ratio.get)
-            lowest = min(after, key=after.get)
+            least = min(ratio, key=ratio.__getitem__)
+            lowest = min(after, key=after.__getitem__)
             best[(case, traj)] = (least, ratio[least], lowest, after[lowest])
             lines.append(f'| {case} | {traj} | ' + ' | '.join(cells)
                          + f' | {registry.label(least)} (x{ratio[least]:.3g}) | '
@@ -136,7 +151,8 @@ def fault_table(results, profile):
 
 
 
-def ablation_summary(results, profile, seeds):
+def ablation_summary(results: Results, profile: str,
+                     seeds: Sequence[int]) -> tuple[str, str]:
     """(markdown, verdict): AC on and off per run, mean over the seeds and the spread (max -
     min), the change; the verdict says whether the actor-critic helps beyond the spread."""
     lines = ['| run | AC on eRMS (mean, spread) | AC off eRMS (mean, spread) | change with AC '
@@ -144,7 +160,7 @@ def ablation_summary(results, profile, seeds):
     helps = hurts = same = 0
     for case in MAIN_CASES:
         for traj in registry.TRAJECTORIES:
-            vals = {}
+            vals: dict[str, tuple[float, float]] = {}
             for label, _ in ABLATION:
                 e = [results.get(('ablation', profile, label, traj, case, s), {})
                      .get('erms', math.inf) for s in seeds]
@@ -177,7 +193,9 @@ def ablation_summary(results, profile, seeds):
 
 
 
-def _grouped_bars(path, figsize, series, ticks, tick_size, hline, ylabel, title):
+def _grouped_bars(path: str | Path, figsize: tuple[float, float],
+                  series: Sequence[tuple[str, Sequence[float]]], ticks: Sequence[str],
+                  tick_size: float, hline: tuple[float, str], ylabel: str, title: str) -> None:
     """One log-scale bar chart: ``series`` [(label, [y per group])] side by side per group,
     the dashed line ``hline`` (value, label), the groups' ``ticks``."""
     import matplotlib
@@ -200,7 +218,8 @@ def _grouped_bars(path, figsize, series, ticks, tick_size, hline, ylabel, title)
 
 
 
-def figure_main(results, profile, still, path):
+def figure_main(results: Results, profile: str, still: Mapping[str, Metrics],
+                path: str | Path) -> None:
     groups = [(t, k) for k in MAIN_CASES for t in registry.TRAJECTORIES]
     series = [(registry.label(c.name),
                [over_still(results.get(('main', profile, c.name, t, k), {}).get('erms', np.nan),
@@ -213,10 +232,10 @@ def figure_main(results, profile, still, path):
 
 
 
-def figure_faults(results, profile, path):
+def figure_faults(results: Results, profile: str, path: str | Path) -> None:
     groups = [(k, t) for k in fault_cases() for t in registry.PAPER_TRAJECTORIES]
 
-    def degradation(c, k, t):
+    def degradation(c: str, k: str, t: str) -> float:
         m = results.get(('main', profile, c, t, k), {})
         twin = results.get(('main', profile, c, t, 'case1'), {})
         return (m['erms_after'] / twin['erms_after']

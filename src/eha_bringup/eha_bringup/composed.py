@@ -20,6 +20,7 @@ first) with the highest exit code of its nodes; 2 for a bad parameter.
 
 import argparse
 import sys
+from collections.abc import Collection, Sequence
 
 from eha_analysis.bag import BagError
 from eha_common.intra import IntraProcess
@@ -33,18 +34,19 @@ from eha_bringup.recorder_node import Recorder
 from eha_common import blocks
 
 
-def local_topics(record=False, exclude=()):
+def local_topics(record: bool = False, exclude: Collection[str] = ()) -> list[str]:
     """The topics a node of the composed process writes (delivered in-process)."""
     held = [b for b in blocks.BLOCKS if b.name not in exclude] + ([blocks.RECORDER] if record
                                                                   else [])
     return [t for b in held for t in b.outputs]
 
 
-def make_nodes(record=False, exclude=(), intra=True):
+def make_nodes(record: bool = False, exclude: Collection[str] = (),
+               intra: bool = True) -> list[PlantNode | SampledNode | Recorder]:
     """The nodes of the process; ``intra``: in-process delivery (eha_common.intra) between
     them, else every sample goes through DDS as between processes."""
     bus = IntraProcess(local_topics(record, exclude)) if intra else None
-    nodes = []
+    nodes: list[PlantNode | SampledNode | Recorder] = []
     for b in blocks.BLOCKS:
         if b.name in exclude:
             continue
@@ -57,7 +59,7 @@ def make_nodes(record=False, exclude=(), intra=True):
     return nodes
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     ap = argparse.ArgumentParser(prog='eha_system', description=__doc__.split('\n\n')[0])
     ap.add_argument('--record', action='store_true', help='run the recorder in this process')

@@ -55,18 +55,18 @@ class Link:
 
     a: Host
     b: Host
-    made: list = dataclasses.field(default_factory=list)   # [('netns'|'dev', name)]
+    made: list[tuple[str, str]] = dataclasses.field(default_factory=list)  # (netns|dev, name)
 
     @property
-    def hosts(self):
+    def hosts(self) -> dict[str, Host]:
         return {'a': self.a, 'b': self.b}
 
-    def peer(self, host):
+    def peer(self, host: str) -> Host:
         """The other host of ``host`` ('a' or 'b')."""
         return self.b if host == 'a' else self.a
 
 
-def new_link(pid=None):
+def new_link(pid: int | None = None) -> Link:
     """The names and addresses of a new run's link (nothing created)."""
     pid = os.getpid() if pid is None else pid
     n = next(_counter)
@@ -75,7 +75,7 @@ def new_link(pid=None):
                 Host('b', f'eha-{pid}-{n}-b', f'eha{pid}-{n}b', addr_b))
 
 
-def _ip(*args, check=True):
+def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
     r = subprocess.run(['ip', *args], capture_output=True, text=True, timeout=30)
     if check and r.returncode != 0:
         msg = (r.stderr or r.stdout).strip().splitlines()
@@ -83,7 +83,7 @@ def _ip(*args, check=True):
     return r
 
 
-def problem(probe=False):
+def problem(probe: bool = False) -> str | None:
     """Why two network namespaces cannot be made here (one line), or None. ``probe``: also
     make and remove a whole link (a container without CAP_SYS_ADMIN lists namespaces but
     cannot make one)."""
@@ -106,7 +106,7 @@ def problem(probe=False):
     return None
 
 
-def create(link):
+def create(link: Link) -> Link:
     """Make both namespaces, the veth pair and the addresses and routes of ``link``.
 
     RuntimeError (one line) if a step fails, after removing whatever this call made."""
@@ -131,10 +131,10 @@ def create(link):
     return link
 
 
-def remove(link):
+def remove(link: Link) -> list[str]:
     """Remove what :func:`create` made of ``link`` (namespaces, then a veth end left in the
     root namespace); never raises. Returns what could not be removed."""
-    left = []
+    left: list[str] = []
     for kind, name in reversed(link.made):
         if kind == 'netns':
             with contextlib.suppress(OSError, subprocess.SubprocessError):
@@ -150,12 +150,12 @@ def remove(link):
     return left
 
 
-def exec_prefix(host):
+def exec_prefix(host: Host) -> list[str]:
     """The command prefix that runs a command on ``host``."""
     return ['ip', 'netns', 'exec', host.netns]
 
 
-def stats(host):
+def stats(host: Host) -> dict[str, int]:
     """{'tx_bytes', 'rx_bytes', 'tx_packets', 'rx_packets'} of ``host``'s veth end, or {}."""
     try:
         r = _ip('-n', host.netns, '-s', '-j', 'link', 'show', 'dev', host.dev)
@@ -166,7 +166,7 @@ def stats(host):
             'tx_packets': s['tx']['packets'], 'rx_packets': s['rx']['packets']}
 
 
-def namespaces():
+def namespaces() -> set[str]:
     """The names of every network namespace ``ip netns`` lists."""
     try:
         r = _ip('netns', 'list', check=False)
@@ -175,7 +175,7 @@ def namespaces():
     return {line.split()[0] for line in r.stdout.splitlines() if line.strip()}
 
 
-def links():
+def links() -> set[str]:
     """The names of the network interfaces of the root namespace."""
     try:
         r = _ip('-j', 'link', 'show', check=False)
@@ -184,16 +184,16 @@ def links():
         return set()
 
 
-def ours(pid=None):
+def ours(pid: int | None = None) -> set[str]:
     """The namespaces and root-namespace interfaces named by this module (of ``pid`` only,
     if given)."""
-    def match(rx, name):
+    def match(rx: re.Pattern[str], name: str) -> bool:
         m = rx.match(name)
         return m is not None and (pid is None or int(m.group(1)) == pid)
     return ({n for n in namespaces() if match(_NS, n)} | {d for d in links() if match(_DEV, d)})
 
 
-def _alive(pid):
+def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -203,12 +203,13 @@ def _alive(pid):
     return True
 
 
-def remove_stale():
+def remove_stale() -> list[str]:
     """Remove the namespaces and veth ends of bringups that are no longer running (killed
     with SIGKILL before they could clean up); returns their names."""
-    stale = []
+    stale: list[str] = []
     for name in sorted(ours()):
         m = _NS.match(name) or _DEV.match(name)
+        assert m is not None            # ours() matched it
         if _alive(int(m.group(1))):
             continue
         with contextlib.suppress(OSError, subprocess.SubprocessError):

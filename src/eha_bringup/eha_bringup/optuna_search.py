@@ -18,6 +18,9 @@ training worlds as the coordinate descent (commands/tune.py), another search.
 import math
 import time
 import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
@@ -26,8 +29,11 @@ from eha_bringup.commands import UsageError
 INFEASIBLE = 1e3
 SAMPLERS = ('cmaes', 'tpe')
 
+#: tune._eval's key of a trial: (failing runs, mean eRMS mm)
+Key = tuple[float, float]
 
-def objective_value(key):
+
+def objective_value(key: Key) -> float:
     """One number from tune._eval's (failing runs, mean eRMS), in the same order."""
     failing, mean = key
     if failing == 0 and math.isfinite(mean):
@@ -37,17 +43,17 @@ def objective_value(key):
     return INFEASIBLE * float(failing) + min(float(mean), INFEASIBLE - 1)
 
 
-def storage_of(path):
+def storage_of(path: str | Path) -> Any:
     """The Optuna storage of a study file: SQLite by its suffix, else a journal file."""
     import optuna
-    path = str(path)
-    if path.endswith(('.db', '.sqlite', '.sqlite3')):
-        return optuna.storages.RDBStorage(f'sqlite:///{path}')
+    name = str(path)
+    if name.endswith(('.db', '.sqlite', '.sqlite3')):
+        return optuna.storages.RDBStorage(f'sqlite:///{name}')
     from optuna.storages.journal import JournalFileBackend
-    return optuna.storages.JournalStorage(JournalFileBackend(path))
+    return optuna.storages.JournalStorage(JournalFileBackend(name))
 
 
-def _sampler(name, start, seed):
+def _sampler(name: str, start: dict[str, float], seed: int) -> Any:
     import optuna
     if name == 'cmaes':
         with warnings.catch_warnings():
@@ -62,8 +68,12 @@ def _sampler(name, start, seed):
     raise ValueError(f'--sampler {name!r}: not one of {", ".join(SAMPLERS)}')
 
 
-def search(controller, start, trials, sampler=None, storage=None, parallel=2, seed=0,
-           profile='ideal', log=print, extra=(), *, bounds, evaluate):
+def search(controller: str, start: dict[str, float], trials: int, sampler: str | None = None,
+           storage: str | Path | None = None, parallel: int = 2, seed: int = 0,
+           profile: str = 'ideal', log: Callable[[str], object] = print,
+           extra: Sequence[Any] = (), *, bounds: Callable[[str], tuple[float, float]],
+           evaluate: Callable[[tuple[Any, ...]], Key]
+           ) -> tuple[dict[str, float], float | None, int, float, int]:
     """(best gains {name: value}, best cost mm (inf: none feasible), trials run now, wall s,
     trials in the study). ``start``: the descent's start {name: value}; ``storage``: a study
     file or None (in memory); ``sampler`` None: the resumed study's, else cmaes; ``extra``:
@@ -77,14 +87,14 @@ def search(controller, start, trials, sampler=None, storage=None, parallel=2, se
     if trials < 1 or parallel < 1:
         raise UsageError('--trials and the parallel trials must be >= 1')
     names = tuple(start)
-    dists = {n: optuna.distributions.FloatDistribution(*bounds(n), log=True)
-             for n in names}
+    dists: dict[str, optuna.distributions.BaseDistribution] = {
+        n: optuna.distributions.FloatDistribution(*bounds(n), log=True) for n in names}
     for n, v in start.items():
         lo, hi = bounds(n)
         if not lo <= v <= hi:       # a start outside the bounds: the nearest bound
             start[n] = min(max(v, lo), hi)
     study_name = f'eha-tune-{controller}-{profile}'
-    store = storage_of(storage) if storage else None
+    store: Any = storage_of(storage) if storage else None
     if sampler is None:     # a resumed study keeps its sampler
         try:
             sampler = optuna.load_study(study_name=study_name,

@@ -29,11 +29,11 @@ class Scenario:
     disturbance: LumpedDisturbance = field(default_factory=LumpedDisturbance)
     fault: FaultSpec | None = None
     #: (plant row, value) pairs of a scheduled actuator or sensor fault (``faults.<type>.*``)
-    staged: tuple = ()
+    staged: tuple[tuple[str, float], ...] = ()
     #: the factor on the case's fault magnitudes (registry.fault_rows; 0: the fault-free twin)
     severity: float = 1.0
 
-    def validate(self):
+    def validate(self) -> 'Scenario':
         if self.trajectory not in TRAJECTORIES:
             raise ValueError(f'unknown trajectory {self.trajectory!r} (choose from {TRAJECTORIES})')
         for name in ('duration', 'Ts'):
@@ -51,7 +51,7 @@ class Scenario:
         return self
 
     @property
-    def t_fault(self):
+    def t_fault(self) -> float | None:
         """The scheduled onset [s] of the scenario's fault, or None."""
         if self.fault is not None:
             return self.fault.t0
@@ -59,17 +59,18 @@ class Scenario:
         return min(onsets) if onsets else None
 
     @property
-    def steps(self):
+    def steps(self) -> int:
         return int(round(self.duration / self.Ts))
 
 
-def get_scenario(trajectory, case, severity=1.0):
+def get_scenario(trajectory: str, case: str, severity: float = 1.0) -> Scenario:
     """The canonical scenario of ``trajectory`` and ``case``, its fault's magnitudes scaled by
     ``severity`` (registry.fault_rows: 0 is the fault-free twin, the same run as case1)."""
     if case not in registry.CASES:
         raise ValueError(f'unknown case {case!r} (choose from {CASES})')
     rows = registry.fault_rows(case, severity)
-    fault, staged = None, ()
+    fault: FaultSpec | None = None
+    staged: tuple[tuple[str, float], ...] = ()
     if registry.CASES[case].fault == 'leakage' and rows:
         fault = FaultSpec(rows['fault.t0'], rows['fault.alpha'], rows['fault.cf0'])
     elif rows:

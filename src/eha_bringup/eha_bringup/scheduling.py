@@ -30,6 +30,9 @@ with the default instead.
 
 import dataclasses
 import os
+from collections.abc import Iterable
+
+from eha_common.blocks import Block
 
 #: the values of ``eha run --sched`` (and eha compare, bench_nodes)
 CHOICES = ('auto', 'normal')
@@ -42,11 +45,11 @@ class Sched:
 
     priority: int = 0
     batch: bool = False
-    cpus: tuple = None
+    cpus: tuple[int, ...] | None = None
     #: added to the process's nice value (the spooling recorder: 19)
     nice: int = 0
 
-    def apply(self):
+    def apply(self) -> None:
         """Apply to the calling process (a ``preexec_fn``); a refused setting is skipped."""
         if self.nice:
             try:
@@ -66,7 +69,7 @@ class Sched:
         except OSError:
             pass
 
-    def describe(self):
+    def describe(self) -> str:
         policy = (f'SCHED_FIFO {self.priority}' if self.priority > 0
                   else 'SCHED_BATCH' if self.batch else 'normal')
         if self.nice:
@@ -75,13 +78,13 @@ class Sched:
         return policy + where
 
 
-def cpu_groups(cpus):
+def cpu_groups(cpus: Iterable[int]) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
     """The allowed CPUs split in two halves (group 0, group 1); None with fewer than two."""
-    cpus = sorted(cpus)
-    if len(cpus) < 2:
+    ordered = sorted(cpus)
+    if len(ordered) < 2:
         return None
-    half = len(cpus) // 2
-    return tuple(cpus[:half]), tuple(cpus[half:])
+    half = len(ordered) // 2
+    return tuple(ordered[:half]), tuple(ordered[half:])
 
 
 #: the recorder that merges the nodes' spools (eha_common.spool) needs no deadline: it may
@@ -90,7 +93,8 @@ def cpu_groups(cpus):
 SPOOL_RECORDER = Sched(batch=True, nice=19)
 
 
-def plan(mode, layout, specs, sched='auto', cpus=None, spool=False):
+def plan(mode: str, layout: str, specs: Iterable[Block], sched: str = 'auto',
+         cpus: Iterable[int] | None = None, spool: bool = False) -> dict[str, Sched]:
     """{process name: Sched} for a run; ``specs``: the :class:`eha_common.blocks.Block` of
     each process it may start (the blocks, the recorder, the composed layout's process).
     ``cpus``: the CPUs the run may use (default: this process's affinity). ``spool``: the
@@ -105,7 +109,8 @@ def plan(mode, layout, specs, sched='auto', cpus=None, spool=False):
     return out
 
 
-def _plan(mode, layout, specs, cpus):
+def _plan(mode: str, layout: str, specs: Iterable[Block],
+          cpus: Iterable[int] | None) -> dict[str, Sched]:
     if mode == 'realtime':
         return {b.name: Sched(priority=b.priority) for b in specs}
     if layout not in ('processes', 'two-hosts'):     # two-hosts: the same processes

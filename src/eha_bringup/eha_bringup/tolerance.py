@@ -14,12 +14,23 @@ onset + POST); one twin per controller x trajectory x seed serves every type and
 """
 
 import math
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from eha_analysis.paired import paired_scores
 
 from eha_bringup.batch import map_runs
+from eha_bringup.engine import SimResult
 from eha_common import registry
+
+#: one group of runs: (controller, trajectory, seed, profile, gains file, post [s], types)
+GroupJob = tuple[str, str, int, str, str, float, tuple[str, ...]]
+#: a run's key: (controller, trajectory, seed, fault type, severity)
+RunKey = tuple[str, str, int, str, float]
+#: a run's paired scores (degradation, peak_deviation, recovery_time, recovered)
+Scores = dict[str, Any]
 
 #: the case whose fault each type's severity scales
 CASE_OF = {'leakage': 'case2', 'valve_loe': 'valve_loe', 'valve_bias': 'valve_bias',
@@ -31,26 +42,26 @@ PARAMETER = {'leakage': ('cf0', 'Cf0 [m^3/(s Pa^0.5)]'), 'valve_loe': ('rho', '1
              'pressure_sensor': ('bias', 'load-pressure bias [Pa]')}
 
 
-def _case_value(ftype):
+def _case_value(ftype: str) -> tuple[float, float]:
     name, _unit = PARAMETER[ftype]
     params = dict(registry.CASES[CASE_OF[ftype]].fault_parameters)
     neutral = dict(registry.fault_type(ftype).magnitude)[name]
     return params[name], neutral
 
 
-def magnitude(ftype, severity):
+def magnitude(ftype: str, severity: float) -> float:
     """The physical magnitude |value(X) - neutral| of ``ftype`` at severity X."""
     value, neutral = _case_value(ftype)
     return abs(severity * (value - neutral))
 
 
-def severity_of(ftype, mag):
+def severity_of(ftype: str, mag: float) -> float:
     """The severity X at which ``ftype``'s physical magnitude is ``mag``."""
     value, neutral = _case_value(ftype)
     return float(mag) / abs(value - neutral)
 
 
-def _grid(ftype, lo, hi, n):
+def _grid(ftype: str, lo: float, hi: float, n: int) -> tuple[float, ...]:
     return tuple(float(severity_of(ftype, m)) for m in np.geomspace(lo, hi, n))
 
 
@@ -72,7 +83,8 @@ POST = 6.0          # s scored after the onset (default; the run lasts onset + P
 ONSET = 10.0        # s: every case's onset (registry.CASES)
 
 
-def margin(severities, degradation, level=MARGIN):
+def margin(severities: npt.ArrayLike, degradation: npt.ArrayLike,
+           level: float = MARGIN) -> float | None:
     """The severity at which ``degradation`` (median per severity, ascending severities)
     first passes ``level``: log-linear interpolation between the last point below and the
     first at or above; the first severity if it is already there; None if never."""
@@ -95,16 +107,16 @@ def margin(severities, degradation, level=MARGIN):
     return float(np.exp(np.log(x[i - 1]) + f * (np.log(x[i]) - np.log(x[i - 1]))))
 
 
-def _score(result, twin, t0):
+def _score(result: SimResult, twin: SimResult, t0: float) -> Scores:
     return paired_scores(result.t, result.e, twin.e, t0)
 
 
-def _diverged():
+def _diverged() -> Scores:
     return {'degradation': math.inf, 'peak_deviation': math.inf, 'recovery_time': None,
             'recovered': False}
 
 
-def run_group(job):
+def run_group(job: GroupJob) -> list[tuple[RunKey, Scores]]:
     """Every type x severity of one controller x trajectory x seed against one twin ->
     [((controller, trajectory, seed, type, severity), scores)]."""
     controller, trajectory, seed, profile, gains_file, post, types = job
@@ -114,12 +126,14 @@ def run_group(job):
         if profile != 'ideal' else ()
     gains = gainsets.load(gains_file, controller)
     duration = ONSET + post
-    out = []
+    out: list[tuple[RunKey, Scores]] = []
     with np.errstate(all='ignore'):
         twin = run_case(controller, trajectory, 'case1', 1.0, gains, duration, sections)
         for ftype in types:
             case = CASE_OF[ftype]
-            t0 = float(registry.CASES[case].t0)
+            onset = registry.CASES[case].t0
+            assert onset is not None    # CASE_OF names cases with a fault
+            t0 = float(onset)
             for x in SEVERITIES[ftype]:
                 try:
                     r = run_case(controller, trajectory, case, x, gains, duration, sections)
@@ -132,14 +146,15 @@ def run_group(job):
     return out
 
 
-def seeds_of(profile, n, seed=0):
+def seeds_of(profile: str, n: int, seed: int = 0) -> list[int]:
     """The run seeds (eha sweep's run_seed); ideal has no randomness: one run."""
     from eha_bringup.commands.sweep import run_seed
     return [0] if profile == 'ideal' else [run_seed(seed, i) for i in range(n)]
 
 
-def sweep(controllers, trajectories, types, profile='ideal', seeds=20, seed=0,
-          gains_file='tuned', post=POST, workers=2):
+def sweep(controllers: Iterable[str], trajectories: Iterable[str], types: Iterable[str],
+          profile: str = 'ideal', seeds: int = 20, seed: int = 0, gains_file: str = 'tuned',
+          post: float = POST, workers: int = 2) -> dict[RunKey, Scores]:
     """{(controller, trajectory, seed, type, severity): scores} over the grid."""
     jobs = [(c, tr, s, profile, gains_file, post, tuple(types)) for c in controllers
             for tr in trajectories for s in seeds_of(profile, seeds, seed)]
@@ -147,13 +162,13 @@ def sweep(controllers, trajectories, types, profile='ideal', seeds=20, seed=0,
     return {k: v for g in groups for k, v in g}
 
 
-def curves(results):
+def curves(results: Mapping[RunKey, Scores]) -> dict[tuple[str, str, str], dict[str, Any]]:
     """{(type, controller, trajectory): {severity, magnitude, median, p5, p95, recovered,
     margin, margin_magnitude}} from ``sweep``'s results."""
-    groups = {}
+    groups: dict[tuple[str, str, str], dict[float, list[Scores]]] = {}
     for (c, tr, _s, ftype, x), sc in results.items():
         groups.setdefault((ftype, c, tr), {}).setdefault(x, []).append(sc)
-    out = {}
+    out: dict[tuple[str, str, str], dict[str, Any]] = {}
     for key, by_x in groups.items():
         xs = sorted(by_x)
         deg = [np.array([s['degradation'] for s in by_x[x]], float) for x in xs]

@@ -8,21 +8,33 @@ severity-0 run keeps as its reference time (the twin scored against itself: degr
 recovery 0 s).
 """
 
+from collections.abc import Iterable, Mapping
+from typing import Any
+
 import numpy as np
 from eha_analysis.paired import paired_scores
+from eha_controller.gains import ControllerGains
 
+from eha_bringup.engine import SimResult
 from eha_bringup.scenarios import get_scenario
 from eha_common import registry
 
+#: section sets applied after a run's own (system.profile_sections and the like)
+SectionSets = Iterable[Mapping[str, Mapping[str, Any]]]
 
-def onset(case):
+
+def onset(case: str) -> float | None:
     """The case's scheduled fault onset [s], or None for a case without a fault."""
     c = registry.CASES[case]
-    return None if c.fault is None else float(c.t0)
+    if c.fault is None:
+        return None
+    assert c.t0 is not None         # a case with a fault schedules its onset
+    return float(c.t0)
 
 
-def run_case(controller, trajectory, case, severity=1.0, gains=None, duration=None,
-             sections=(), monitor=False):
+def run_case(controller: str, trajectory: str, case: str, severity: float = 1.0,
+             gains: ControllerGains | None = None, duration: float | None = None,
+             sections: SectionSets = (), monitor: bool = False) -> SimResult:
     """SimResult of one run of ``case`` at ``severity`` (``monitor``: with the fault
     monitor's outputs, jit_engine.run); FloatingPointError if it diverges."""
     from eha_bringup.jit_engine import run
@@ -30,7 +42,8 @@ def run_case(controller, trajectory, case, severity=1.0, gains=None, duration=No
                sections=sections, monitor=monitor)
 
 
-def alarm_outcome(data, t_fault, fault):
+def alarm_outcome(data: Mapping[str, Any], t_fault: float | None,
+                  fault: str | None) -> dict[str, Any]:
     """{false_alarm, t_alarm, delay, isolated, correct} of one run's monitor outputs: the
     first sample with ``alarm`` set, the isolated type (lowest bit of alarm_code there)."""
     on = np.nonzero(np.asarray(data['alarm']) > 0.5)[0]
@@ -48,7 +61,7 @@ def alarm_outcome(data, t_fault, fault):
             'isolated': isolated, 'correct': isolated == fault}
 
 
-def detection(result, t_onset):
+def detection(result: SimResult, t_onset: float | None) -> dict[str, Any] | None:
     """{'t_alarm', 'detection_delay', 'isolated'} of a run with the monitor's outputs
     (docs/faults.md section 4; :func:`alarm_outcome`: the delay is None for an alarm before
     the onset), or None without them."""
@@ -58,7 +71,8 @@ def detection(result, t_onset):
     return {'t_alarm': o['t_alarm'], 'detection_delay': o['delay'], 'isolated': o['isolated']}
 
 
-def score(result, twin, t_onset, t_end=None):
+def score(result: SimResult, twin: SimResult, t_onset: float | None,
+          t_end: float | None = None) -> dict[str, Any] | None:
     """Paired scores (eha_analysis.paired.paired_scores) of ``result`` against ``twin``, or
     None when the onset is not inside the run."""
     t = np.asarray(result.t)
@@ -69,8 +83,9 @@ def score(result, twin, t_onset, t_end=None):
     return paired_scores(t, result.e, twin.e, t_onset, t_end)
 
 
-def run_with_twin(controller, trajectory, case, severity=1.0, gains=None, duration=None,
-                  sections=()):
+def run_with_twin(controller: str, trajectory: str, case: str, severity: float = 1.0,
+                  gains: ControllerGains | None = None, duration: float | None = None,
+                  sections: SectionSets = ()) -> tuple[SimResult, dict[str, Any] | None]:
     """(SimResult, paired scores or None): the run at ``severity`` scored against its twin
     (severity 0), which the engine runs too. None for a case without a fault or a run that
     ends before the onset."""

@@ -15,7 +15,7 @@ import secrets
 
 from ament_index_python.packages import get_package_share_directory
 from eha_common.topics import KEY_ENV
-from launch import LaunchDescription
+from launch import Action, LaunchContext, LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
     EmitEvent,
@@ -25,6 +25,7 @@ from launch.actions import (
 )
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
+from launch.events.process import ProcessExited
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -45,21 +46,22 @@ ARGUMENTS = {
 }
 
 
-def _actions(context):
+def _actions(context: LaunchContext) -> list[Action]:
     get = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
     data = layouts.node_actions_data(
         get['controller'], get['trajectory'], get['case'], get['mode'], get['layout'],
         get['record'].lower() == 'true', get['bag_path'],
         float(get['duration']) if get['duration'] else None,
         config_dir=os.path.join(get_package_share_directory('eha_bringup'), 'config'))
-    actions = []
+    actions: list[Action] = []
     for d in data:
         node = Node(package=d['package'], executable=d['executable'], name=d['name'],
                     parameters=d['parameters'], arguments=d['arguments'], output='screen')
         actions.append(node)
         ends_run = d['name'] in (None, 'plant')
 
-        def on_exit(event, _context, ends_run=ends_run):
+        def on_exit(event: ProcessExited, _context: LaunchContext,
+                    ends_run: bool = ends_run) -> list[EmitEvent]:
             if event.returncode != 0:
                 return [EmitEvent(event=Shutdown(
                     reason=f'{event.action.name} exited with {event.returncode}'))]
@@ -70,7 +72,7 @@ def _actions(context):
     return actions
 
 
-def generate_launch_description():
+def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([
         # synchronous publication and the project's Fast DDS profile, unless you set your own
         *[SetEnvironmentVariable(name, os.environ.get(name, value))
