@@ -30,7 +30,7 @@ def _composed_without(monkeypatch, name):
     ``name`` in a process of its own, as ``ros2 run`` starts it, so that it can die alone and
     its readers and writers meet it over DDS. (The processes layout does not hold 1 kHz on
     this 2-core machine, with a recorder least of all: docs/performance.md.)"""
-    from eha_bringup import system
+    from eha_bringup import layouts
     from eha_common import blocks
     block = blocks.block(name)
 
@@ -39,7 +39,7 @@ def _composed_without(monkeypatch, name):
         return [('eha_bringup', 'eha_system', None,
                  (['--record'] if record else []) + ['--exclude', name]),
                 (block.package, block.executable, block.name, [])]
-    monkeypatch.setattr(system, 'processes', processes)
+    monkeypatch.setattr(layouts, 'processes', processes)
 
 
 def _lines_of(log, node):

@@ -383,7 +383,7 @@ def test_composed_with_a_block_and_the_recorder_in_other_processes(tmp_path, mon
     composed process delivers in-process (eha_common.intra) and still publishes over DDS
     what the outside force loop and recorder read, and reads the command over DDS; the bag
     equals the in-process engine's run."""
-    from eha_bringup import system
+    from eha_bringup import layouts
     force_loop = blocks.block('force_loop')
 
     def processes(layout, record):
@@ -391,7 +391,7 @@ def test_composed_with_a_block_and_the_recorder_in_other_processes(tmp_path, mon
         return [(blocks.RECORDER.package, blocks.RECORDER.executable, 'recorder', []),
                 ('eha_bringup', 'eha_system', None, ['--exclude', 'force_loop']),
                 (force_loop.package, force_loop.executable, force_loop.name, [])]
-    monkeypatch.setattr(system, 'processes', processes)
+    monkeypatch.setattr(layouts, 'processes', processes)
     sysm, codes = run_system('proposed', 'vfs', 'case2', duration=DURATION,
                              bag_path=tmp_path / 'bag', log_dir=tmp_path / 'logs',
                              plant_overrides={'fault.t0': FAULT_T0})

@@ -43,15 +43,14 @@ stop), :mod:`eha_bringup.domain` (the run's ROS_DOMAIN_ID and /dev/shm),
   files; a bag name that would leave the bags directory, or a bags directory that cannot be
   one, is refused the same way (:func:`bag_name_problem`, :func:`bags_dir_problem`);
 - shows progress (sim time / duration, speed factor) from the plant's structured status
-  (eha_common.status: a JSON line per event on a pipe of each process's own, no log is
-  scraped), and echoes every
-  process's WARN and ERROR lines to the console, at most one per node per second
-  (:class:`LogEcho`; the composed layout's one log is throttled per ``[node]`` tag);
-- stops the run at once when the recorder reports that it failed (disk full: one line
-  naming the cause, from its status) and,
-  in lockstep, when any other node exits; in real time a node other than the plant that
-  exits is reported at once and the run goes on to its end (the plant's watchdog makes the
-  valve safe), then fails;
+  (eha_common.status: one JSON line per event on a pipe of each process's own; no log is
+  scraped), and echoes every process's WARN and ERROR lines to the console, at most one
+  per node per second (:class:`LogEcho`; the composed layout's one log is throttled per
+  ``[node]`` tag);
+- stops the run at once when the recorder reports in its status that it failed (disk full:
+  one line naming the cause) and, in lockstep, when any other node exits; in real time a
+  node other than the plant that exits is reported at once and the run goes on to its end
+  (the plant's watchdog makes the valve safe), then fails;
 - when the plant finishes (or fails, or any process exits with an error, or on Ctrl-C)
   stops the nodes with SIGINT, the recorder last so that it drains and finalises the bag,
   checks every exit code and, from the finalised bag, that it holds every sample.
