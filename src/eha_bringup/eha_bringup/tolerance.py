@@ -21,8 +21,11 @@ import numpy as np
 import numpy.typing as npt
 from eha_analysis.paired import paired_scores
 
+from eha_bringup import gainsets, system
 from eha_bringup.batch import map_runs
+from eha_bringup.commands.sweep import run_seed
 from eha_bringup.engine import SimResult
+from eha_bringup.twin import run_case
 from eha_common import registry
 
 #: one group of runs: (controller, trajectory, seed, profile, gains file, post [s], types)
@@ -120,8 +123,6 @@ def run_group(job: GroupJob) -> list[tuple[RunKey, Scores]]:
     """Every type x severity of one controller x trajectory x seed against one twin ->
     [((controller, trajectory, seed, type, severity), scores)]."""
     controller, trajectory, seed, profile, gains_file, post, types = job
-    from eha_bringup import gainsets, system
-    from eha_bringup.twin import run_case
     sections = (system.profile_sections(profile, seed, random_mismatch=True),) \
         if profile != 'ideal' else ()
     gains = gainsets.load(gains_file, controller)
@@ -148,7 +149,6 @@ def run_group(job: GroupJob) -> list[tuple[RunKey, Scores]]:
 
 def seeds_of(profile: str, n: int, seed: int = 0) -> list[int]:
     """The run seeds (eha sweep's run_seed); ideal has no randomness: one run."""
-    from eha_bringup.commands.sweep import run_seed
     return [0] if profile == 'ideal' else [run_seed(seed, i) for i in range(n)]
 
 
