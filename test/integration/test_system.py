@@ -36,7 +36,7 @@ LAYOUTS = ('processes', 'composed')
 
 
 def _shm_files():
-    from eha_bringup.bringup import dds_shm_files
+    from eha_bringup.domain import dds_shm_files
     return dds_shm_files()
 
 
@@ -44,7 +44,7 @@ def _stale_new_shm(before):
     """Fast DDS /dev/shm files created since ``before`` that no live process uses (what a
     run of ours would leave behind; other sessions' live processes may add files of their
     own meanwhile, which are in use)."""
-    from eha_bringup.bringup import _in_use
+    from eha_bringup.domain import _in_use
     new = _shm_files() - set(before)
     return new - _in_use(new)
 
@@ -383,7 +383,7 @@ def test_composed_with_a_block_and_the_recorder_in_other_processes(tmp_path, mon
     composed process delivers in-process (eha_common.intra) and still publishes over DDS
     what the outside force loop and recorder read, and reads the command over DDS; the bag
     equals the in-process engine's run."""
-    from eha_bringup import system
+    from eha_bringup import layouts
     force_loop = blocks.block('force_loop')
 
     def processes(layout, record):
@@ -391,7 +391,7 @@ def test_composed_with_a_block_and_the_recorder_in_other_processes(tmp_path, mon
         return [(blocks.RECORDER.package, blocks.RECORDER.executable, 'recorder', []),
                 ('eha_bringup', 'eha_system', None, ['--exclude', 'force_loop']),
                 (force_loop.package, force_loop.executable, force_loop.name, [])]
-    monkeypatch.setattr(system, 'processes', processes)
+    monkeypatch.setattr(layouts, 'processes', processes)
     sysm, codes = run_system('proposed', 'vfs', 'case2', duration=DURATION,
                              bag_path=tmp_path / 'bag', log_dir=tmp_path / 'logs',
                              plant_overrides={'fault.t0': FAULT_T0})
