@@ -125,8 +125,11 @@ def test_with_spools_a_recorder_stopped_for_7_s_holds_nothing_back_and_loses_no_
     assert seen['stopped_at'] is not None, codes
     assert all(c == 0 for c in codes.values()), codes
     assert not sysm.warning, sysm.warning
-    # the plant went on while the recorder was frozen (far past the lockstep window)
-    assert seen.get('resumed', 10.0) - seen['t_at_stop'] > 2.0, seen
+    # the plant went on while the recorder was frozen, far past the lockstep recorder window
+    # (0.5 s: a plant held by the recorder stops there; at load 12-16 the 2x lockstep ran at
+    # 0.24x real time, 1.67 s of sim time in the 7 s)
+    window_s = qos.RECORDER_WINDOW * TS
+    assert seen.get('resumed', 10.0) - seen['t_at_stop'] > 2 * window_s, seen
     missing = missing_samples(bag, 10000)
     assert set(missing) >= set(T.SAMPLED_TOPICS), missing
     if mode == 'lockstep':
