@@ -235,10 +235,10 @@ class FaultAccumulator:
         self._any_outside = False
         self._post = 0
 
-    def add(self, t_in: npt.ArrayLike, truth: Mapping[str, npt.ArrayLike],
+    def add(self, t: FloatArray, truth: Mapping[str, npt.ArrayLike],
             alarm: Mapping[str, npt.ArrayLike] | None = None,
             e: npt.ArrayLike | None = None) -> None:
-        t: FloatArray = np.asarray(t_in, float)
+        t = np.asarray(t, float)
         if t.size == 0:
             return
         self.monitor = alarm is not None

@@ -159,9 +159,8 @@ class Envelope:
         self.last: tuple[float, float] | None = None
         self.nonzero = False
 
-    def add(self, t_in: npt.ArrayLike, y_in: npt.ArrayLike) -> None:
-        t: FloatArray = np.asarray(t_in, float)
-        y: FloatArray = np.asarray(y_in, float)
+    def add(self, t: FloatArray, y: FloatArray) -> None:
+        t, y = np.asarray(t, float), np.asarray(y, float)
         if y.size == 0:
             return
         self.nonzero = self.nonzero or bool(np.any(y != 0))

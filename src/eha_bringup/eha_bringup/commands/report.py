@@ -157,14 +157,14 @@ def plan(profiles: Sequence[str], duration: float | None = None, seed: int = 0,
 
 # --- the hook for eha tolerance -------------------------------------------------------------
 
-def tolerance(out_dir: str | Path, log: Callable[[str], None] = print
+def tolerance(out: str | Path, log: Callable[[str], None] = print
               ) -> tuple[list[Path], list[Path]] | None:
     """HOOK (issue 19 item 4): the tolerance curves of ``eha tolerance --out OUT``, when that
     command is part of this build; returns (markdown files, figures) it wrote, or None when
     there is no such command yet (the document then says so)."""
     if 'tolerance' not in COMMANDS:
         return None
-    out = Path(out_dir)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     log(f'eha report: eha tolerance --out {out}')
     rc = cli.main(['tolerance', '--out', str(out)])

@@ -171,9 +171,9 @@ def boxplot(results: Results, path: Path) -> None:
     plt.close(fig)
 
 
-def write(out_dir: str | Path, results: Results, stats: Stats, runs: int, seed: int,
+def write(out: str | Path, results: Results, stats: Stats, runs: int, seed: int,
           profile: str, gains: str | None = None) -> None:
-    out = Path(out_dir)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'sweep.md').write_text(markdown(stats, runs, seed, profile, gains))
     with open(out / 'sweep_runs.csv', 'w', newline='') as f:
