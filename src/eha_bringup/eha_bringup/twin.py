@@ -9,7 +9,7 @@ recovery 0 s).
 """
 
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from eha_analysis.paired import paired_scores
@@ -39,7 +39,7 @@ def run_case(controller: str, trajectory: str, case: str, severity: float = 1.0,
     monitor's outputs, jit_engine.run); FloatingPointError if it diverges."""
     from eha_bringup.jit_engine import run
     return run(controller, get_scenario(trajectory, case, severity), gains, duration,
-               sections=sections, monitor=monitor)
+               sections=tuple(cast(dict[str, Any], s) for s in sections), monitor=monitor)
 
 
 def alarm_outcome(data: Mapping[str, Any], t_fault: float | None,

@@ -39,7 +39,8 @@ REF = ('z_d', 'z_d_dot', 'z_d_ddot', 'z_d_dddot')
 @jitable
 def sig(x: float, a: float) -> float:
     """sig(x)^a = |x|^a sign(x)."""
-    return abs(x) ** a * sign(x)
+    r: float = abs(x) ** a * sign(x)
+    return r
 
 
 def check_finite(where: str, *values: float) -> None:

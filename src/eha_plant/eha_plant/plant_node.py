@@ -67,8 +67,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         p = self.params
         self.ts = p['control_period']
         self.lockstep = p['mode'] == 'lockstep'
-        self.n_steps: int | None = (int(round(p['duration'] / self.ts)) if p['duration'] > 0
-                                    else None)
+        self.n_steps = int(round(p['duration'] / self.ts)) if p['duration'] > 0 else None
         self.core = BLOCK.make_core(p, self.ts)
         self.core.warm_up()
         self.k = 0

@@ -9,6 +9,7 @@ Its own module so that neither command imports the other (``eha sim`` does not l
 import argparse
 import math
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any
 
 from eha_controller.gains import ControllerGains
@@ -91,10 +92,10 @@ def resolve_gains(args: argparse.Namespace) -> str:
         gainsets.read(name)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    return name
+    return str(name)           # argparse gives a str, the default set is named by one
 
 
-def load_gains(gains_file: str | None, controller: str,
+def load_gains(gains_file: str | Path | None, controller: str,
                pairs: Iterable[str] = ()) -> ControllerGains:
     """ControllerGains of a controller: a gain file (or the defaults), then --set."""
     try:

@@ -67,7 +67,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--out', default=None, metavar='DIR')
 
 
-def _one(job: tuple[str, str, str, int, int, str, float | None, str]
+def _one(job: tuple[str, str, str, int, int, str, float | None, str | Path]
          ) -> tuple[tuple[str, str, str, int], dict[str, Any]]:
     controller, traj, case, i, seed, profile, duration, gains_file = job
     from eha_bringup.jit_engine import run  # numba: only the commands that run it
