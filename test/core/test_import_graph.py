@@ -41,7 +41,6 @@ MAX_LINES = 400
 # work on these files on their branches (bringup and system: their sizes with the
 # two-hosts layout merged).
 LONG_MODULES = {
-    'eha_analysis.bag': 507,
     'eha_bringup.bringup': 831,
     'eha_observers.monitor': 516,
     'eha_bringup.system': 428,

@@ -28,7 +28,7 @@ def run_key(monkeypatch):
 
 def _feed(w, steps, key):
     """Steps of state + command as in-process samples, a raw /clock every 10 steps; returns
-    what a DDS reader would have received, in order."""
+    what the recorder keeps of what a DDS reader would have received, in order."""
     sent = []
     clock = w.connections[node_io.CLOCK]
     for k in range(steps):
@@ -37,8 +37,9 @@ def _feed(w, steps, key):
         command = (0.1 * k, 1e-3, 2.0, 3.0)
         w.add_sample(node_io.STATE, ns, state)
         w.add_sample(node_io.COMMAND, ns, command)
-        sent += [(node_io.STATE, node_io.encode_at(node_io.STATE, ns, state, key)),
-                 (node_io.COMMAND, node_io.encode_at(node_io.COMMAND, ns, command, key))]
+        # what a recorder keeps of the published (signed) sample: its tag blanked
+        sent += [(t, node_io.codec(t).unsigned(node_io.encode_at(t, ns, v, key)))
+                 for t, v in ((node_io.STATE, state), (node_io.COMMAND, command))]
         if k % 10 == 9:
             raw = bytes(range(k % 7, k % 7 + 12))       # any payload: written as it came
             w.write_batch([(clock, raw)], ns)
@@ -59,7 +60,10 @@ def test_the_child_writes_what_the_writers_publish_in_order(tmp_path, run_key):
     w = BagProcess(path, TOPICS, flush_period=0.05, custom_data={'controller': 'proposed'})
     sent = _feed(w, 500, run_key)
     w.close()
-    assert _read(path) == sent               # byte for byte: the same encoding and signature
+    got = _read(path)
+    assert got == sent               # byte for byte: the same encoding, the tag blanked
+    assert all(d[16:16 + node_io.TAG_LEN] == node_io.BLANK_TAG.encode()
+               for t, d in got if t != node_io.CLOCK)
     counts = bagmod.message_counts(path)
     assert counts[node_io.STATE] == counts[node_io.COMMAND] == 500
     assert counts[node_io.CLOCK] == 50

@@ -63,3 +63,17 @@ def test_recorded_bag_streams_to_the_in_memory_scores(recorded):
     score, run = scoring.score_stream(recorded)
     assert isinstance(run, runs.StreamedRun) and score['samples'] == STEPS
     assert_same_scores(score, in_memory(recorded))
+
+
+def test_the_bag_keeps_every_sample_with_its_tag_blanked(recorded):
+    """The run's nodes sign every sample (the bringup gives them a run key); the bag keeps
+    each one in the nodes' own layout with the blank tag (docs/scale.md): stamp and values
+    as published, readable by the fixed-layout decoder."""
+    from eha_analysis import bag as bagmod
+    blank = node_io.BLANK_TAG.encode()
+    seen = 0
+    for topic, _type, _t, raw in bagmod.iter_raw(recorded, node_io.SAMPLED_TOPICS, 'mcap'):
+        assert node_io.fixed_layout(topic, raw) is not None, topic
+        assert raw[16:16 + node_io.TAG_LEN] == blank, topic
+        seen += 1
+    assert seen == STEPS * len(node_io.SAMPLED_TOPICS)

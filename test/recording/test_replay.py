@@ -1,11 +1,15 @@
 """eha replay republishes the recorded raw messages, in order, with their timing."""
 
 import json
+import os
 import sys
 import time
 
 from conftest import HERE, eha
 from synth import make_bag
+
+from eha_analysis import bag as bagmod
+from eha_common import topics as node_io
 
 
 def test_replay_delivers_every_message_in_order(tmp_path, procs):
@@ -26,6 +30,33 @@ def test_replay_delivers_every_message_in_order(tmp_path, procs):
     assert stamps == [k * 1_000_000 for k in range(n)]
     # recorded span 1.499 s at rate 2: at least ~0.75 s of playback
     assert elapsed > 0.7
+
+
+def test_replay_signs_the_blank_tags_with_the_feeding_runs_key(tmp_path, procs):
+    """A bag keeps blank tags (the recorder checked them on receipt); `eha replay` with
+    EHA_RUN_KEY signs every sample again, so a node holding that key accepts all of them
+    (stamps and values as recorded); without the key the same node refuses every one."""
+    n = 300
+    key = '5a' * 16
+    path = tmp_path / 'bag'
+    make_bag(path, n=n, signed=True)          # the nodes' layout, blank tags: as recorded
+    raw = [d for t, _m, _s, d in bagmod.iter_raw(path, [node_io.STATE], reader='mcap')]
+    assert raw and all(node_io.codec(node_io.STATE).unsigned(d) == d for d in raw)
+    base = {k: v for k, v in os.environ.items() if k != node_io.KEY_ENV}
+    for env_key, accepted, refused in (({node_io.KEY_ENV: key}, n, 0), ({}, 0, n)):
+        sub = procs.start([sys.executable, str(HERE / 'synthetic_subscriber.py'),
+                           node_io.STATE, str(n), '60', key])
+        assert sub.stdout.readline().strip() == 'ready'
+        r = eha('replay', path, '--rate', '20', '--topics', node_io.STATE,
+                '--wait-subscribers', '20', timeout=120, env={**base, **env_key})
+        assert r.returncode == 0, r.stderr
+        out, _ = sub.communicate(timeout=60)
+        got = json.loads(out.strip().splitlines()[-1])
+        assert (len(got['stamps']), got['refused']) == (accepted, refused)
+        if accepted:
+            assert got['stamps'] == [k * 1_000_000 for k in range(n)]
+    r = eha('replay', path, env={**base, node_io.KEY_ENV: 'xyz'})
+    assert r.returncode == 2 and 'hexadecimal' in r.stderr
 
 
 def test_replay_bad_input(tmp_path):

@@ -34,6 +34,9 @@ last complete chunk, metadata.yaml is rewritten with exactly those counts (if th
 it; otherwise the previous one, whose counts are <= the file's, stays), and ``close()`` does
 not raise again.
 
+Opening (locating the files, checking they are ours, the image of a killed bag) is
+:mod:`eha_analysis.bag_file`; its names are here too.
+
 Reading. :func:`load_bag` decodes the sampled topics into numpy arrays keyed by the
 :mod:`eha_common.topics` layouts, with either reader, and checks the message counts against
 metadata.yaml. :func:`message_counts` / :func:`missing_samples` account for losses from the
@@ -44,225 +47,46 @@ names the file. This module imports no ROS Python package.
 from __future__ import annotations
 
 import functools
-import io
 import json
-import os
-import struct
 import tempfile
 import warnings
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import yaml
-from eha_common.topics import (  # noqa: F401 - re-exported for the recorder and the readers
-    CLOCK_TYPE,
-    DIAGNOSTIC_ARRAY,
-    FIELDS,
-    JOINT_STATE,
-    STATE_FIELDS,
-    TOPIC_TYPES,
-)
+import numpy.typing as npt
+from eha_common.topics import FIELDS
 
+from eha_analysis.bag_file import MCAP_MAGIC as MCAP_MAGIC
+from eha_analysis.bag_file import BagError as BagError
+from eha_analysis.bag_file import BagFile as BagFile
+from eha_analysis.bag_file import BagWarning as BagWarning
+from eha_analysis.bag_file import _first_line as _first_line
+from eha_analysis.bag_file import _scan_records as _scan_records
+from eha_analysis.bag_file import as_bag
+from eha_analysis.bag_file import open_bag as open_bag
 from eha_common import topics as node_io
 
-MCAP_MAGIC = b'\x89MCAP0\r\n'
-_OP_HEADER, _OP_FOOTER, _OP_CHUNK, _OP_DATA_END = 0x01, 0x02, 0x06, 0x0F
+#: a bag as the functions here take it: a located bag, or its directory / .mcap path
+BagLike = BagFile | str | Path
+#: (topic, msgtype, log time [ns], raw CDR, the reader's own decoder of it)
+RawMessage = tuple[str, str, int, bytes, Callable[[bytes], Any]]
 #: the run labels the recorder stores in metadata.yaml custom_data (scoring reads them)
 RUN_KEYS = ('controller', 'trajectory', 'case', 'mode')
 
 
-class BagError(Exception):
-    """A bag that cannot be used or written (missing, empty, truncated, foreign, disk full);
-    one line, names the file."""
-
-
-class BagWarning(UserWarning):
-    """A bag that is usable with limits (partial, not finalized)."""
-
-
-def _first_line(exc):
-    text = str(exc).strip()
-    return f'{type(exc).__name__}: {text.splitlines()[0]}' if text else type(exc).__name__
-
-
 @functools.lru_cache(maxsize=1)
-def typestore():
+def typestore() -> Any:
     """rosbags' type store of the Jazzy messages (one, cached)."""
     from rosbags.typesys import Stores, get_typestore
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-# --------------------------------------------------------------------------- opening
-
-@dataclass
-class BagFile:
-    """A located bag: its directory (or None), MCAP file, metadata and a readable image."""
-    path: Path                      # what the user named
-    mcap: Path
-    directory: Path | None
-    metadata: dict | None           # rosbag2_bagfile_information, or None
-    finalized: bool                 # the MCAP file has its footer
-    end: int | None = None          # not finalized: end of the last whole record [bytes]
-    warnings: list = field(default_factory=list)
-
-    @property
-    def image(self):
-        """The recovered file (read up to ``end``, then a DataEnd and a footer) when not
-        finalized, else None; built on demand (it is the whole file in memory)."""
-        if self.end is None:
-            return None
-        with open(self.mcap, 'rb') as f:
-            return _recovered_image(f.read(self.end), self.end)
-
-    def stream(self):
-        return io.BytesIO(self.image) if self.end is not None else open(self.mcap, 'rb')
-
-    def metadata_counts(self):
-        if not self.metadata:
-            return None
-        return {t['topic_metadata']['name']: int(t['message_count'])
-                for t in self.metadata.get('topics_with_message_count') or []}
-
-    @property
-    def custom_data(self):
-        """metadata.yaml custom_data (what ran: controller, trajectory, case, ...), or {}."""
-        data = (self.metadata or {}).get('custom_data')
-        return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
-
-    @property
-    def params(self):
-        """The scenario's params.yaml next to the bag (bringup writes it), or {}."""
-        for cand in ([self.directory / 'params.yaml'] if self.directory else []) + \
-                [self.mcap.parent / 'params.yaml']:
-            if cand.is_file():
-                try:
-                    data = yaml.safe_load(cand.read_text())
-                except yaml.YAMLError:
-                    return {}
-                return data if isinstance(data, dict) else {}
-        return {}
-
-
-def _scan_records(data):
-    """(end of the last whole top-level record, saw footer, number of whole chunks) of the
-    bytes ``data`` or of an open binary file (only the record headers are read)."""
-    if isinstance(data, (bytes, bytearray, memoryview)):
-        def head(pos):
-            return data[pos:pos + 9]
-        size = len(data)
-    else:
-        def head(pos):
-            data.seek(pos)
-            return data.read(9)
-        data.seek(0, os.SEEK_END)
-        size = data.tell()
-    pos, chunks = len(MCAP_MAGIC), 0
-    while pos + 9 <= size:
-        rec = head(pos)
-        op = rec[0]
-        (length,) = struct.unpack_from('<Q', rec, 1)
-        end = pos + 9 + length
-        if end > size:
-            break
-        if op == _OP_FOOTER:
-            return end, True, chunks
-        if op == _OP_CHUNK:
-            chunks += 1
-        pos = end
-    return pos, False, chunks
-
-
-def _recovered_image(data, end):
-    """The first ``end`` bytes plus an empty DataEnd, a summary-less footer and the magic."""
-    tail = bytes([_OP_DATA_END]) + struct.pack('<QI', 4, 0)
-    tail += bytes([_OP_FOOTER]) + struct.pack('<QQQI', 20, 0, 0, 0) + MCAP_MAGIC
-    return data[:end] + tail
-
-
-def open_bag(path):
-    """Locate and check a bag directory or .mcap file; raises BagError naming the file."""
-    path = Path(path)
-    directory, metadata = None, None
-    if not path.exists():
-        raise BagError(f'{path}: no such bag')
-    if path.is_dir():
-        directory = path
-        meta = path / 'metadata.yaml'
-        mcaps = sorted(path.glob('*.mcap'))
-        if meta.is_file():
-            try:
-                doc = yaml.safe_load(meta.read_text())
-                metadata = doc['rosbag2_bagfile_information']
-                files = [path / Path(f).name for f in metadata['relative_file_paths']]
-                storage = metadata.get('storage_identifier')
-            except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError) as exc:
-                raise BagError(f'{meta}: not a rosbag2 metadata file ({exc})') from None
-            if storage != 'mcap':
-                raise BagError(f'{path}: foreign bag (storage {storage!r}, expected mcap)')
-            if len(files) != 1:
-                raise BagError(f'{path}: expected one MCAP file, metadata lists {len(files)}')
-            if not files[0].is_file():
-                raise BagError(f'{files[0]}: missing (listed in {meta})')
-            mcap = files[0]
-        elif mcaps:
-            mcap = mcaps[0]
-        elif any(path.iterdir()):
-            raise BagError(f'{path}: foreign bag (no metadata.yaml and no .mcap file)')
-        else:
-            raise BagError(f'{path}: empty bag directory')
-    else:
-        mcap = path
-    # the header and the last bytes only: a long bag is not read into memory to be opened
-    try:
-        with open(mcap, 'rb') as f:
-            f.seek(0, os.SEEK_END)
-            size = f.tell()
-            f.seek(0)
-            data = f.read(4096)
-            f.seek(max(0, size - len(MCAP_MAGIC)))
-            tail = f.read()
-    except OSError as exc:
-        raise BagError(f'{mcap}: unreadable ({exc.strerror or exc})') from None
-    if not data:
-        raise BagError(f'{mcap}: empty file')
-    if not data.startswith(MCAP_MAGIC):
-        raise BagError(f'{mcap}: not an MCAP file')
-    if len(data) < 9 + len(MCAP_MAGIC) or data[len(MCAP_MAGIC)] != _OP_HEADER:
-        raise BagError(f'{mcap}: truncated (no MCAP header record)')
-    hstart = len(MCAP_MAGIC) + 9
-    if hstart + 4 > len(data):
-        raise BagError(f'{mcap}: truncated (no MCAP header record)')
-    (plen,) = struct.unpack_from('<I', data, hstart)
-    profile = data[hstart + 4:hstart + 4 + plen].decode(errors='replace')
-    if profile != 'ros2':
-        raise BagError(f'{mcap}: foreign MCAP file (profile {profile!r}, expected ros2)')
-    bag = BagFile(path=path, mcap=mcap, directory=directory, metadata=metadata, finalized=True)
-    if tail != MCAP_MAGIC or size < 2 * len(MCAP_MAGIC) + 29:
-        try:
-            with open(mcap, 'rb') as f:
-                end, footer, chunks = _scan_records(f)
-        except OSError as exc:
-            raise BagError(f'{mcap}: unreadable ({exc.strerror or exc})') from None
-        if footer:
-            raise BagError(f'{mcap}: corrupt (data after the MCAP footer)')
-        bag.finalized = False
-        bag.end = end
-        bag.warnings.append(
-            f'{mcap}: recording was not finalized (no MCAP footer): read up to the last whole '
-            f'chunk ({chunks} chunks, {size - end} trailing bytes dropped)')
-    if directory is not None and metadata is None:
-        bag.warnings.append(f'{directory}: no metadata.yaml, reading {mcap.name} alone')
-    return bag
-
-
-def _as_bag(bag):
-    return open_bag(bag) if isinstance(bag, (str, Path)) else bag
-
-
 # --------------------------------------------------------------------------- raw reading
 
-def _rosbags_deserialize(store, msgtype, raw):
+def _rosbags_deserialize(store: Any, msgtype: str, raw: bytes) -> Any:
     """rosbags' public ``Typestore.deserialize_cdr``, tolerating Fast-CDR's trailing padding.
 
     deserialize_cdr rejects more than 3 unread bytes, but Fast-CDR (rclpy's serializer) aligns
@@ -282,38 +106,45 @@ def _rosbags_deserialize(store, msgtype, raw):
         raise first from None
 
 
-def _iter_messages(bag, reader='rosbags', topics=None):
+def _no_decoder(raw: bytes) -> Any:
+    """The decoder of a channel that mcap_ros2 has none for (not CDR / ros2msg)."""
+    raise ValueError('no decoder for this channel\'s message encoding')
+
+
+def _iter_messages(bag: BagLike, reader: str = 'rosbags',
+                   topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
     """Yield (topic, msgtype, log_time_ns, raw CDR, decode) in log-time order.
 
     ``decode(raw)`` is the reader's own deserializer (rosbags typestore / mcap_ros2).
     """
-    bag = _as_bag(bag)
+    bag = as_bag(bag)
     wanted = None if topics is None else set(topics)
     try:
         if reader == 'rosbags':
             from rosbags.rosbag2 import Reader
             store = typestore()
             with tempfile.TemporaryDirectory(prefix='eha_bag_') as tmp:
-                if bag.finalized:
-                    target = bag.directory if bag.metadata is not None else bag.mcap
-                else:
+                target: Path = bag.mcap
+                if not bag.finalized:
                     target = Path(tmp) / bag.mcap.name
-                    target.write_bytes(bag.image)
+                    target.write_bytes(bag.image or b'')
+                elif bag.metadata is not None and bag.directory is not None:
+                    target = bag.directory
                 with Reader(target) as rb:
                     conns = [c for c in rb.connections if wanted is None or c.topic in wanted]
-                    decoders = {}
+                    by_type: dict[str, Callable[[bytes], Any]] = {}
                     if conns:
                         for conn, stamp, data in rb.messages(connections=conns):
-                            dec = decoders.get(conn.msgtype)
+                            dec = by_type.get(conn.msgtype)
                             if dec is None:
-                                dec = decoders[conn.msgtype] = functools.partial(
+                                dec = by_type[conn.msgtype] = functools.partial(
                                     _rosbags_deserialize, store, conn.msgtype)
                             yield conn.topic, conn.msgtype, stamp, data, dec
         elif reader == 'mcap':
             from mcap.reader import make_reader
             from mcap_ros2.decoder import DecoderFactory
             factory = DecoderFactory()
-            decoders = {}
+            decoders: dict[int, Callable[[bytes], Any]] = {}
             with bag.stream() as stream:
                 mr = make_reader(stream)
                 for schema, channel, message in mr.iter_messages(
@@ -321,7 +152,7 @@ def _iter_messages(bag, reader='rosbags', topics=None):
                     dec = decoders.get(channel.schema_id)
                     if dec is None:
                         dec = decoders[channel.schema_id] = factory.decoder_for(
-                            channel.message_encoding, schema)
+                            channel.message_encoding, schema) or _no_decoder
                     yield (channel.topic, schema.name if schema else '', message.log_time,
                            message.data, dec)
         else:
@@ -334,28 +165,29 @@ def _iter_messages(bag, reader='rosbags', topics=None):
         raise BagError(f'{bag.mcap}: unreadable ({_first_line(exc)})') from None
 
 
-def iter_raw(bag, topics=None, reader='rosbags'):
+def iter_raw(bag: BagLike, topics: Iterable[str] | None = None,
+             reader: str = 'rosbags') -> Iterator[tuple[str, str, int, bytes]]:
     """Yield (topic, msgtype, log_time_ns, raw CDR bytes) in log-time order."""
     for topic, msgtype, stamp, data, _dec in _iter_messages(bag, reader, topics):
         yield topic, msgtype, stamp, data
 
 
-def count_messages(bag, reader='rosbags'):
+def count_messages(bag: BagLike, reader: str = 'rosbags') -> dict[str, int]:
     """Messages per topic actually in the file (topics with at least one message)."""
-    counts = {}
+    counts: dict[str, int] = {}
     for topic, _msgtype, _t, _data in iter_raw(bag, reader=reader):
         counts[topic] = counts.get(topic, 0) + 1
     return counts
 
 
-def message_counts(path):
+def message_counts(path: BagLike) -> dict[str, int]:
     """{topic: messages} of a bag as it is on disk (every recorded topic, maybe 0).
 
     A finalised bag: metadata.yaml's counts (written at close); without metadata.yaml, or
     when the recording was not finalised (metadata.yaml then lags the file), the messages in
     the MCAP file counted (up to its last whole chunk).
     """
-    bag = _as_bag(path)
+    bag = as_bag(path)
     meta = bag.metadata_counts()
     if bag.finalized and meta is not None:
         return meta
@@ -363,7 +195,7 @@ def message_counts(path):
     return {**{t: 0 for t in (meta or {})}, **counted}
 
 
-def missing_samples(path, steps):
+def missing_samples(path: BagLike, steps: int) -> dict[str, int]:
     """{sampled topic: samples missing of ``steps``} (0 for a complete recording)."""
     counts = message_counts(path)
     return {t: max(0, int(steps) - counts.get(t, 0)) for t in node_io.SAMPLED_TOPICS}
@@ -374,10 +206,10 @@ def missing_samples(path, steps):
 PUBLISHED_KEY = 'published'
 
 
-def lost_samples(path):
+def lost_samples(path: BagLike) -> dict[str, int] | None:
     """{sampled topic: samples the nodes published that the bag lacks}, or None when the bag
     does not say what was published (it was not recorded through spools)."""
-    bag = _as_bag(path)
+    bag = as_bag(path)
     try:
         published = json.loads(bag.custom_data.get(PUBLISHED_KEY, ''))
         published = {t: int(published.get(t, 0)) for t in node_io.SAMPLED_TOPICS}
@@ -387,7 +219,7 @@ def lost_samples(path):
     return {t: max(0, n - counts.get(t, 0)) for t, n in published.items()}
 
 
-def missing_text(missing, steps):
+def missing_text(missing: Mapping[str, int], steps: int) -> str:
     """What a recording lacks, in words, worst topic first: 'lacks 30000 of 30000 samples
     (all) on /eha/state, 1088 of 30000 on /eha/monitor/alarm' for ``missing`` as
     :func:`missing_samples` gives it; complete topics are not named ('' if none lacks any)."""
@@ -404,23 +236,23 @@ def missing_text(missing, steps):
 class BagData:
     """The decoded content of one bag."""
     path: Path
-    series: dict            # topic -> {'t': array[s], field: array}
-    counts: dict            # topic -> messages in the file
-    metadata_counts: dict | None
-    diagnostics: dict       # status name -> {key: value} of the last /diagnostics per status
-    params: dict
+    series: dict[str, dict[str, npt.NDArray[np.float64]]]  # topic -> {'t': [s], field: ...}
+    counts: dict[str, int]                  # topic -> messages in the file
+    metadata_counts: dict[str, int] | None
+    diagnostics: dict[str, dict[str, Any]]  # status name -> {key: value}, last per status
+    params: dict[str, Any]
     finalized: bool
     reader: str
-    warnings: list
-    missing: list           # sampled topics absent or empty
-    custom_data: dict = field(default_factory=dict)   # metadata.yaml custom_data
+    warnings: list[str]
+    missing: list[str]                      # sampled topics absent or empty
+    custom_data: dict[str, str] = field(default_factory=dict)   # metadata.yaml custom_data
 
     @property
-    def label(self):
+    def label(self) -> str:
         return self.path.name.removesuffix('.mcap')
 
 
-def _diag_value(text):
+def _diag_value(text: str) -> str | int | float:
     try:
         number = float(text)
     except (TypeError, ValueError):
@@ -429,7 +261,7 @@ def _diag_value(text):
         and '.' not in text else number
 
 
-def _sample_row(topic, msg):
+def _sample_row(topic: str, msg: Any) -> tuple[float, ...]:
     """(t, values...) of one decoded sample message; ValueError/AttributeError if malformed."""
     t = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / 1e9
     if topic == node_io.STATE:
@@ -443,13 +275,13 @@ def _sample_row(topic, msg):
     return (t, *(float(x) for x in msg.position))
 
 
-def load_bag(path, reader='rosbags', check_counts=True):
+def load_bag(path: str | Path, reader: str = 'rosbags', check_counts: bool = True) -> BagData:
     """Decode a bag's sampled topics and last diagnostics; raises BagError, warns BagWarning."""
     bag = open_bag(path)
     sampled = list(node_io.SAMPLED_TOPICS)
-    rows = {t: [] for t in sampled}
-    diagnostics = {}
-    counts = {}
+    rows: dict[str, list[tuple[float, ...]]] = {t: [] for t in sampled}
+    diagnostics: dict[str, dict[str, Any]] = {}
+    counts: dict[str, int] = {}
     for topic, _msgtype, _stamp, raw, decode in _iter_messages(bag, reader):
         counts[topic] = counts.get(topic, 0) + 1
         if topic not in rows and topic != node_io.DIAGNOSTICS:

@@ -5,8 +5,8 @@ GIL), with the control chain; serializing, signing and writing ten samples a ste
 thread about as much as the chain itself. :class:`BagProcess` moves them to a child process
 (the second core): the recorder hands it, every batch, the in-process samples as they were
 published (topic, stamp, values: flat arrays, a few bytes each) and the samples it took from
-DDS as raw CDR; the child encodes and signs the in-process ones exactly as their writers
-would have (eha_common.topics, with the run key ``EHA_RUN_KEY`` it inherits), writes
+DDS as raw CDR; the child encodes the in-process ones exactly as their writers would have
+(eha_common.topics) with the blank tag every recorded sample keeps (docs/scale.md), writes
 everything in order with :class:`eha_analysis.bag_writer.BagWriter` and answers each batch with the
 number of messages it holds per topic, which is what the recorder acknowledges to the plant
 (so lockstep stays lossless by construction: the plant never runs more than the recorder
@@ -265,7 +265,7 @@ def child(stdin, stdout):
     _send(stdout, ('ok',))
     order_topics = list(topics)
     conns = [writer.connections[t] for t in order_topics]
-    key = T.run_key(os.environ.get(T.KEY_ENV, ''))
+    key = None      # the bag keeps the blank tag, as the recorder does (recorder_node)
     sizes = [len(T.FIELDS.get(t, ())) for t in order_topics]   # values of a sampled topic
 
     def held():

@@ -34,6 +34,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from eha_analysis.bag import PUBLISHED_KEY, BagError
 from eha_analysis.bag_process import BagProcess
@@ -105,7 +106,9 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                            flush_period=p['flush_period'],
                            custom_data={k: str(v) for k, v in info.items()})
         self.ts_ns = int(round(p['control_period'] * 1e9))
-        # foreign writers are reported; with a run key, unsigned samples are not recorded
+        # foreign writers are reported; with a run key, unsigned samples are not recorded;
+        # the bag keeps every sample with its tag blanked (_recorded)
+        self._codecs = {t: T.codec(t) for t in topics if t in T.SAMPLED_TOPICS}
         self.guard_init([t for t in topics if t in T.SAMPLED_TOPICS], period=0.5)
         use_sim = self.get_parameter('use_sim_time').value
         clock = self.get_clock()
@@ -124,10 +127,11 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
 
             # the batches take the messages (drain); a message an executor takes (parameter
             # and graph housekeeping) is written here, so none is ever lost
-            def write_one(data, _conn=conn, _topic=topic):
-                if self.error is None and self._authentic(_topic, data):
+            def write_one(data: bytes, _conn: Any = conn, _topic: str = topic) -> None:
+                record = self._recorded(_topic, data) if self.error is None else None
+                if record is not None:
                     try:
-                        self.writer.write(_conn, self._now_ns(), data)
+                        self.writer.write(_conn, self._now_ns(), record)
                     except BagError as exc:
                         self._failed(exc)
             sub = self.create_subscription(qos.message_type(T.TOPIC_TYPES[topic]), topic,
@@ -165,8 +169,9 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                         taken = handle.take_message(sub.msg_type, True)
                     if taken is None:
                         break
-                    if self._authentic(conn.topic, taken[0]):
-                        items.append((conn, taken[0]))
+                    record = self._recorded(conn.topic, taken[0])
+                    if record is not None:
+                        items.append((conn, record))
             # BagProcess: with the in-process samples handed over since the last batch
             n = self.writer.write_batch(items, now)
             if self.merge is not None:
@@ -199,18 +204,29 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             while j < end and records[j][1] == ns:
                 topic, _, data = records[j]
                 conn = conns.get(topic)
-                if conn is not None and self._authentic(topic, data):
-                    group.append((conn, data))
+                record = self._recorded(topic, data) if conn is not None else None
+                if record is not None:
+                    group.append((conn, record))
                 j += 1
             n += write(group, ns)
             i = j
         return n
 
-    def _authentic(self, topic, data):
-        if self.key is None or T.verify(topic, data, self.key):
-            return True
-        self.refuse_foreign(topic, f'unsigned sample on {topic} not recorded')
-        return False
+    def _recorded(self, topic: str, data: bytes) -> bytes | None:
+        """What the bag keeps of a sample received on ``topic``: None for a foreign one
+        (not signed with the run key: refused, counted, not recorded); else the sample with
+        its tag blanked (``cdr.Encoder.unsigned``: the MAC authenticates a sample between
+        the run's processes and is checked here, on receipt; the key dies with the run, so
+        a stored tag could never be checked again and is 16 incompressible bytes a message:
+        docs/scale.md). Stamp and values are the bytes as published; other topics' messages
+        are kept as they came. ``eha replay`` signs the samples again with its own key."""
+        codec = self._codecs.get(topic)
+        if codec is None:
+            return data
+        if self.key is not None and not codec.verify(data, self.key):
+            self.refuse_foreign(topic, f'unsigned sample on {topic} not recorded')
+            return None
+        return codec.unsigned(data)
 
     def exit_status(self):
         return self.guard_exit(self.exit_code)

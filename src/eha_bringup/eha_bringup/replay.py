@@ -7,11 +7,20 @@ transient-local subscribers alike, deep queue so a subscriber that keeps up rece
 message). ``clock=True`` also publishes ``rosgraph_msgs/Clock`` with the
 recorded log time before each message whose time advanced (the recorded /clock topic is then
 skipped, so there is one source of time).
+
+Signatures. A bag keeps every sample with its tag blanked (the recorder checks the tag on
+receipt; the run's key dies with the run: docs/scale.md), so with a run key (``key``:
+``EHA_RUN_KEY`` of the run the replay feeds, eha_common.topics) every sample of a sampled
+topic in the nodes' own layout is signed again with that key before it goes out
+(:func:`signed`; stamp and values unchanged): keyed nodes accept it as their own run's.
+Without a key the samples go out as recorded (nodes without a key check nothing).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterable
+from typing import Any
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -62,14 +71,34 @@ class Messages:
             yield from bagmod.iter_raw(self.bag, self._wanted)
 
 
+#: a recorded message: (topic, msgtype, log time [ns], raw CDR)
+Message = tuple[str, str, int, bytes]
+
+
+def signed(topic: str, data: bytes, key: bytes | None) -> bytes:
+    """The recorded sample ``data`` of ``topic`` signed with ``key`` (its stamp and values
+    as recorded, whatever tag it had), or ``data`` unchanged without a key, on a topic
+    without a tag or in another encoding than the nodes' own layout."""
+    if key is None or topic not in node_io.SAMPLED_TOPICS:
+        return data
+    hit = node_io.fixed_layout(topic, data)
+    if hit is None:
+        return data
+    return node_io.encode_at(topic, hit[0], hit[1], key)
+
+
 def load_messages(path, topics=None):
     """The messages of a bag to replay (:class:`Messages`); BagError if unusable or empty."""
     return Messages(path, topics)
 
 
-def replay(node, messages, *, rate=1.0, clock=False, loop=False, wait_subscribers=0.0,
-           should_stop=lambda: False, on_progress=None):
-    """Publish ``messages`` from ``node``; returns the number of messages published."""
+def replay(node: Any, messages: Iterable[Message], *, rate: float = 1.0, clock: bool = False,
+           loop: bool = False, wait_subscribers: float = 0.0,
+           should_stop: Callable[[], bool] = lambda: False,
+           on_progress: Callable[[int], None] | None = None,
+           key: bytes | None = None) -> int:
+    """Publish ``messages`` from ``node``, the samples signed with ``key`` (:func:`signed`;
+    None: as recorded); returns the number of messages published."""
     if rate <= 0:
         raise ValueError('rate must be > 0')
     from rosgraph_msgs.msg import Clock
@@ -110,7 +139,7 @@ def replay(node, messages, *, rate=1.0, clock=False, loop=False, wait_subscriber
                 msg.clock.sec, msg.clock.nanosec = divmod(stamp, 1_000_000_000)
                 clock_pub.publish(msg)
                 last_clock = stamp
-            pubs[topic].publish(data)
+            pubs[topic].publish(signed(topic, data, key))
             sent += 1
             if on_progress is not None:
                 on_progress(sent)

@@ -10,18 +10,25 @@ padding bytes, which rclpy leaves uninitialised, may differ). Only
 """
 
 import struct
+from collections.abc import Callable, Sequence
 from operator import itemgetter
+from typing import Any
+
+#: bytes-like input of the decoders (what rclpy hands a raw subscription, a bag's payload)
+Data = bytes | bytearray | memoryview
+#: (sec, nanosec, values) of a fixed-layout message
+Decoded = tuple[int, int, tuple[float, ...]]
 
 ENCAP = b'\x00\x01\x00\x00'    # CDR_LE, options 0
 _U32 = struct.Struct('<I')
 STAMP = struct.Struct('<iI')
 
 
-def _pad(n, a):
+def _pad(n: int, a: int) -> int:
     return (-n) % a
 
 
-def _string(s):
+def _string(s: str) -> bytes:
     b = s.encode() + b'\x00'
     return _U32.pack(len(b)) + b
 
@@ -36,7 +43,8 @@ class Encoder:
     ``_rest`` (its NUL, padding and the names) and the tail (``_tail``: counts and values).
     """
 
-    def __init__(self, names, n_position, n_velocity=0, n_effort=0, tag_len=0):
+    def __init__(self, names: Sequence[str], n_position: int, n_velocity: int = 0,
+                 n_effort: int = 0, tag_len: int = 0) -> None:
         self.tag_len = int(tag_len)
         self._head = _U32.pack(self.tag_len + 1)          # frame_id length incl. NUL
         body = bytearray(b'\x00')                         # the NUL after the tag
@@ -65,24 +73,32 @@ class Encoder:
         self._end = self._rest_at + len(self._rest)
         self.size = self._end + self._tail.size
         # positions of the three counts in the unpacked tail, and of the values
-        counts, values, i = [], [], 0
+        counts: list[int] = []
+        values: list[int] = []
+        i = 0
         for n in self._sizes:
             counts.append(i)
             values.extend(range(i + 1, i + 1 + n))
             i += 1 + n
-        self._counts = itemgetter(*counts)                # -> the three counts
-        self._values = (itemgetter(*values) if len(values) > 1
-                        else (lambda t, i=values[0]: (t[i],)) if values else (lambda t: ()))
+        self._counts: Callable[[tuple[Any, ...]], Any] = itemgetter(*counts)  # -> 3 counts
+        self._values: Callable[[tuple[Any, ...]], tuple[float, ...]]
+        if len(values) > 1:
+            self._values = itemgetter(*values)
+        elif values:
+            first = values[0]
+            self._values = lambda t: (t[first],)
+        else:
+            self._values = lambda t: ()
         self._blank = b'0' * self.tag_len
 
-    def framed(self, data):
+    def framed(self, data: Data) -> bool:
         """True if ``data`` has this layout's size, little-endian encapsulation, frame_id
         length, names and padding (the bytes a tag does not cover; the counts and values are
         checked by ``decode``)."""
         return (len(data) == self.size and data[:2] == b'\x00\x01'
                 and data[12:16] == self._head and data[self._rest_at:self._end] == self._rest)
 
-    def decode(self, data):
+    def decode(self, data: Data) -> Decoded | None:
         """(sec, nanosec, values) of a message laid out exactly as this encoder writes it
         (values: position, velocity and effort in order), or None for anything else (other
         names, sizes, tag length, padding or trailing bytes): the caller falls back to
@@ -95,8 +111,19 @@ class Encoder:
         sec, nanosec = STAMP.unpack_from(data, 4)
         return sec, nanosec, self._values(tail)
 
+    def unsigned(self, data: bytes) -> bytes:
+        """``data`` with its tag replaced by the blank tag (``tag_len`` ASCII '0', what a
+        writer without a run key publishes) if it has this layout's frame (``framed``),
+        else ``data`` unchanged: the recorded copy of a sample whose tag the recorder has
+        checked on receipt (eha_bringup.recorder_node; docs/scale.md, "Bags as rosbag2
+        writes them"). Stamp, counts and values are the bytes as they came."""
+        if not self.tag_len or not self.framed(data):
+            return data
+        return b''.join((data[:self._tag_at], self._blank, data[self._rest_at:]))
 
-def decode(data):
+
+def decode(data: Data) -> tuple[int, int, list[str], tuple[float, ...], tuple[float, ...],
+                              tuple[float, ...]]:
     """(sec, nanosec, names, position, velocity, effort) of a CDR JointState.
 
     Raises ValueError for data that is not a well-formed little-endian JointState.
@@ -114,13 +141,13 @@ def decode(data):
         off += 4
         if count > 64:
             raise ValueError('too many names')
-        names = []
+        names: list[str] = []
         for _ in range(count):
             off += _pad(off, 4)
             (n,) = _U32.unpack_from(body, off)
             names.append(bytes(body[off + 4:off + 3 + n]).decode())
             off += 4 + n
-        arrays = []
+        arrays: list[tuple[float, ...]] = []
         for _ in range(3):
             off += _pad(off, 4)
             (n,) = _U32.unpack_from(body, off)

@@ -1,15 +1,21 @@
-"""Republish a recorded bag with its recorded timing (raw CDR, no re-encoding).
+"""Republish a recorded bag with its recorded timing (the raw CDR as recorded; with a run
+key, the samples signed again).
 
 Messages go out in recorded log-time order, spaced by their recorded log times divided by
---rate; --clock also publishes /clock from the recorded time; --topics filters.
+--rate; --clock also publishes /clock from the recorded time; --topics filters. With
+``EHA_RUN_KEY`` set (the key of the run it feeds) every sample is signed with it, so that
+run's nodes accept it (a bag keeps blank tags: eha_bringup.replay).
 """
 
+import argparse
+import os
 import sys
 
 from eha_bringup.commands import UsageError
+from eha_common import topics as node_io
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
     parser.add_argument('--rate', type=float, default=1.0,
                         help='playback speed factor (default 1.0; 2 = twice as fast)')
@@ -23,7 +29,7 @@ def add_arguments(parser):
     parser.add_argument('--quiet', action='store_true', help='no summary line')
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     import signal
 
     from eha_analysis.bag import BagError
@@ -31,6 +37,10 @@ def run(args):
     from eha_bringup.replay import load_messages, replay
     if not args.rate > 0:
         raise UsageError(f'--rate must be > 0, got {args.rate}')
+    try:       # the run the replay feeds: its nodes accept samples signed with its key
+        key = node_io.run_key(os.environ.get(node_io.KEY_ENV, ''))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     try:
         messages = load_messages(args.bag, args.topics)
     except BagError as exc:
@@ -38,7 +48,7 @@ def run(args):
     import rclpy
     stop = {'flag': False}
 
-    def on_signal(signum, frame):
+    def on_signal(signum: int, frame: object) -> None:
         stop['flag'] = True
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     previous = signal.signal(signal.SIGINT, on_signal), signal.signal(signal.SIGTERM, on_signal)
@@ -46,7 +56,7 @@ def run(args):
     try:
         sent = replay(node, messages, rate=args.rate, clock=args.clock,
                       loop=args.loop == 'yes', wait_subscribers=args.wait_subscribers,
-                      should_stop=lambda: stop['flag'])
+                      should_stop=lambda: stop['flag'], key=key)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
