@@ -526,3 +526,37 @@ def test_without_message_indexes_rosbags_reads_no_message(tmp_path):
     with Reader(dst) as reader:
         assert reader.message_count == len(msgs)
         assert list(reader.messages()) == []
+
+
+def test_the_writer_keeps_samples_with_their_tags_blanked(tmp_path):
+    """BagWriter keeps a signed sample with the blank tag (the recorder checked the MAC on
+    receipt): its other bytes as given, so the values are the published ones; another
+    encoding of a sampled topic and the other topics' messages as given; ``keep_tags``
+    keeps the signed bytes. Every reader reads the blanked samples."""
+    key = node_io.run_key('3c' * 16)
+    topics = {node_io.COMMAND: node_io.JOINT_STATE, node_io.CLOCK: node_io.CLOCK_TYPE}
+    signed = [node_io.encode_at(node_io.COMMAND, k * 1_000_000, (0.5 * k, 1.0, 2.0, 3.0), key)
+              for k in range(50)]
+    other = signed[0][:-8] + b'\x00' * 8 + b'\x00' * 4       # not the fixed layout
+    clock = bytes(range(12))
+    expect = {'blank': [node_io.codec(node_io.COMMAND).unsigned(d) for d in signed],
+              'keep': signed}
+    for mode in ('blank', 'keep'):
+        path = tmp_path / mode
+        w = bag_writer.BagWriter(path, topics, keep_tags=mode == 'keep')
+        for k, data in enumerate(signed):
+            w.write_batch([(w.connections[node_io.COMMAND], data),
+                           (w.connections[node_io.CLOCK], clock)], k * 1_000_000)
+        w.write(w.connections[node_io.COMMAND], 60_000_000, other)
+        w.close()
+        got = [(t, d) for t, _m, _s, d in bagmod.iter_raw(path, reader='mcap')]
+        assert [d for t, d in got if t == node_io.COMMAND] == expect[mode] + [other]
+        assert [d for t, d in got if t == node_io.CLOCK] == [clock] * 50
+        blank = [d[16:16 + node_io.TAG_LEN] == node_io.BLANK_TAG.encode()
+                 for d in expect[mode]]
+        assert all(blank) if mode == 'blank' else not any(blank)
+        for d, s in zip(expect[mode], signed, strict=True):
+            assert node_io.fixed_layout(node_io.COMMAND, d) == \
+                node_io.fixed_layout(node_io.COMMAND, s)
+        assert [d for t, _m, _s, d in bagmod.iter_raw(path, [node_io.COMMAND])] == \
+            expect[mode] + [other]                                   # rosbags alike

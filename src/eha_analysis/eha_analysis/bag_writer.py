@@ -11,11 +11,13 @@ import errno
 import os
 import struct
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, NoReturn, Protocol
 
 import yaml
-from eha_common.topics import TOPIC_TYPES
+from eha_common.topics import SAMPLED_TOPICS, TOPIC_TYPES, codec
 
 from eha_analysis.bag import BagError, iter_raw, open_bag, typestore
 from eha_analysis.mcap_writer import ZSTD_DEFAULT_LEVEL, McapWriter
@@ -28,12 +30,12 @@ _DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 # --------------------------------------------------------------------------- metadata.yaml
 
-def _duration_dict(d):
+def _duration_dict(d: Any) -> dict[str, int]:
     ns = int(d.nanoseconds) if hasattr(d, 'nanoseconds') else 0
     return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
 
 
-def qos_dict(profile):
+def qos_dict(profile: Any) -> dict[str, Any]:
     """rosbag2's QoS record of an rclpy QoSProfile (duck-typed: no rclpy import)."""
     return {'history': int(profile.history), 'depth': int(profile.depth),
             'reliability': int(profile.reliability), 'durability': int(profile.durability),
@@ -44,14 +46,14 @@ def qos_dict(profile):
             'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions)}
 
 
-def qos_yaml(profiles):
+def qos_yaml(profiles: Iterable[Any]) -> str:
     """offered_qos_profiles as metadata version 8 stores it: a YAML sequence in a string."""
     dicts = [qos_dict(p) for p in profiles]
-    return yaml.safe_dump(dicts, default_flow_style=False, sort_keys=False).strip() \
+    return str(yaml.safe_dump(dicts, default_flow_style=False, sort_keys=False)).strip() \
         if dicts else ''
 
 
-def offered_yaml(offered):
+def offered_yaml(offered: Any) -> str:
     """The offered_qos_profiles text of a topic: given as that text already, as one QoS
     profile (the one every publisher of the topic offers), as a list of them (one per
     publisher, as rosbag2 stores it) or None (none known: '')."""
@@ -72,17 +74,27 @@ class Connection:
     offered_qos: str        # metadata v8 offered_qos_profiles string
 
 
+class Channel(Protocol):
+    """What ``write`` takes of a connection: its MCAP channel id (a :class:`Connection`, or
+    eha_analysis.bag_process's stand-in of one)."""
+
+    @property
+    def id(self) -> int: ...
+
+
 @dataclass(frozen=True)
 class _Snapshot:
     """What is on disk after a successful flush."""
-    counts: tuple           # per connection, in connection order
+    counts: tuple[int, ...]  # per connection, in connection order
     start: int              # first log time [ns] (0 if none)
     end: int                # last log time [ns]
     offset: int             # MCAP file size
     stamp: float | None     # header stamp [s] of the last message flushed
 
 
-def metadata_document(name, connections, counts, start, end, custom_data):
+def metadata_document(name: str, connections: Sequence[Connection], counts: Sequence[int],
+                      start: int, end: int, custom_data: Mapping[str, str]
+                      ) -> dict[str, Any]:
     """rosbag2 metadata.yaml (version 8, Jazzy) of one MCAP file, as a dict."""
     total = int(sum(counts))
     duration = max(0, end - start) if total else 0
@@ -111,13 +123,14 @@ def metadata_document(name, connections, counts, start, end, custom_data):
     return {'rosbag2_bagfile_information': info}
 
 
-def _stamp_of(data):
+def _stamp_of(data: Any) -> float | None:
     """header.stamp (or Clock.clock) [s] of a CDR message: its first field; None if unknown."""
     try:
         if bytes(data[:2]) != b'\x00\x01':
             return None
         sec, nsec = struct.unpack_from('<iI', data, 4)
-        return sec + nsec * 1e-9
+        stamp: float = sec + nsec * 1e-9
+        return stamp
     except (struct.error, TypeError):
         return None
 
@@ -140,6 +153,15 @@ class BagWriter:
     MCAP presets, metadata.yaml's ``compression_format`` and ``compression_mode`` stay '' (they name
     rosbag2's own file or message compression, which compresses around the storage; chunk
     compression is the storage's, in the MCAP file).
+
+    Tags. A sample of a sampled topic in the nodes' own layout is kept with its tag blanked
+    (``header.frame_id`` sixteen '0', what a node without a run key publishes; stamp and
+    values the bytes as given), unless ``keep_tags``: the tag is a MAC of the sample under
+    the run's key, which authenticates it between the run's processes and which the
+    recorder checks on receipt; the key dies with the run, so a stored tag could never be
+    checked again, and it is 16 incompressible bytes a message (a quarter of a compressed
+    bag). ``eha replay`` signs the samples again with the key of the run it feeds
+    (eha_bringup.replay; docs/scale.md, "Bags as rosbag2 writes them").
     ``write`` takes the raw CDR bytes and a log time in ns. Call ``maybe_flush()`` from a
     timer; ``close()`` finalizes. OSErrors become :class:`BagError`.
 
@@ -148,8 +170,11 @@ class BagWriter:
     any other existing path (a file) is refused with :class:`BagError`.
     """
 
-    def __init__(self, path, topics, *, qos=None, flush_period=0.25, custom_data=None,
-                 chunk_size=1024 * 1024, compression='zstd', level=ZSTD_DEFAULT_LEVEL):
+    def __init__(self, path: str | os.PathLike[str], topics: Mapping[str, str], *,
+                 qos: Mapping[str, Any] | None = None, flush_period: float = 0.25,
+                 custom_data: Mapping[str, Any] | None = None, chunk_size: int = 1024 * 1024,
+                 compression: str = 'zstd', level: int | None = ZSTD_DEFAULT_LEVEL,
+                 keep_tags: bool = False) -> None:
         self.path = Path(path)
         claimed = self.path.is_dir() and not self.path.is_symlink()
         if claimed:
@@ -169,14 +194,14 @@ class BagWriter:
         self.metadata_path = self.path / 'metadata.yaml'
         self.count = 0
         self._closed = False
-        self._error = None
+        self._error: BagError | None = None
         self._last_log = 0
-        self._start = None
-        self._last_data = None
+        self._start: int | None = None
+        self._last_data: bytes | None = None
         self._dirty = False
         self._flushed = self._on_disk = _Snapshot((), 0, 0, 0, None)
         store = typestore()
-        self.connections = {}
+        self.connections: dict[str, Connection] = {}
         try:
             if not claimed:
                 self.path.mkdir(parents=True)
@@ -184,7 +209,7 @@ class BagWriter:
             self._mcap = McapWriter(self._file, chunk_size=int(chunk_size),
                                     compression=compression, level=level)
             self._mcap.start(profile='ros2', library='eha_analysis.bag (eha_analysis.mcap_writer)')
-            schemas = {}
+            schemas: dict[str, tuple[int, str]] = {}
             for topic, msgtype in topics.items():
                 if msgtype not in schemas:
                     text, _md5 = store.generate_msgdef(msgtype, ros_version=2)
@@ -202,13 +227,19 @@ class BagWriter:
                 from None
         self._order = list(self.connections.values())
         self._counts = [0] * (max((c.id for c in self._order), default=0) + 1)
+        #: per channel id: what the bag keeps of a message (the tag blanked), None: as given
+        self._kept: list[Callable[[bytes], bytes] | None] = [None] * len(self._counts)
+        if not keep_tags:
+            for c in self._order:
+                if c.topic in SAMPLED_TOPICS:
+                    self._kept[c.id] = codec(c.topic).unsigned
         self.flush(force=True)
 
-    def write(self, connection, log_time_ns, data):
+    def write(self, connection: Channel, log_time_ns: int, data: bytes) -> None:
         """Append one raw message; log times are clamped to be non-decreasing."""
         self.write_batch(((connection, data),), log_time_ns)
 
-    def write_batch(self, items, log_time_ns):
+    def write_batch(self, items: Sequence[tuple[Channel, bytes]], log_time_ns: int) -> int:
         """Append (connection, raw message) pairs received at ``log_time_ns`` (clamped to be
         non-decreasing), in order; -> how many."""
         if self._error is not None:
@@ -220,7 +251,11 @@ class BagWriter:
         self._last_log = log_time_ns
         if self._start is None:
             self._start = log_time_ns
-        pairs = [(c.id, data) for c, data in items]
+        kept = self._kept
+        pairs = []
+        for c, data in items:
+            keep = kept[c.id]
+            pairs.append((c.id, data if keep is None else keep(data)))
         try:
             self._mcap.add_messages(pairs, log_time_ns, None)     # sequence 0, as rosbag2
         except OSError as exc:
@@ -233,11 +268,11 @@ class BagWriter:
         self._dirty = True
         return len(pairs)
 
-    def maybe_flush(self):
+    def maybe_flush(self) -> None:
         if self._dirty and time.monotonic() - self._last_flush >= self.flush_period:
             self.flush()
 
-    def flush(self, force=False):
+    def flush(self, force: bool = False) -> None:
         """Close the pending chunk, push it to the OS and refresh metadata.yaml."""
         self._last_flush = time.monotonic()
         if not (self._dirty or force) or self._closed or self._error is not None:
@@ -254,12 +289,12 @@ class BagWriter:
         except OSError as exc:
             self._fail(exc)
 
-    def _snapshot(self, offset):
+    def _snapshot(self, offset: int) -> _Snapshot:
         return _Snapshot(tuple(self._counts[c.id] for c in self._order), self._start or 0,
                          self._last_log, offset,
                          _stamp_of(self._last_data) if self._last_data is not None else None)
 
-    def _write_metadata(self, snap):
+    def _write_metadata(self, snap: _Snapshot) -> None:
         """Replace metadata.yaml atomically; ``_on_disk`` is the snapshot it describes."""
         doc = metadata_document(self.mcap_path.name, self._order, snap.counts or
                                 (0,) * len(self._order), snap.start, snap.end,
@@ -277,7 +312,7 @@ class BagWriter:
                 pass
             raise
 
-    def _fail(self, exc):
+    def _fail(self, exc: OSError) -> NoReturn:
         """Keep the bag up to the last flush, remember and raise one BagError.
 
         The MCAP file is cut back to the last complete chunk and metadata.yaml rewritten with
@@ -307,18 +342,18 @@ class BagWriter:
         raise self._error from None
 
     @property
-    def error(self):
+    def error(self) -> BagError | None:
         """The BagError that stopped the writer, or None."""
         return self._error
 
-    def counts(self):
+    def counts(self) -> dict[str, int]:
         """Messages per topic written (after a failure: kept on disk)."""
         if self._error is not None:
             return {c.topic: n for c, n in zip(self._order, self._flushed.counts or
                                                (0,) * len(self._order), strict=True)}
         return {c.topic: self._counts[c.id] for c in self._order}
 
-    def close(self):
+    def close(self) -> None:
         """Finalize: summary, footer and metadata.yaml with the final counts.
 
         Raises BagError once if finishing the file fails; never after an earlier BagError.
@@ -342,12 +377,12 @@ class BagWriter:
 
 
 
-def repair(src, dst):
+def repair(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> dict[str, int]:
     """Write a finalized copy of a (possibly killed) bag at ``dst``; returns the counts."""
     bag = open_bag(src)
     dst = Path(dst)
-    msgtypes = {}
-    rows = []
+    msgtypes: dict[str, str] = {}
+    rows: list[tuple[str, int, bytes]] = []
     for topic, msgtype, stamp, data in iter_raw(bag):
         msgtypes.setdefault(topic, msgtype)
         rows.append((topic, stamp, data))

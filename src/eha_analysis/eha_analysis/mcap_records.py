@@ -12,8 +12,11 @@ from __future__ import annotations
 
 import re
 import struct
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from eha_common import topics as node_io
 
@@ -21,9 +24,16 @@ REC = struct.Struct('<BQ')
 OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = 0x03, 0x04, 0x05, 0x06, 0x07
 MSG_HEAD = 31                  # opcode, length, channel, sequence, log time, publish time
 
+#: byte buffers the readers hand over
+Buffer = bytes | bytearray | memoryview
+IntArray = npt.NDArray[np.int64]
+#: chunk_layout: (size, pad, (word columns, masks, expected words), [(value offset, n)])
+Layout = tuple[int, int, tuple[npt.NDArray[np.intp], npt.NDArray[np.uint64],
+                               npt.NDArray[np.uint64]], list[tuple[int, int]]]
 
 
-def chunk_layout(topic):
+
+def chunk_layout(topic: str) -> Layout | None:
     """(size, pad, (word columns, masks, expected words), value offsets [(offset, n)]) of
     the nodes' fixed layout of ``topic`` (eha_common.cdr.Encoder), or None. A message is
     read as the 8-byte words of its ``pad`` preceding bytes (pad + size a multiple of 8)
@@ -32,8 +42,9 @@ def chunk_layout(topic):
     enc = node_io._CODECS.get(topic)
     if enc is None:
         return None
-    checks = [(0, b'\x00\x01'), (12, enc._head), (enc._rest_at, enc._rest)]
-    values = []
+    checks: list[tuple[int, bytes]] = [(0, b'\x00\x01'), (12, enc._head),
+                                       (enc._rest_at, enc._rest)]
+    values: list[tuple[int, int]] = []
     off = enc._end
     sizes = iter(enc._sizes)
     for num, code in re.findall(r'(\d*)([xId])', enc._tail.format.lstrip('<')):
@@ -46,7 +57,7 @@ def chunk_layout(topic):
         else:
             values.append((off, n))
             off += 8 * n
-    size = enc.size
+    size: int = enc.size
     pad = -size % 8
     mask, expect = bytearray(pad + size), bytearray(pad + size)
     for o, b in checks:
@@ -63,26 +74,29 @@ class Bytes:
     one call (a sliding-window view indexed by the offsets: one index per run, not per
     byte, nor a Python slice per run)."""
 
-    def __init__(self, buf):
+    def __init__(self, buf: Buffer) -> None:
         self.data = buf
         self._u8 = np.frombuffer(buf, np.uint8)
-        self._win = {}
+        self._win: dict[int, npt.NDArray[np.uint8]] = {}
 
-    def rows(self, pos, size):
+    def rows(self, pos: npt.NDArray[np.integer[Any]], size: int) -> npt.NDArray[np.uint8]:
         """(n, size) uint8: buf[p:p + size] for each p of ``pos``; IndexError past the end."""
         win = self._win.get(size)
         if win is None:
             u8 = self._u8
             win = self._win[size] = np.lib.stride_tricks.as_strided(
                 u8, shape=(max(u8.size - size + 1, 0), size), strides=(1, 1), writeable=False)
-        return win[pos]
+        out: npt.NDArray[np.uint8] = win[pos]
+        return out
 
-    def u64(self, pos):
+    def u64(self, pos: npt.NDArray[np.integer[Any]]) -> npt.NDArray[np.uint64]:
         """The little-endian uint64 at each offset of ``pos``."""
         return self.rows(pos, 8).view('<u8')[:, 0]
 
 
-def decode_fixed(buf, starts, layout):
+def decode_fixed(buf: Bytes, starts: npt.NDArray[np.integer[Any]], layout: Layout
+                 ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float64],
+                            npt.NDArray[np.float64]]:
     """Vectorized decode of the messages at ``starts`` (payload offsets into the
     :class:`Bytes` ``buf``) that have ``layout``: (ok mask, t [s], values [n, fields]), as
     eha_common.cdr.Encoder.decode reads them one by one."""
@@ -92,24 +106,24 @@ def decode_fixed(buf, starts, layout):
     sec = rows[:, pad + 4:pad + 8].copy().view('<i4')[:, 0].astype(np.int64)
     nsec = rows[:, pad + 8:pad + 12].copy().view('<u4')[:, 0].astype(np.int64)
     t = (sec * 1_000_000_000 + nsec).astype(np.float64) / 1e9
-    cols = [rows[:, off:off + 8 * n].copy().view('<f8') for off, n in values]
-    return ok, t, np.concatenate(cols, axis=1) if len(cols) > 1 else cols[0]
+    fields = [rows[:, off:off + 8 * n].copy().view('<f8') for off, n in values]
+    return ok, t, np.concatenate(fields, axis=1) if len(fields) > 1 else fields[0]
 
 
 _U32 = struct.Struct('<I')
 
 
-def _cdr_string(raw, pos):
+def _cdr_string(raw: Buffer, pos: int) -> tuple[str, int]:
     """(text, end) of the CDR string at ``pos`` (aligned to 4 from the body's start)."""
     pos += -(pos - 4) % 4
     (n,) = _U32.unpack_from(raw, pos)
     pos += 4
     if n == 0 or pos + n > len(raw) or raw[pos + n - 1] != 0:
         raise ValueError('not a CDR string')
-    return raw[pos:pos + n - 1].decode(), pos + n
+    return bytes(raw[pos:pos + n - 1]).decode(), pos + n
 
 
-def diagnostic_statuses(raw):
+def diagnostic_statuses(raw: Buffer) -> list[tuple[str, list[tuple[str, str]]]] | None:
     """[(name, [(key, value)])] of a diagnostic_msgs/DiagnosticArray in little-endian CDR
     (header, then per status: level, name, message, hardware_id, values), or None wherever
     this short reader is not sure (another encapsulation, more than 3 trailing bytes,
@@ -123,7 +137,7 @@ def diagnostic_statuses(raw):
         pos += -(pos - 4) % 4
         (count,) = _U32.unpack_from(raw, pos)
         pos += 4
-        out = []
+        out: list[tuple[str, list[tuple[str, str]]]] = []
         for _ in range(count):
             if pos >= len(raw):
                 return None
@@ -134,7 +148,7 @@ def diagnostic_statuses(raw):
             pos += -(pos - 4) % 4
             (nkv,) = _U32.unpack_from(raw, pos)
             pos += 4
-            kvs = []
+            kvs: list[tuple[str, str]] = []
             for _ in range(nkv):
                 key, pos = _cdr_string(raw, pos)
                 value, pos = _cdr_string(raw, pos)
@@ -146,7 +160,8 @@ def diagnostic_statuses(raw):
 
 
 
-def meta_record(op, buf, pos, end, schemas, channels):
+def meta_record(op: int, buf: Buffer, pos: int, end: int, schemas: dict[int, str],
+                channels: dict[int, tuple[str, int]]) -> None:
     """A schema or channel record at ``pos`` of ``buf`` into ``schemas`` {id: type name} or
     ``channels`` {id: (topic, schema id)}."""
     if op == OP_SCHEMA:
@@ -158,12 +173,15 @@ def meta_record(op, buf, pos, end, schemas, channels):
         channels[cid] = (topic, sid)
 
 
-def message_index(records, index, channels):
+def message_index(records: Buffer, index: Mapping[int, Buffer],
+                  channels: Mapping[int, Any]
+                  ) -> tuple[dict[int, IntArray], Bytes] | None:
     """{channel: (n, 3) [payload start, length, log time]} from the chunk's message
     indexes (file order), or None when they do not cover every record of the chunk
     (a chunk whose indexes a crash cut off, or one that also holds channel records)."""
     buf = np.frombuffer(records, np.uint8)
-    cids, parts = [], []
+    cids: list[int] = []
+    parts: list[IntArray] = []
     for cid, body in index.items():
         if cid not in channels or len(body) < 4:
             return None

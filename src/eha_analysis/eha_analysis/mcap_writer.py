@@ -31,6 +31,11 @@ log-time order, so the bags keep them (docs/performance.md, "Bags as rosbag2 wri
 
 import struct
 import zlib
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import BinaryIO
+
+#: a message payload as the writer takes it
+Payload = bytes | bytearray | memoryview
 
 MAGIC = b'\x89MCAP0\r\n'
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
@@ -49,26 +54,27 @@ ZSTD_DEFAULT_LEVEL = 1
 COMPRESSIONS = ('', 'zstd')
 
 
-def _string(text):
+def _string(text: str) -> bytes:
     data = text.encode()
     return _U32.pack(len(data)) + data
 
 
-def _record(opcode, body):
+def _record(opcode: int, body: bytes) -> bytes:
     return _REC.pack(opcode, len(body)) + body
 
 
-def _string_map(items):
+def _string_map(items: Iterable[tuple[str, str]]) -> bytes:
     body = b''.join(_string(k) + _string(v) for k, v in items)
     return _U32.pack(len(body)) + body
 
 
-def _id_map(items):
+def _id_map(items: Iterable[tuple[int, int]]) -> bytes:
     """Map<uint16, uint64> (channel message counts, message index offsets)."""
-    return _U32.pack(10 * len(items)) + b''.join(struct.pack('<HQ', k, v) for k, v in items)
+    pairs = list(items)
+    return _U32.pack(10 * len(pairs)) + b''.join(struct.pack('<HQ', k, v) for k, v in pairs)
 
 
-def _widen(lo, hi, t, empty):
+def _widen(lo: int, hi: int, t: int, empty: bool) -> tuple[int, int]:
     """A [lo, hi] time range widened to t (or [t, t] if it holds nothing yet)."""
     return (t, t) if empty else (min(lo, t), max(hi, t))
 
@@ -81,13 +87,13 @@ class McapWriter:
     'zstd' at zstd ``level`` (default: rosbag2's zstd_fast); ``message_index``: write the
     message indexes after each chunk (the module docstring)."""
 
-    def __init__(self, stream, chunk_size=1024 * 1024, compression='', level=None,
-                 message_index=True):
+    def __init__(self, stream: BinaryIO, chunk_size: int = 1024 * 1024, compression: str = '',
+                 level: int | None = None, message_index: bool = True) -> None:
         if compression not in COMPRESSIONS:
             raise ValueError(f'chunk compression {compression!r}: not one of '
                              f'{", ".join(map(repr, COMPRESSIONS))}')
         self._compression = compression
-        self._compress = None
+        self._compress: Callable[[bytes], bytes] | None = None
         if compression == 'zstd':
             import zstandard
             self._compress = zstandard.ZstdCompressor(
@@ -95,32 +101,32 @@ class McapWriter:
         self._message_index = bool(message_index)
         self._stream = stream
         self._chunk_size = int(chunk_size)
-        self._schemas = []              # records
-        self._channels = []
-        self._chunk_indexes = []
-        self._counts = {}               # channel id -> messages, in order of the first one
+        self._schemas: list[bytes] = []         # records
+        self._channels: list[bytes] = []
+        self._chunk_indexes: list[bytes] = []
+        self._counts: dict[int, int] = {}       # channel id -> messages, in first-message order
         self._message_count = 0
         self._first = 0                 # message log time range of the file
         self._last = 0
         self._chunk_count = 0
         self._reset_chunk()
 
-    def _reset_chunk(self):
-        self._parts = []
+    def _reset_chunk(self) -> None:
+        self._parts: list[Payload] = []
         self._size = 0
-        self._index = {}                # channel id -> [log time, offset, ...]
+        self._index: dict[int, list[int]] = {}  # channel id -> [log time, offset, ...]
         self._n = 0
         self._start = 0
         self._end = 0
 
-    def start(self, profile='', library=''):
+    def start(self, profile: str = '', library: str = '') -> None:
         self._stream.write(MAGIC + _record(OP_HEADER, _string(profile) + _string(library)))
 
-    def _add_record(self, record):
+    def _add_record(self, record: bytes) -> None:
         self._parts.append(record)
         self._size += len(record)
 
-    def register_schema(self, name, encoding, data):
+    def register_schema(self, name: str, encoding: str, data: Payload) -> int:
         sid = len(self._schemas) + 1
         record = _record(OP_SCHEMA, _U16.pack(sid) + _string(name) + _string(encoding)
                          + _U32.pack(len(data)) + bytes(data))
@@ -128,7 +134,8 @@ class McapWriter:
         self._add_record(record)
         return sid
 
-    def register_channel(self, topic, message_encoding, schema_id, metadata=None):
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: Mapping[str, str] | None = None) -> int:
         cid = len(self._channels) + 1
         record = _record(OP_CHANNEL, _U16.pack(cid) + _U16.pack(schema_id) + _string(topic)
                          + _string(message_encoding)
@@ -137,10 +144,12 @@ class McapWriter:
         self._add_record(record)
         return cid
 
-    def add_message(self, channel_id, log_time, data, publish_time, sequence=0):
+    def add_message(self, channel_id: int, log_time: int, data: Payload, publish_time: int,
+                    sequence: int = 0) -> None:
         self.add_messages(((channel_id, data),), log_time, sequence, publish_time)
 
-    def add_messages(self, items, log_time, first_sequence=0, publish_time=None):
+    def add_messages(self, items: Sequence[tuple[int, Payload]], log_time: int,
+                     first_sequence: int | None = 0, publish_time: int | None = None) -> None:
         """Append (channel id, payload) pairs, all logged (and published, unless given) at
         ``log_time`` [ns], with sequence numbers from ``first_sequence`` on (None: every
         sequence 0, as rosbag2's MCAP storage writes them)."""
@@ -178,7 +187,7 @@ class McapWriter:
                     index = self._index
                 self._start = self._end = log_time     # the next chunk's first message
 
-    def _finalize_chunk(self):
+    def _finalize_chunk(self) -> None:
         if not self._n:
             return
         self._chunk_count += 1
@@ -196,8 +205,8 @@ class McapWriter:
         stream.write(head)
         stream.write(data)
         chunk_length = _REC.size + len(head) + stored
-        offsets = []
-        records = []
+        offsets: list[tuple[int, int]] = []
+        records: list[bytes] = []
         at = chunk_start + chunk_length
         for cid, flat in self._index.items():
             offsets.append((cid, at))
@@ -213,12 +222,12 @@ class McapWriter:
             + struct.pack('<QQ', stored, size)))
         self._reset_chunk()
 
-    def flush(self):
+    def flush(self) -> None:
         """Close the pending chunk (if it holds a message) and flush the stream."""
         self._finalize_chunk()
         self._stream.flush()
 
-    def finish(self):
+    def finish(self) -> None:
         """Data end, summary (schemas, channels, statistics, chunk indexes, the empty
         attachment and metadata index groups, summary offsets) and footer."""
         self._finalize_chunk()
@@ -231,7 +240,9 @@ class McapWriter:
         groups = [(OP_SCHEMA, self._schemas), (OP_CHANNEL, self._channels),
                   (OP_STATISTICS, [statistics]), (OP_CHUNK_INDEX, self._chunk_indexes),
                   (OP_ATTACHMENT_INDEX, []), (OP_METADATA_INDEX, [])]
-        body, offsets, at = [], [], summary_start
+        body: list[bytes] = []
+        offsets: list[bytes] = []
+        at = summary_start
         for opcode, records in groups:
             group = b''.join(records)
             body.append(group)

@@ -33,6 +33,7 @@ import functools
 import json
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -70,13 +71,13 @@ PARAMS = COMMON_PARAMS + (
 )
 
 
-def resolve_bag_path(bag_path, bags_dir='bags'):
+def resolve_bag_path(bag_path: str | Path, bags_dir: str | Path = 'bags') -> Path:
     path = Path(bag_path)
     return path if path.is_absolute() else Path(bags_dir) / path
 
 
 class Recorder(NamedUndeclared, ChainGuard, Node):
-    def __init__(self, intra=None, **node_kwargs):
+    def __init__(self, intra: Any = None, **node_kwargs: Any) -> None:
         super().__init__('recorder', **node_kwargs)
         self.intra = intra
         p = declare(self, PARAMS)
@@ -102,13 +103,11 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         # composed layout: the bag is written by a child process (the second core), which
         # encodes the in-process samples itself; alone: in this process
         make = BagProcess if intra is not None else BagWriter
-        self.writer = make(self.path, {t: T.TOPIC_TYPES[t] for t in topics}, qos=profiles,
-                           flush_period=p['flush_period'],
-                           custom_data={k: str(v) for k, v in info.items()})
+        self.writer: BagProcess | BagWriter = make(
+            self.path, {t: T.TOPIC_TYPES[t] for t in topics}, qos=profiles,
+            flush_period=p['flush_period'], custom_data={k: str(v) for k, v in info.items()})
         self.ts_ns = int(round(p['control_period'] * 1e9))
-        # foreign writers are reported; with a run key, unsigned samples are not recorded;
-        # the bag keeps every sample with its tag blanked (_recorded)
-        self._codecs = {t: T.codec(t) for t in topics if t in T.SAMPLED_TOPICS}
+        # foreign writers are reported; with a run key, unsigned samples are not recorded
         self.guard_init([t for t in topics if t in T.SAMPLED_TOPICS], period=0.5)
         use_sim = self.get_parameter('use_sim_time').value
         clock = self.get_clock()
@@ -118,7 +117,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             conn = self.writer.connections[topic]
             if self.merge is not None and topic in SPOOL_INDEX:
                 continue
-            if intra is not None and topic in intra:
+            if intra is not None and topic in intra and isinstance(self.writer, BagProcess):
                 # in-process samples go to the bag writer as published (no tag check: only
                 # this process's writers deliver them)
                 intra.add_sink(topic, functools.partial(self.writer.add_sample, topic),
@@ -128,10 +127,9 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             # the batches take the messages (drain); a message an executor takes (parameter
             # and graph housekeeping) is written here, so none is ever lost
             def write_one(data: bytes, _conn: Any = conn, _topic: str = topic) -> None:
-                record = self._recorded(_topic, data) if self.error is None else None
-                if record is not None:
+                if self.error is None and self._authentic(_topic, data):
                     try:
-                        self.writer.write(_conn, self._now_ns(), record)
+                        self.writer.write(_conn, self._now_ns(), data)
                     except BagError as exc:
                         self._failed(exc)
             sub = self.create_subscription(qos.message_type(T.TOPIC_TYPES[topic]), topic,
@@ -145,14 +143,14 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
         #: in the composed layout's process (set by eha_system): small batches every period
         self.shares_process = False
         self.received = 0
-        self.error = None
+        self.error: str | None = None
         self.exit_code = 0
         self.done = False
         self._next_drain = time.monotonic()
         self.get_logger().info(f'recording {len(topics)} topics to {self.path}')
 
     # -- draining --------------------------------------------------------------------------
-    def drain(self, budget=None):
+    def drain(self, budget: float | None = None) -> int:
         """Take the messages waiting in the readers (for at most ``budget`` seconds), write
         them, acknowledge; -> count."""
         if self.error is not None:
@@ -169,9 +167,8 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                         taken = handle.take_message(sub.msg_type, True)
                     if taken is None:
                         break
-                    record = self._recorded(conn.topic, taken[0])
-                    if record is not None:
-                        items.append((conn, record))
+                    if self._authentic(conn.topic, taken[0]):
+                        items.append((conn, taken[0]))
             # BagProcess: with the in-process samples handed over since the last batch
             n = self.writer.write_batch(items, now)
             if self.merge is not None:
@@ -183,7 +180,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             self._failed(exc)
         return n
 
-    def _acknowledge(self):
+    def _acknowledge(self) -> None:
         """Publish the last step held on every sampled topic, if it advanced."""
         counts = self.writer.counts()
         held = min(counts.get(c.topic, 0) for c in self._sampled) if self._sampled else 0
@@ -192,7 +189,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             k = held - 1
             self._progress.publish(k * self.ts_ns / 1e9, (float(held),))
 
-    def _write_spooled(self, records):
+    def _write_spooled(self, records: Sequence[tuple[str, int, bytes]]) -> int:
         """Write merged spool records (topic, log ns, CDR), one call per log time."""
         conns = self.writer.connections
         write = self.writer.write_batch
@@ -204,40 +201,32 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             while j < end and records[j][1] == ns:
                 topic, _, data = records[j]
                 conn = conns.get(topic)
-                record = self._recorded(topic, data) if conn is not None else None
-                if record is not None:
-                    group.append((conn, record))
+                if conn is not None and self._authentic(topic, data):
+                    group.append((conn, data))
                 j += 1
             n += write(group, ns)
             i = j
         return n
 
-    def _recorded(self, topic: str, data: bytes) -> bytes | None:
-        """What the bag keeps of a sample received on ``topic``: None for a foreign one
-        (not signed with the run key: refused, counted, not recorded); else the sample with
-        its tag blanked (``cdr.Encoder.unsigned``: the MAC authenticates a sample between
-        the run's processes and is checked here, on receipt; the key dies with the run, so
-        a stored tag could never be checked again and is 16 incompressible bytes a message:
-        docs/scale.md). Stamp and values are the bytes as published; other topics' messages
-        are kept as they came. ``eha replay`` signs the samples again with its own key."""
-        codec = self._codecs.get(topic)
-        if codec is None:
-            return data
-        if self.key is not None and not codec.verify(data, self.key):
-            self.refuse_foreign(topic, f'unsigned sample on {topic} not recorded')
-            return None
-        return codec.unsigned(data)
+    def _authentic(self, topic: str, data: bytes) -> bool:
+        """True if the sample may be recorded: without a run key, or signed with it (the
+        tag is checked here, on receipt; the bag keeps the sample with its tag blanked:
+        eha_analysis.bag_writer). A foreign sample is refused and counted."""
+        if self.key is None or T.verify(topic, data, self.key):
+            return True
+        self.refuse_foreign(topic, f'unsigned sample on {topic} not recorded')
+        return False
 
-    def exit_status(self):
+    def exit_status(self) -> int:
         return self.guard_exit(self.exit_code)
 
-    def _failed(self, exc):
+    def _failed(self, exc: BagError) -> None:
         self.error = str(exc)
         self.exit_code = 1
         self.done = True
         self.get_logger().error(f'recording stopped: {exc}')
 
-    def hot_timers(self):
+    def hot_timers(self) -> tuple[tuple[Callable[[], float], Callable[[], None], float], ...]:
         """The hot loop's schedule in the composed layout: lockstep, a batch every
         drain_period; realtime, a small batch every control period, bounded to a quarter of
         it, so the control chain never waits long for the recorder."""
@@ -246,7 +235,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                   else self.params['drain_period'])
         return ((lambda: self._next_drain, self._tick, period),)
 
-    def _tick(self):
+    def _tick(self) -> None:
         if self.params['mode'] == 'realtime' and self.shares_process:
             ts = self.params['control_period']
             self._next_drain = time.monotonic() + ts
@@ -255,7 +244,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             self._next_drain = time.monotonic() + self.params['drain_period']
             self.drain()
 
-    def settle(self, quiet=0.3, timeout=30.0):
+    def settle(self, quiet: float = 0.3, timeout: float = 30.0) -> None:
         """Drain until no message arrived for ``quiet`` seconds."""
         end = time.monotonic() + timeout
         quiet_since = time.monotonic()
@@ -264,7 +253,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
                 quiet_since = time.monotonic()
             time.sleep(0.02)
 
-    def finish(self):
+    def finish(self) -> None:
         """Drain until quiet (with spools: merge what the nodes' files still hold; the
         bringup stops the recorder last, once every node has closed its file), then
         finalise the bag."""
@@ -278,7 +267,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             # what the nodes published (their files' END records), so that a reader of the
             # bag tells a lost sample from a period a real-time node skipped
             published = self.merge.published()
-            if published is not None:
+            if published is not None and isinstance(self.writer, BagWriter):
                 self.writer.custom_data[PUBLISHED_KEY] = json.dumps(published, sort_keys=True)
             else:
                 self.get_logger().warn('a spool file has no end record (its writer died or '
@@ -297,7 +286,7 @@ class Recorder(NamedUndeclared, ChainGuard, Node):
             + ', '.join(f'{t}={n}' for t, n in counts.items()))
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     return run(Recorder, argv, name='recorder', startup_errors=(ParameterError, BagError))
 
 

@@ -18,8 +18,9 @@ Without a key the samples go out as recorded (nodes without a key check nothing)
 
 from __future__ import annotations
 
+import os
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -33,13 +34,18 @@ REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+#: a recorded message: (topic, msgtype, log time [ns], raw CDR)
+Message = tuple[str, str, int, bytes]
+
+
 class Messages:
     """A bag's (topic, msgtype, log_time_ns, raw) in log-time order, read anew, chunk by
     chunk, at every iteration (eha_analysis.stream: memory independent of the bag's length;
     a bag that cannot be streamed so goes through rosbags' reader). ``topics``: {topic:
     msgtype} of the messages it yields, known before the first."""
 
-    def __init__(self, path, topics=None):
+    def __init__(self, path: str | os.PathLike[str],
+                 topics: Sequence[str] | None = None) -> None:
         from eha_analysis.stream import BagStream
         self.bag = bagmod.open_bag(path)
         self._wanted = topics
@@ -49,8 +55,8 @@ class Messages:
             what = f' on {", ".join(topics)}' if topics else ''
             raise bagmod.BagError(f'{self.bag.path}: no messages{what} to replay')
 
-    def _topics(self):
-        types = {}
+    def _topics(self) -> dict[str, str]:
+        types: dict[str, str] = {}
         counts = self.bag.metadata_counts() if self.bag.finalized else None
         meta = {t['topic_metadata']['name']: t['topic_metadata']['type']
                 for t in (self.bag.metadata or {}).get('topics_with_message_count') or []}
@@ -63,16 +69,12 @@ class Messages:
             types = {t: m for t, m in types.items() if t in set(self._wanted)}
         return types
 
-    def __iter__(self):
-        from eha_analysis.stream import NotStreamable
+    def __iter__(self) -> Iterator[Message]:
+        from eha_analysis.series import NotStreamable
         try:
             yield from self._stream(self.bag.path).raw(self._wanted)
         except NotStreamable:
             yield from bagmod.iter_raw(self.bag, self._wanted)
-
-
-#: a recorded message: (topic, msgtype, log time [ns], raw CDR)
-Message = tuple[str, str, int, bytes]
 
 
 def signed(topic: str, data: bytes, key: bytes | None) -> bytes:
@@ -87,7 +89,8 @@ def signed(topic: str, data: bytes, key: bytes | None) -> bytes:
     return node_io.encode_at(topic, hit[0], hit[1], key)
 
 
-def load_messages(path, topics=None):
+def load_messages(path: str | os.PathLike[str],
+                  topics: Sequence[str] | None = None) -> Messages:
     """The messages of a bag to replay (:class:`Messages`); BagError if unusable or empty."""
     return Messages(path, topics)
 
@@ -102,7 +105,7 @@ def replay(node: Any, messages: Iterable[Message], *, rate: float = 1.0, clock: 
     if rate <= 0:
         raise ValueError('rate must be > 0')
     from rosgraph_msgs.msg import Clock
-    types = getattr(messages, 'topics', None)
+    types: dict[str, str] | None = getattr(messages, 'topics', None)
     if types is None:                           # a list of messages
         types = {}
         for topic, msgtype, _t, _data in messages:

@@ -18,6 +18,8 @@ these wheels): the :class:`ChainGuard` mixin of every node that reads chain topi
 """
 
 import os
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
@@ -27,25 +29,35 @@ from eha_common.intra import finite
 
 TOUCHED_EXIT = 3
 
+if TYPE_CHECKING:      # what the mixin is mixed into: an rclpy Node (untyped: Any)
+    from rclpy.node import Node as _NodeBase
+else:
+    _NodeBase = object
 
-class ChainGuard:
+
+class ChainGuard(_NodeBase):
     """Mixin for rclpy Nodes; call :meth:`guard_init` after ``Node.__init__``."""
 
-    def guard_init(self, topics, period=0.2):
+    #: the node's rate-limited log, ``log(key, text)`` (set by the node: RateLimitedLog)
+    log: Any
+
+    def guard_init(self, topics: Iterable[str], period: float = 0.2) -> None:
         self.key = T.run_key(os.environ.get(T.KEY_ENV, ''))
+        topics = list(topics)
         self._watch = {t: blocks.writer_of(t).name for t in topics}
         self._counts = {t: 1 for t in topics}
-        self.foreign_writers = {}       # topic -> sorted node names of unexpected writers
+        #: topic -> sorted node names of unexpected writers
+        self.foreign_writers: dict[str, list[str]] = {}
         self.foreign_samples = 0
         self.dropped = 0                # malformed or non-finite samples
         self._ever_foreign = False
         self.create_timer(period, self._check_writers)
 
     @property
-    def touched(self):
+    def touched(self) -> bool:
         return self._ever_foreign or self.foreign_samples > 0
 
-    def _check_writers(self):
+    def _check_writers(self) -> None:
         for topic, writer in self._watch.items():
             n = self.count_publishers(topic)
             if n == self._counts[topic] and n <= 1 and topic not in self.foreign_writers:
@@ -68,12 +80,13 @@ class ChainGuard:
                 self.get_logger().warn(f'foreign writer on {topic} gone')
                 del self.foreign_writers[topic]
 
-    def refuse_foreign(self, topic, exc):
+    def refuse_foreign(self, topic: str, exc: object) -> None:
         self.foreign_samples += 1
         self.get_logger().error(f'{exc} ({self.foreign_samples} foreign samples so far)',
                                 throttle_duration_sec=1.0)
 
-    def receive(self, topic, data, handle):
+    def receive(self, topic: str, data: bytes,
+                handle: Callable[[int, tuple[float, ...]], None]) -> None:
         """A raw CDR sample of ``topic`` over DDS: decoded (checked against the run key) and
         handed to ``handle(ns, values)``; a foreign sample is refused, a malformed one
         dropped."""
@@ -88,7 +101,8 @@ class ChainGuard:
             return
         handle(ns, values)
 
-    def receive_values(self, topic, ns, values, handle):
+    def receive_values(self, topic: str, ns: int, values: Sequence[float],
+                       handle: Callable[[int, Sequence[float]], None]) -> None:
         """A sample delivered in-process (eha_common.intra: the values as published): handed
         to ``handle(ns, values)`` unless a value is not finite (dropped)."""
         if not finite(values):
@@ -96,12 +110,12 @@ class ChainGuard:
             return
         handle(ns, values)
 
-    def drop(self, topic, reason):
+    def drop(self, topic: str, reason: object) -> None:
         self.dropped += 1
         self.log(('drop', topic), f'dropped message on {topic}: {reason} ({self.dropped} so '
                  f'far)')
 
-    def guard_status(self):
+    def guard_status(self) -> Any:
         """A DiagnosticStatus when the chain was touched, else None."""
         if not self.touched:
             return None
@@ -113,7 +127,7 @@ class ChainGuard:
             for t, n in self.foreign_writers.items()]
         return st
 
-    def guard_exit(self, code):
+    def guard_exit(self, code: int) -> int:
         """The node's exit code given the guard's findings (reported once)."""
         if code == 0 and self.touched:
             self.get_logger().error(

@@ -21,9 +21,13 @@ published (a period a real-time node skipped); a file without it is from a write
 import os
 import struct
 from pathlib import Path
+from typing import BinaryIO
 
 from eha_common import cdr
 from eha_common import topics as T
+
+#: a spool record: (topic, log time [ns], CDR payload)
+Record = tuple[str, int, bytes]
 
 #: the topics a spool can hold (their index is what a record stores)
 TOPICS = (*T.SAMPLED_TOPICS, T.CLOCK)
@@ -38,11 +42,11 @@ COUNTS = struct.Struct('<' + 'Q' * len(TOPICS))
 BUFFER = 16384
 
 
-def path_of(spool_dir, node_name):
+def path_of(spool_dir: str | os.PathLike[str], node_name: str) -> Path:
     return Path(spool_dir) / f'{node_name}{SUFFIX}'
 
 
-def clock_message(ns):
+def clock_message(ns: int) -> bytes:
     """The CDR of a ``rosgraph_msgs/Clock`` at ``ns`` [ns] (what rclpy serializes)."""
     return cdr.ENCAP + cdr.STAMP.pack(*divmod(int(ns), 1_000_000_000))
 
@@ -51,17 +55,17 @@ class SpoolWriter:
     """Appends (topic, log time, CDR) records to ``path`` (created; an existing file is
     refused: every run has its own spool directory)."""
 
-    def __init__(self, path):
+    def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        self._file = os.fdopen(fd, 'wb', buffering=BUFFER)
+        self._file: BinaryIO | None = os.fdopen(fd, 'wb', buffering=BUFFER)
         self._pack = RECORD.pack
         self.count = 0
         self.counts = [0] * len(TOPICS)     # samples written, per topic index
-        self.error = None
+        self.error: str | None = None
 
-    def add(self, topic, log_ns, data):
+    def add(self, topic: str, log_ns: int, data: bytes) -> None:
         if self._file is None:
             return
         index = INDEX[topic]
@@ -74,7 +78,7 @@ class SpoolWriter:
         self.count += 1
         self.counts[index] += 1
 
-    def close(self):
+    def close(self) -> None:
         """Close the file, ended by the END record (not after a write error: what the file
         holds is then less than the counts, and the recorder reports the writer's error)."""
         if self._file is not None:
@@ -91,16 +95,16 @@ class SpoolReader:
     """Reads the complete records of a spool file as it grows (``read``: what was added since
     the last call)."""
 
-    def __init__(self, path):
+    def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
-        self._fd = None
+        self._fd: int | None = None
         self._buf = b''
         self.count = 0
-        self.last_ns = None
+        self.last_ns: int | None = None
         #: {topic: samples the writer wrote} once its END record was read (None before)
-        self.published = None
+        self.published: dict[str, int] | None = None
 
-    def read(self, limit=1 << 20):
+    def read(self, limit: int = 1 << 20) -> list[Record]:
         """[(topic, log ns, data)] appended since the last call (at most about ``limit``
         bytes)."""
         if self._fd is None:
@@ -112,7 +116,7 @@ class SpoolReader:
         if not chunk:
             return []
         buf = self._buf + chunk if self._buf else chunk
-        out = []
+        out: list[Record] = []
         pos, n, size, unpack = 0, len(buf), RECORD.size, RECORD.unpack_from
         while pos + size <= n:
             index, ns, length = unpack(buf, pos)
@@ -132,7 +136,7 @@ class SpoolReader:
             self.last_ns = out[-1][1]
         return out
 
-    def close(self):
+    def close(self) -> None:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
@@ -151,28 +155,28 @@ class SpoolMerge:
     #: bytes read from one file per call
     read_bytes = 1 << 20
 
-    def __init__(self, spool_dir, idle=20):
+    def __init__(self, spool_dir: str | os.PathLike[str], idle: int = 20) -> None:
         self.dir = Path(spool_dir)
-        self.readers = {}
-        self._pending = []
-        self._quiet = {}
+        self.readers: dict[Path, SpoolReader] = {}
+        self._pending: list[Record] = []
+        self._quiet: dict[Path, int] = {}
         self.idle = idle
 
-    def _scan(self):
+    def _scan(self) -> None:
         if self.dir.is_dir():
             for p in sorted(self.dir.glob(f'*{SUFFIX}')):
                 if p not in self.readers:
                     self.readers[p] = SpoolReader(p)
                     self._quiet[p] = 0
 
-    def _read_all(self, ahead=None):
+    def _read_all(self, ahead: int | None = None) -> None:
         """Read what the files hold; with ``ahead`` [ns], a file is read only while its
         newest record is at most that far past the oldest newest record of the files still
         growing (a recorder that lags reads the files in step: what it holds in memory
         stays bounded, not the whole lag of the fast files)."""
         self._scan()
         mark = self._mark()
-        got = []
+        got: list[Record] = []
         for p, r in self.readers.items():
             if ahead is not None and mark is not None and r.last_ns is not None \
                     and r.last_ns > mark + ahead:
@@ -184,13 +188,13 @@ class SpoolMerge:
             self._pending.extend(got)
             self._pending.sort(key=_log_ns)
 
-    def _mark(self):
+    def _mark(self) -> int | None:
         """The oldest newest record among the files still growing (None: none yet)."""
         marks = [r.last_ns for p, r in self.readers.items()
                  if r.last_ns is not None and self._quiet[p] < self.idle]
         return min(marks) if marks else None
 
-    def poll(self):
+    def poll(self) -> list[Record]:
         self._read_all(ahead=self.ahead)
         mark = self._mark()
         if mark is None or not self._pending:
@@ -210,7 +214,7 @@ class SpoolMerge:
         out, self._pending = pending[:i], pending[i:]
         return out
 
-    def rest(self):
+    def rest(self) -> list[Record]:
         """Everything not returned yet (the writers have closed their files)."""
         while True:
             before = sum(r.count for r in self.readers.values())
@@ -220,24 +224,24 @@ class SpoolMerge:
         out, self._pending = self._pending, []
         return out
 
-    def files(self):
+    def files(self) -> list[Path]:
         return list(self.readers)
 
-    def published(self):
+    def published(self) -> dict[str, int] | None:
         """{topic: samples the writers wrote}, summed over the files, once every file has
         its END record (after ``rest``); None if one has not (a writer died or failed)."""
         if any(r.published is None for r in self.readers.values()):
             return None
-        out = {}
+        out: dict[str, int] = {}
         for r in self.readers.values():
-            for t, c in r.published.items():
+            for t, c in (r.published or {}).items():
                 out[t] = out.get(t, 0) + c
         return out
 
-    def close(self):
+    def close(self) -> None:
         for r in self.readers.values():
             r.close()
 
 
-def _log_ns(record):
+def _log_ns(record: Record) -> int:
     return record[1]
