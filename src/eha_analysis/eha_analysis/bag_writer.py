@@ -148,7 +148,7 @@ class BagWriter:
     ``compression``: the MCAP chunks' compression, 'zstd' (default) or '' (none), at zstd
     ``level`` (default mcap_writer.ZSTD_DEFAULT_LEVEL, 1: rosbag2's ``zstd_fast`` preset with
     ``compressionLevel: Default`` in its storage config; ``ZSTD_FAST_LEVEL``, -5, is the
-    preset's own level: larger bags for about the same CPU, docs/performance.md). Every
+    preset's own level: larger bags for about the same CPU, docs/scale.md). Every
     message's MCAP sequence is 0, as rosbag2's MCAP storage writes it. As with rosbag2's
     MCAP presets, metadata.yaml's ``compression_format`` and ``compression_mode`` stay '' (they name
     rosbag2's own file or message compression, which compresses around the storage; chunk

@@ -26,7 +26,7 @@ reader and ``mcap`` check it.
 ``message_index=False`` leaves the message indexes out (rosbag2's ``noMessageIndex``; the
 chunk indexes stay): 16 bytes per message less, but rosbags (0.11) then reads no message of
 the file (it finds a channel's chunks through them) and ``ros2 bag play`` cannot read in
-log-time order, so the bags keep them (docs/performance.md, "Bags as rosbag2 writes them").
+log-time order, so the bags keep them (docs/scale.md, "Bags as rosbag2 writes them").
 """
 
 import struct
