@@ -350,7 +350,7 @@ class FaultAccumulator:
                 else:
                     out['detection_delay'] = self.t_a - t_f
                     out['isolated_correctly'] = out['isolated'] in registry.fault_names(
-                        self.code_a)
+                        self.code_a or 0.0)
             if t_f is not None and 'leakage' in out['fault_types'] and \
                     self.last[1] is not None and self.cf_err.n:
                 out['cf_hat_error'] = float(np.sqrt(self.cf_err.mean_square()))

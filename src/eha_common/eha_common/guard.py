@@ -18,7 +18,7 @@ these wheels): the :class:`ChainGuard` mixin of every node that reads chain topi
 """
 
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -86,7 +86,7 @@ class ChainGuard(_NodeBase):
                                 throttle_duration_sec=1.0)
 
     def receive(self, topic: str, data: bytes,
-                handle: Callable[[int, tuple[float, ...]], None]) -> None:
+                handle: Callable[[int, tuple[float, ...]], object]) -> None:
         """A raw CDR sample of ``topic`` over DDS: decoded (checked against the run key) and
         handed to ``handle(ns, values)``; a foreign sample is refused, a malformed one
         dropped."""
@@ -101,8 +101,8 @@ class ChainGuard(_NodeBase):
             return
         handle(ns, values)
 
-    def receive_values(self, topic: str, ns: int, values: Sequence[float],
-                       handle: Callable[[int, Sequence[float]], None]) -> None:
+    def receive_values(self, topic: str, ns: int, values: tuple[float, ...],
+                       handle: Callable[[int, tuple[float, ...]], object]) -> None:
         """A sample delivered in-process (eha_common.intra: the values as published): handed
         to ``handle(ns, values)`` unless a value is not finite (dropped)."""
         if not finite(values):

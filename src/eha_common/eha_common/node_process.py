@@ -134,7 +134,7 @@ def freeze_heap() -> None:
 
 
 
-def run(make_nodes: Callable[[], Any], args: list[str] | None = None, name: str = 'node',
+def run(make_nodes: Callable[[], Any], args: Sequence[str] | None = None, name: str = 'node',
         startup_errors: tuple[type[BaseException], ...] = (ParameterError,)) -> int:
     """``main`` of an executable (the ros2/examples pattern): create the node(s) that
     ``make_nodes()`` returns (one node or a list: the composed layout), spin them until one
@@ -156,7 +156,7 @@ def run(make_nodes: Callable[[], Any], args: list[str] | None = None, name: str 
         stop['flag'] = True
     try:
         # own signal handling: the loop ends at the next wake-up and every node finishes
-        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        rclpy.init(args=None if args is None else list(args), signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
         try:

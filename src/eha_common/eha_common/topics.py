@@ -232,7 +232,8 @@ def _finite(ns: int, values: Sequence[float], topic: str) -> tuple[int, tuple[fl
     return ns, tuple(values)
 
 
-def _generic(data: bytes) -> tuple[int, int, list[str], list[float], list[float], list[float]]:
+def _generic(data: bytes) -> tuple[int, int, list[str], tuple[float, ...], tuple[float, ...],
+                                   tuple[float, ...]]:
     try:
         return cdr.decode(data)
     except ValueError as exc:
