@@ -156,7 +156,8 @@ def run(make_nodes: Callable[[], Any], args: Sequence[str] | None = None, name: 
         stop['flag'] = True
     try:
         # own signal handling: the loop ends at the next wake-up and every node finishes
-        rclpy.init(args=None if args is None else list(args), signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        rclpy.init(args=None if args is None else list(args),
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
         try:
