@@ -15,15 +15,16 @@ realism noise is drawn up front from the plant's seeded generator, in the draw o
 ``engine.run_in_process`` bit for bit for every controller in every profile
 (test/core/test_jit_engine.py).
 
-The plant's stages are the kernel's fixed part (kernel_source.PLANT_SAMPLE/PLANT_ADVANCE,
-arguments from ``plant_args``): the realism and bench stages (delay, DAC, valve input
-nonlinearity, gain, spool; sensors with offsets and gain errors; the bench forces inside the
-integrator, ``plant._rk4x``) and every staged fault type scheduled through the plant rows
-``faults.<type>.*`` (``eha_plant.faults.kernel_config``: onsets, clearing, rates, modes).
-What the kernel does not cover runs on the Python engine (``run`` falls back; ``unsupported``
-says why): a controller whose law declares no ``jit_law``. The fault monitor only reads and
-declares no step: the kernel records what it reads (y_k, sigma1_hat, sigma2_hat, u) and
-``run(..., monitor=True)`` runs it compiled over those arrays afterwards
+The plant's stages come from their one chain definition (eha_plant.stages.CHAINS: the
+realism and bench stages, delay, DAC, valve input nonlinearity, gain, spool; sensors with
+offsets and gain errors; then every staged fault type, scheduled through the plant rows
+``faults.<type>.*``), each stage's declared step (``jit_step()``, the function its
+``__call__`` runs; an absent stage skipped), and the integrator is the kernel's fixed part
+(``kernel_source.PLANT_ADVANCE``, arguments from ``plant_args``; the bench forces inside it,
+``plant._rk4x``). What the kernel does not cover runs on the Python engine (``run`` falls
+back; ``unsupported`` says why): a controller whose law declares no ``jit_law``. The fault
+monitor only reads and declares no step: the kernel records what it reads (y_k, sigma1_hat,
+sigma2_hat, u) and ``run(..., monitor=True)`` runs it compiled over those arrays afterwards
 (eha_observers.monitor.run_monitor, the same step functions as the node's core). Outputs: t,
 z_d, z_true, u (the metrics, ``eha tune``'s bounds).
 """
@@ -34,17 +35,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from eha_controller.trajectory import reference_table
-from eha_plant.faults import kernel_config as fault_kernel_config
 from eha_plant.jit import JitStep
 from eha_plant.plant import NO_MECHANICS
-from eha_plant.realism import DAC, ComputeDelay, Sensors, ServoValve, ValveGain, ValveInput
+from eha_plant.stages import CHAINS, jit_steps
 
 from eha_bringup.engine import SimResult, prepare
-from eha_bringup.kernel_source import kernel, kernel_value
+from eha_bringup.kernel_source import PlantSteps, kernel, kernel_value
 from eha_common import blocks
-
-#: the sensor configuration of a plant without a sensor stage (the kernel skips it)
-_NO_SENSORS = (0.0, 0.0, False, 0.0, 0, 0.0, 0.0, 1.0, 0.0, 1e-3, 1.0, 0.0, 1.0, 0.0)
 
 #: z_d and its derivatives at t_k = k Ts (eha_controller.trajectory.reference_table)
 reference = reference_table
@@ -94,41 +91,21 @@ def unsupported(controller: str, values: dict[str, dict[str, Any]]) -> str | Non
     return _why(controller, _cores(values, values['plant']['control_period'], plant=False))
 
 
-def plant_args(plant: Any, n: int) -> tuple[Any, ...]:
-    """The plant's part of the kernel's arguments (kernel_source.PLANT_ARGS), read off the
-    plant's core the engine builds (the same stages, nominal models and seeded generator)."""
-    actuator = {type(st): st for st in plant.actuator.stages}
-    gain = actuator[ValveGain].gain if ValveGain in actuator else 1.0
-    valve = actuator.get(ServoValve)
-    if valve is not None:
-        vad, vbd, vcm = (np.ascontiguousarray(x) for x in (valve.ad, valve.bd, valve.cm))
-        vdm = float(valve.dm)
-    else:
-        vad, vbd, vcm, vdm = np.zeros((0, 0)), np.zeros(0), np.zeros(0), 0.0
-    known = (ValveGain, ServoValve, ComputeDelay, DAC, ValveInput)
-    extra = [type(st).__name__ for st in plant.actuator.stages
-             if not isinstance(st, known) and not getattr(st, 'TYPE', '')]
-    extra += [type(st).__name__ for st in plant.sensor.stages
-              if not isinstance(st, Sensors) and not getattr(st, 'TYPE', '')]
-    if extra:
-        raise ValueError(f'the kernel has no code for the plant stages {extra}')
-    vin_stage = actuator.get(ValveInput)
-    act = (ComputeDelay in actuator, float(actuator[DAC].quantum) if DAC in actuator else 0.0,
-           vin_stage is not None)
-    vin = vin_stage.config if vin_stage is not None else (0.0, 0.0, 0.0)
+def plant_args(plant: Any) -> tuple[Any, ...]:
+    """The plant's own part of the kernel's arguments (kernel_source.PLANT_ARGS: the
+    integrator's), read off the plant's core the engine builds (the same nominal models)."""
     mech = plant.mechanics
-    fcfg = fault_kernel_config(plant.fault_stages)
-    sensors = [st for st in plant.sensor.stages if isinstance(st, Sensors)]
-    sens = sensors[0] if sensors else None
-    # the plant's own generator, drawn up front in the sensor stage's order
-    noise = plant.rng.standard_normal((n, sens.draws() if sens else 0))
     eha = plant.plant
     return (kernel_value(eha.params), tuple(float(x) for x in eha.disturbance.kernel_args()),
             tuple(float(x) for x in plant.fault.kernel_args()), eha.substeps,
-            float(plant.u_max), tuple(float(x) for x in eha.state), float(gain),
-            vad, vbd, vcm, vdm,
-            sens is not None, sens.config() if sens else _NO_SENSORS, noise, act, vin,
-            mech is not None, mech if mech is not None else NO_MECHANICS, fcfg)
+            float(plant.u_max), tuple(float(x) for x in eha.state),
+            mech is not None, mech if mech is not None else NO_MECHANICS)
+
+
+def plant_steps(plant: Any) -> PlantSteps:
+    """The declared steps of the plant core's stages, per chain of eha_plant.stages.CHAINS
+    (ValueError for a stage not in them)."""
+    return {kind: jit_steps(kind, getattr(plant, kind), plant.ts) for kind in CHAINS}
 
 
 #: the kernel of the last run (tests: which one ran, its cache statistics)
@@ -151,10 +128,11 @@ def run(controller: str, scenario: Any, gains: Any = None, duration: float | Non
             raise ValueError(why)
         from eha_bringup.engine import run_in_process
         return run_in_process(controller, scenario, gains, duration, params, sections)
-    k = last_kernel = kernel(cores.steps)
+    stages = plant_steps(cores.plant)
+    k = last_kernel = kernel(cores.steps, stages)
     z_out = np.empty(n)
     rec: npt.NDArray[np.float64] = np.empty((n, len(k.recorded)))
-    bad = k.function(n, float(ts), *plant_args(cores.plant, n), *k.args(cores.steps, n),
+    bad = k.function(n, float(ts), *plant_args(cores.plant), *k.args(cores.steps, n, stages),
                      z_out, rec)
     if bad >= 0:
         raise FloatingPointError(f'{controller}: the closed loop diverged at step {bad} '

@@ -5,31 +5,78 @@ acts inside the integrator (``eha_plant.fault.LeakageFault``) and has no stage.
 Every stage is built from the plant's values (rows ``faults.<type>.<param>``, see
 :func:`param_rows`), has the shared time profile (``eha_plant.fault.FaultProfile``), and
 provides ``__call__(t, x)``, ``truth(t) -> values of its truth fields``, ``apply(values)`` (a
-live parameter change) and ``profile`` (``start(t)``, ``clear()``, ``on(t)``).
+live parameter change) and ``profile`` (``start(t)``, ``clear()``, ``on(t)``). ``__call__``
+runs a ``@jitable`` step of the profile's numbers (``FaultProfile.kernel_args``) that the
+stage also declares to the jitted closed loop (``jit_step()``, an eha_plant.jit.JitStep over
+the stage signals of eha_plant.stages; ``jit_off(ts)``: a stage that never acts).
 """
 
-from collections.abc import Mapping, Sequence
-from typing import Any, cast
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 from eha_common.params import ParamSpec, Values
 from eha_common.registry import FAULT_TYPES, FaultType, load
 
-from eha_plant.fault import FaultProfile
-from eha_plant.jit import jitable
+from eha_plant.fault import FaultProfile, profile_level, profile_on
+from eha_plant.jit import JitStep, jitable
 
-#: the kernel's mode codes of the sensor faults (``kernel_config``)
+#: the jitted steps' mode codes of the sensor faults (the index of the mode)
 POSITION_MODES = ('bias', 'drift', 'stuck')
 PRESSURE_MODES = ('bias', 'gain')
-#: the staged fault types in the rows of ``kernel_config``
-KERNEL_ORDER = ('valve_loe', 'valve_bias', 'position_sensor', 'pressure_sensor')
+#: the profile's numbers every fault step reads first (FaultProfile.kernel_args)
+PROFILE = ('t0', 't_clear', 'alpha')
 
 
 @jitable
 def loe_rho(rho: float, level: float) -> float:
     """rho(t) = 1 - (1 - rho) p(t) of the valve loss of effectiveness."""
     return 1.0 - (1.0 - rho) * level
+
+
+@jitable
+def valve_loe(t: float, t0: float, t_clear: float, alpha: float, rho: float,
+              u: float) -> float:
+    """u -> rho(t) u of the valve loss of effectiveness at t."""
+    return loe_rho(rho, profile_level(t, t0, t_clear, alpha)) * u
+
+
+@jitable
+def valve_bias(t: float, t0: float, t_clear: float, alpha: float, bias: float,
+               u: float) -> float:
+    """u -> u + b p(t) [V]."""
+    return u + bias * profile_level(t, t0, t_clear, alpha)
+
+
+@jitable
+def position_fault(t: float, t0: float, t_clear: float, alpha: float, mode: int,
+                   bias: float, drift: float, z: float, last: float, has_last: bool,
+                   held: float, has_held: bool
+                   ) -> tuple[float, float, bool, float, bool]:
+    """(measured z, last, has_last, held, has_held): z + b p(t) (mode 0, bias), z + d (t - t0)
+    (1, drift) or (2, stuck) the last measured value before the onset (``held``, taken
+    once per onset), while the fault is on; ``last``: the previous measured value."""
+    zm = z
+    if profile_on(t, t0, t_clear):
+        if mode == 0:
+            zm = z + bias * profile_level(t, t0, t_clear, alpha)
+        elif mode == 1:
+            zm = z + drift * (t - t0)
+        else:
+            if not has_held:
+                held = last if has_last else z
+                has_held = True
+            zm = held
+    else:
+        has_held = False
+    return zm, zm, True, held, has_held
+
+
+@jitable
+def pressure_fault(t: float, t0: float, t_clear: float, alpha: float, gain_mode: bool,
+                   A: float, bias: float, gain: float, f: float) -> float:
+    """Measured F at t (:func:`pressure_reading` with the level p(t))."""
+    return pressure_reading(f, gain_mode, A, bias, gain, profile_level(t, t0, t_clear, alpha))
 
 
 @jitable
@@ -48,6 +95,31 @@ class _Stage:
         self.ftype = FAULT_TYPES[self.TYPE]
         self.profile = FaultProfile.from_values(values, self.ftype.param_prefix)
         self.apply(values)
+
+    @classmethod
+    def from_values(cls, values: Values, ts: float, rng: np.random.Generator | None) -> Any:
+        """The stage (always built: a service may start the fault at any time)."""
+        return cls(values, ts)
+
+    @classmethod
+    def jit_off(cls, ts: float) -> JitStep:
+        """The declaration of a stage whose fault never acts (the rows' defaults)."""
+        defaults = {r.name: r.default for r in param_rows()}
+        defaults['plant.A'] = 1.0
+        off: _Stage = cls(defaults, ts)
+        off.profile.clear()
+        return off.jit_step()
+
+    def jit_step(self) -> JitStep:
+        """The stage's step for the jitted closed loop (each fault type declares its own)."""
+        raise NotImplementedError(type(self).__name__)
+
+    def _jit(self, function: Any, args: tuple[str, ...], outputs: tuple[str, ...],
+             **params: Any) -> JitStep:
+        """The step of ``function(t, t0, t_clear, alpha, *args)`` (the profile's numbers
+        now, ``params``: the fault's)."""
+        profile = dict(zip(PROFILE, (float(x) for x in self.profile.kernel_args()), strict=True))
+        return JitStep(function, ('t', *PROFILE, *args), outputs, params={**profile, **params})
 
     def p(self, name: str, values: Values) -> Any:
         return values[self.ftype.param(name)]
@@ -73,7 +145,10 @@ class ValveLOE(_Stage):
         return loe_rho(self.values['rho'], self.profile.level(t))
 
     def __call__(self, t: float, u: float) -> float:
-        return self.rho(t) * u
+        return valve_loe(t, *self.profile.kernel_args(), self.values['rho'], u)
+
+    def jit_step(self) -> JitStep:
+        return self._jit(valve_loe, ('rho', 'u'), ('u',), rho=float(self.values['rho']))
 
     def truth(self, t: float) -> tuple[float, ...]:
         return (self.rho(t),)
@@ -89,7 +164,10 @@ class ValveBias(_Stage):
         return b * self.profile.level(t)
 
     def __call__(self, t: float, u: float) -> float:
-        return u + self.bias(t)
+        return valve_bias(t, *self.profile.kernel_args(), self.values['bias'], u)
+
+    def jit_step(self) -> JitStep:
+        return self._jit(valve_bias, ('bias', 'u'), ('u',), bias=float(self.values['bias']))
 
     def truth(self, t: float) -> tuple[float, ...]:
         return (self.bias(t),)
@@ -102,29 +180,31 @@ class PositionSensorFault(_Stage):
     TYPE = 'position_sensor'
 
     def __init__(self, values: Values, ts: float) -> None:
-        self.last: float | None = None  # last published measured position
-        self.held: float | None = None  # stuck: the value held
+        self.last = 0.0              # last published measured position (if has_last)
+        self.has_last = False
+        self.held = 0.0              # stuck: the value held (if has_held)
+        self.has_held = False
         self.err = 0.0
         super().__init__(values, ts)
 
     def __call__(self, t: float, x: Sequence[float]) -> tuple[float, float, float]:
         z, v, f = x
-        zm = z
-        if self.profile.on(t):
-            mode = self.values['mode']
-            if mode == 'bias':
-                zm = z + self.values['bias'] * self.profile.level(t)
-            elif mode == 'drift':
-                zm = z + self.values['drift'] * (t - cast(float, self.profile.t0))
-            else:
-                if self.held is None:
-                    self.held = self.last if self.last is not None else z
-                zm = self.held
-        else:
-            self.held = None
-        self.last = zm
+        zm, self.last, self.has_last, self.held, self.has_held = position_fault(
+            t, *self.profile.kernel_args(), POSITION_MODES.index(self.values['mode']),
+            self.values['bias'], self.values['drift'], z, self.last, self.has_last,
+            self.held, self.has_held)
         self.err = zm - z
         return (zm, v, f)
+
+    def jit_step(self) -> JitStep:
+        step = self._jit(position_fault, ('mode', 'bias', 'drift', 'z', 'last', 'has_last',
+                                          'held', 'has_held'),
+                         ('z', 'last', 'has_last', 'held', 'has_held'),
+                         mode=POSITION_MODES.index(self.values['mode']),
+                         bias=float(self.values['bias']), drift=float(self.values['drift']))
+        return JitStep(step.function, step.args, step.outputs, step.params,
+                       state={'last': self.last, 'has_last': self.has_last,
+                              'held': self.held, 'has_held': self.has_held})
 
     def truth(self, t: float) -> tuple[float, ...]:
         return (self.err,)
@@ -146,40 +226,18 @@ class PressureSensorFault(_Stage):
 
     def __call__(self, t: float, x: Sequence[float]) -> tuple[float, float, float]:
         z, v, f = x
-        fm = pressure_reading(f, self.values['mode'] == 'gain', self.A, self.values['bias'],
-                              self.values['gain'], self.profile.level(t))
+        fm = pressure_fault(t, *self.profile.kernel_args(), self.values['mode'] == 'gain',
+                            self.A, self.values['bias'], self.values['gain'], f)
         self.err = fm - f
         return (z, v, fm)
 
+    def jit_step(self) -> JitStep:
+        return self._jit(pressure_fault, ('gain_mode', 'A', 'bias', 'gain', 'F'), ('F',),
+                         gain_mode=self.values['mode'] == 'gain', A=float(self.A),
+                         bias=float(self.values['bias']), gain=float(self.values['gain']))
+
     def truth(self, t: float) -> tuple[float, ...]:
         return (self.err,)
-
-
-def kernel_config(stages: Mapping[str, Any]) -> npt.NDArray[np.float64]:
-    """The staged faults as one (4, 7) array for the jitted closed loop, rows in
-    ``KERNEL_ORDER``: (t0, t_clear, alpha, mode, a, b, c), t0 / t_clear -1 when not set
-    (a row with t0 < 0 never acts); valve_loe a = rho; valve_bias a = bias [V];
-    position_sensor mode = POSITION_MODES index, a = bias [m], b = drift [m/s];
-    pressure_sensor mode = PRESSURE_MODES index, a = bias [Pa], b = gain, c = A [m^2]."""
-    out = np.full((len(KERNEL_ORDER), 7), 0.0)
-    out[:, 0] = out[:, 1] = -1.0
-    for i, name in enumerate(KERNEL_ORDER):
-        st = stages.get(name)
-        if st is None:
-            continue
-        out[i, :3] = st.profile.kernel_args()
-        v = st.values
-        if name == 'valve_loe':
-            out[i, 4] = v['rho']
-        elif name == 'valve_bias':
-            out[i, 4] = v['bias']
-        elif name == 'position_sensor':
-            out[i, 3] = POSITION_MODES.index(v['mode'])
-            out[i, 4], out[i, 5] = v['bias'], v['drift']
-        else:
-            out[i, 3] = PRESSURE_MODES.index(v['mode'])
-            out[i, 4], out[i, 5], out[i, 6] = v['bias'], v['gain'], st.A
-    return out
 
 
 def stage_types(stage: str) -> list[FaultType]:
@@ -187,16 +245,9 @@ def stage_types(stage: str) -> list[FaultType]:
     return [f for f in FAULT_TYPES.values() if f.stage == stage]
 
 
-def _build(values: Values, ts: float, stage: str) -> list[Any]:
-    return [load(f.profile)(values, ts) for f in stage_types(stage)]
-
-
-def actuator_stages(values: Values, ts: float) -> list[Any]:
-    return _build(values, ts, 'actuator')
-
-
-def sensor_stages(values: Values, ts: float) -> list[Any]:
-    return _build(values, ts, 'sensor')
+def stage_classes(stage: str) -> tuple[Any, ...]:
+    """The stage classes of the fault types acting as ``stage``, in registry order."""
+    return tuple(load(f.profile) for f in stage_types(stage))
 
 
 def truth_fields() -> tuple[str, ...]:

@@ -3,7 +3,8 @@
 ``ideal`` profile builds no stage and draws nothing. The ``realistic`` profile's values and
 their sources are in eha_bringup.system (``REALISTIC``) and docs/paper-mapping.md section 7.
 
-Actuator (u [V] -> u applied over the step, after the +-u_max clamp), in this order:
+Actuator (u [V] -> u applied over the step, after the +-u_max clamp; eha_plant.actuation),
+in this order:
 - computation delay (``realism.compute_delay``): the command computed from the sample of
   step k is applied over step k+1 (over step 0: 0 V);
 - DAC quantisation: u rounded to ``realism.dac_quantum`` [V];
@@ -35,6 +36,12 @@ Inside the integrator (``mechanics_config``, eha_plant.plant.bench_force): seal 
 (Coulomb + Stribeck + viscous), the external load (preloaded spring) and the end stops.
 
 Draw order per sample (one generator): z noise, then the pressure noises (P1, P2 or P_L).
+
+Each stage class builds itself from the values (``from_values``: None when off;
+``actuation.ACTUATOR`` and ``SENSOR`` hold them in the order above) and declares its step
+for the jitted closed loop (``jit_step()``, an eha_plant.jit.JitStep over the stage signals
+of eha_plant.stages: the same ``@jitable`` function its ``__call__`` runs), and
+``jit_off(ts)``, the declaration of an absent stage (the same names and types).
 """
 
 import math
@@ -45,56 +52,14 @@ import numpy as np
 import numpy.typing as npt
 from eha_common.params import Values
 
-from eha_plant.jit import jitable
+from eha_plant.actuation import ACTUATOR, quantise
+from eha_plant.actuation import valve_matrices as valve_matrices  # re-exported
+from eha_plant.jit import JitStep, jitable
 
 Array = npt.NDArray[np.float64]
 #: the fixed arguments of :func:`sense` (:meth:`Sensors.config`)
 SenseConfig = tuple[float, float, bool, float, int, float, float, float, float, float,
                     float, float, float, float]
-
-
-def expm(a: npt.ArrayLike) -> Array:
-    """Matrix exponential (scaling and squaring of a Taylor series: small matrices only)."""
-    a = np.asarray(a, dtype=float)
-    norm = np.abs(a).sum(axis=1).max()
-    s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0 else 0
-    b = a / 2.0 ** s
-    out: Array = np.eye(len(a))
-    term = np.eye(len(a))
-    for i in range(1, 20):
-        term = term @ b / i
-        out = out + term
-    for _ in range(s):
-        out = out @ out
-    return out
-
-
-def valve_matrices(order: int, bandwidth: float, damping: float,
-                   ts: float) -> tuple[Array, Array, Array, float]:
-    """(Ad, Bd, Cm, Dm) of the spool model x' = A x + B u, y = C x, exactly discretised with
-    u held over ts: x_k+1 = Ad x_k + Bd u_k, mean of y over the step = Cm x_k + Dm u_k."""
-    w = 2.0 * math.pi * bandwidth
-    if order == 1:
-        a = np.array([[-w]])
-        b = np.array([[w]])
-        c = np.array([[1.0]])
-    elif order == 2:
-        a = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
-        b = np.array([[0.0], [w * w]])
-        c = np.array([[1.0, 0.0]])
-    else:
-        raise ValueError(f'realism.valve_order must be 0, 1 or 2, got {order!r}')
-    n = len(a)
-    # augmented exponential: [[A, B, 0], [0, 0, 0], ...] gives the state; integrating the
-    # state over the step gives the mean: d/dt [x; u; I] = [[A, B, 0]; [0, 0, 0]; [C, 0, 0]]
-    big = np.zeros((n + 2, n + 2))
-    big[:n, :n] = a
-    big[:n, n:n + 1] = b
-    big[n + 1:, :n] = c
-    e = expm(big * ts)
-    ad, bd = e[:n, :n], e[:n, n]
-    cm, dm = e[n + 1, :n] / ts, e[n + 1, n] / ts
-    return ad, bd, cm, dm
 
 
 @jitable
@@ -112,55 +77,6 @@ def measured_force(f: float, A: float, Ps: float, p_sensors: int, pn: float, pq:
     if p_sensors == 1:
         return A * pressure_sample(f / A, pn, n1, pq, g1, o1)
     return f
-
-
-class ValveGain:
-    def __init__(self, gain: float) -> None:
-        self.gain = float(gain)
-
-    def __call__(self, t: float, u: float) -> float:
-        return u * self.gain
-
-
-class ServoValve:
-    """Spool dynamics, exact over the step; the spool starts at rest at 0."""
-
-    def __init__(self, order: int, bandwidth: float, damping: float, ts: float) -> None:
-        self.ad, self.bd, self.cm, self.dm = valve_matrices(order, bandwidth, damping, ts)
-        self.x = np.zeros(len(self.ad))
-
-    def __call__(self, t: float, u: float) -> float:
-        mean, self.x = valve_step(self.ad, self.bd, self.cm, self.dm, self.x, u)
-        return mean
-
-    def state(self) -> float:
-        return float(self.x[0])
-
-
-@jitable
-def valve_step(ad: Array, bd: Array, cm: Array, dm: float, x: Array,
-               u: float) -> tuple[float, Array]:
-    """(mean spool position over the step, spool state at t_k+1) with u held:
-    mean = Cm x + Dm u, x_k+1 = Ad x + Bd u, the products summed in index order (the Python
-    stage and the jitted loop agree bit for bit)."""
-    n = x.shape[0]
-    acc = 0.0
-    for i in range(n):
-        acc += cm[i] * x[i]
-    mean = acc + dm * u
-    x_next = np.empty(n)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += ad[i, j] * x[j]
-        x_next[i] = acc + bd[i] * u
-    return mean, x_next
-
-
-@jitable
-def quantise(x: float, q: float) -> float:
-    """x rounded to the nearest multiple of q (q = 0: unchanged)."""
-    return q * math.floor(x / q + 0.5) if q > 0.0 else x
 
 
 @jitable
@@ -211,9 +127,18 @@ class Sensors:
         self.p_err = cast(tuple[float, float, float, float], tuple(
             float(values.get(f'realism.{n}', d)) for n, d in (
                 ('p1_gain', 1.0), ('p1_offset', 0.0), ('p2_gain', 1.0), ('p2_offset', 0.0))))
-        self.z_prev: float | None = None
+        self.z_prev = 0.0              # the previous measured position (if has_prev)
+        self.has_prev = False
         self.v_f = 0.0
         self._config = self.config()
+
+    @classmethod
+    def from_values(cls, values: Values, ts: float,
+                    rng: np.random.Generator | None) -> 'Sensors | None':
+        if 'realism.z_quantum' not in values or not sensing_active(values):
+            return None
+        assert rng is not None, 'the sensors draw from the plant\'s generator'
+        return cls(values, ts, rng)
 
     def draws(self) -> int:
         """Standard normals drawn per sample, in order (z noise, then the pressures)."""
@@ -227,11 +152,42 @@ class Sensors:
 
     def __call__(self, t: float, x: Sequence[float]) -> tuple[float, float, float]:
         z, v, f = x
-        zm, v, f, self.v_f = sense(z, v, f, self.rng.standard_normal(self.draws()),
-                                   self._config, self.z_prev or 0.0, self.z_prev is not None,
-                                   self.v_f)
-        self.z_prev = zm
+        zm, v, f, self.z_prev, self.has_prev, self.v_f = sensors_step(
+            z, v, f, self.rng.standard_normal(self.draws()), self._config, self.z_prev,
+            self.has_prev, self.v_f)
         return (zm, v, f)
+
+    def jit_step(self) -> JitStep:
+        """The step with this sample's noise from a table drawn up front from the plant's
+        generator (row k: the draws of sample k, in the order of :meth:`__call__`)."""
+        draws = self.draws()
+        return JitStep(sensors_step, ('z', 'v', 'F', 'noise', 'config', 'z_prev', 'has_prev',
+                                      'v_f'),
+                       ('z', 'v', 'F', 'z_prev', 'has_prev', 'v_f'),
+                       params={'config': self._config},
+                       state={'z_prev': self.z_prev, 'has_prev': self.has_prev,
+                              'v_f': self.v_f},
+                       tables={'noise': lambda n: self.rng.standard_normal((n, draws))})
+
+    @classmethod
+    def jit_off(cls, ts: float) -> JitStep:
+        """The declaration of no sensor stage: the config of sensors that are all off."""
+        off = {'realism.z_quantum': 0.0, 'realism.z_noise': 0.0, 'realism.v_from_z': False,
+               'realism.v_cutoff': 0.0, 'realism.p_sensors': 0, 'realism.p_noise': 0.0,
+               'realism.p_quantum': 0.0, 'plant.A': 1.0, 'plant.Ps': 0.0}
+        step = cls(off, ts, np.random.default_rng(0)).jit_step()
+        return JitStep(step.function, step.args, step.outputs, step.params, step.state,
+                       {'noise': lambda n: np.zeros((n, 0))})
+
+
+@jitable
+def sensors_step(z: float, v: float, f: float, noise: Array, config: SenseConfig,
+                 z_prev: float, has_prev: bool, v_f: float
+                 ) -> tuple[float, float, float, float, bool, float]:
+    """(z_m, v_m, F_m, z_prev, has_prev, v_f) of one sample (:func:`sense`), the measured
+    position kept as the next sample's previous one."""
+    zm, v, f, v_f = sense(z, v, f, noise, config, z_prev, has_prev, v_f)
+    return zm, v, f, zm, True, v_f
 
 
 @jitable
@@ -259,61 +215,6 @@ def sense(z: float, v: float, f: float, noise: Array, config: SenseConfig, z_pre
     return zm, v, measured_force(f, A, Ps, p_sensors, pn, pq, n1, n2, g1, o1, g2, o2), v_f
 
 
-class ComputeDelay:
-    """One control period of computation delay: returns the command of the previous call
-    (0 V at the first)."""
-
-    def __init__(self) -> None:
-        self.held = 0.0
-
-    def __call__(self, t: float, u: float) -> float:
-        out, self.held = self.held, u
-        return out
-
-
-class DAC:
-    """The analog output's quantisation: u rounded to the nearest multiple of ``quantum``."""
-
-    def __init__(self, quantum: float) -> None:
-        self.quantum = float(quantum)
-
-    def __call__(self, t: float, u: float) -> float:
-        return quantise(u, self.quantum)
-
-
-class ValveInput:
-    """Servo-valve null bias, hysteresis and overlap (dead zone) on the input [V]
-    (:func:`valve_input`); the play starts at 0."""
-
-    def __init__(self, null_bias: float, hysteresis: float, deadband: float) -> None:
-        self.config = (float(null_bias), float(hysteresis), float(deadband))
-        self.y = 0.0
-
-    def __call__(self, t: float, u: float) -> float:
-        out, self.y = valve_input(u, self.config, self.y)
-        return out
-
-
-@jitable
-def dead_zone(x: float, d: float) -> float:
-    """x - d sign(x) for |x| > d, else 0 (an overlapped spool's flow, d >= 0)."""
-    if x > d:
-        return x - d
-    if x < -d:
-        return x + d
-    return 0.0
-
-
-@jitable
-def valve_input(u: float, config: tuple[float, float, float], y: float) -> tuple[float, float]:
-    """(valve input after hysteresis, null bias and overlap, the play's new output y):
-    ``config`` = (null bias b, hysteresis width h, dead-zone half-width d) [V];
-    y' = min(max(y, u - h/2), u + h/2), out = dead_zone(y' + b, d)."""
-    b, h, d = config
-    y = min(max(y, u - 0.5 * h), u + 0.5 * h)
-    return dead_zone(y + b, d), y
-
-
 def mechanics_config(values: Values) -> tuple[float, ...] | None:
     """The bench forces' tuple for eha_plant.plant.bench_force, or None when every one is
     off (the plant then integrates with the unchanged kernel)."""
@@ -334,31 +235,18 @@ def sensing_active(values: Values) -> bool:
                 or values['realism.v_from_z'] or values['realism.p_sensors'] != 0)
 
 
-def valve_input_active(values: Values) -> bool:
-    return any(values.get(f'realism.{n}', 0.0) != 0.0
-               for n in ('valve_null_bias', 'valve_hysteresis', 'valve_deadband'))
+#: the realism sensor stages in the order they apply (the module docstring)
+SENSOR: tuple[Any, ...] = (Sensors,)
 
 
-def actuator_stages(values: Values, ts: float, rng: np.random.Generator) -> list[Any]:
-    out: list[Any] = []
-    if values.get('realism.compute_delay', False):
-        out.append(ComputeDelay())
-    if values.get('realism.dac_quantum', 0.0) > 0.0:
-        out.append(DAC(values['realism.dac_quantum']))
-    if valve_input_active(values):
-        out.append(ValveInput(values['realism.valve_null_bias'],
-                              values['realism.valve_hysteresis'],
-                              values['realism.valve_deadband']))
-    if values.get('realism.valve_gain', 1.0) != 1.0:
-        out.append(ValveGain(values['realism.valve_gain']))
-    order = values.get('realism.valve_order', 0)
-    if order:
-        out.append(ServoValve(order, values['realism.valve_bandwidth'],
-                              values['realism.valve_damping'], ts))
-    return out
+def _built(classes: Sequence[Any], values: Values, ts: float,
+           rng: np.random.Generator | None) -> list[Any]:
+    return [s for s in (c.from_values(values, ts, rng) for c in classes) if s is not None]
 
 
-def sensor_stages(values: Values, ts: float, rng: np.random.Generator) -> list[Any]:
-    if 'realism.z_quantum' not in values or not sensing_active(values):
-        return []
-    return [Sensors(values, ts, rng)]
+def actuator_stages(values: Values, ts: float, rng: np.random.Generator | None) -> list[Any]:
+    return _built(ACTUATOR, values, ts, rng)
+
+
+def sensor_stages(values: Values, ts: float, rng: np.random.Generator | None) -> list[Any]:
+    return _built(SENSOR, values, ts, rng)
