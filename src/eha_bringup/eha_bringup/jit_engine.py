@@ -10,16 +10,17 @@ values the engine resolves (``engine.prepare``, the same cores) and the data flo
 docs/architecture.md section 2 (step k: plant sample, every downstream block from y_k and
 the outputs of k-1, plant advance). A controller whose laws declare ``jit_law`` runs here
 with no edit to this file (a plug-in's too: test/integration/test_plugin_controller.py). The
-realism noise is drawn up front from the plant's seeded generator, in the draw order of
-``realism.Sensors`` (one generator, the same samples). Tests: every output equals
+sensor noise is drawn up front from the plant's seeded generator, in the sensor stage's draw
+order (its declared table: one generator, the same samples). Tests: every output equals
 ``engine.run_in_process`` bit for bit for every controller in every profile
 (test/core/test_jit_engine.py).
 
 The plant's stages come from their one chain definition (eha_plant.stages.CHAINS: the
-realism and bench stages, delay, DAC, valve input nonlinearity, gain, spool; sensors with
-offsets and gain errors; then every staged fault type, scheduled through the plant rows
-``faults.<type>.*``), each stage's declared step (``jit_step()``, the function its
-``__call__`` runs; an absent stage skipped), and the integrator is the kernel's fixed part
+realism and bench stages, computation delay, quantised output, valve input nonlinearity,
+gain, spool; the sensors with offsets and gain errors; then every staged fault type,
+scheduled through the plant rows ``faults.<type>.*``), each stage's declared step
+(``jit_step()``, the function its ``__call__`` runs; an absent stage skipped), and the
+integrator is the kernel's fixed part
 (``kernel_source.PLANT_ADVANCE``, arguments from ``plant_args``; the bench forces inside it,
 ``plant._rk4x``). What the kernel does not cover runs on the Python engine (``run`` falls
 back; ``unsupported`` says why): a controller whose law declares no ``jit_law``. The fault

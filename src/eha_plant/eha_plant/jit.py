@@ -204,7 +204,7 @@ def _load_cached_without_refresh() -> None:
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
 
-    cache.load_overload = load_overload
+    cache.load_overload = load_overload  # type: ignore[method-assign]  # numba's, replaced
 
 
 #: the cache directory named by the numerical core's sources (the kernels', and data derived
