@@ -43,7 +43,6 @@ MAX_LINES = 400
 LONG_MODULES = {
     'eha_analysis.bag': 507,
     'eha_bringup.bringup': 831,
-    'eha_observers.monitor': 516,
     'eha_bringup.system': 428,
 }
 

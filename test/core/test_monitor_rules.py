@@ -1,18 +1,18 @@
-"""The fault monitor's decision rule (eha_observers.monitor.alarm_step) on synthetic
+"""The fault monitor's decision rule (eha_observers.monitor_alarm.alarm_step) on synthetic
 residuals: the flow decision's confirmation, the force check deferred while a flow check is
 pending, the kinematic step test (docs/faults.md section 3)."""
 
 import numpy as np
-from eha_observers.monitor import (
+from eha_observers.monitor_alarm import (
     AL_CODE,
     AL_FIRST,
     AL_PEND_T,
     CHECKS,
-    RES_SIZE,
     THRESHOLD_ROWS,
     alarm_state,
     alarm_step,
 )
+from eha_observers.monitor_residuals import RES_SIZE
 
 TS = 1e-3
 THR = {'monitor.t_start': 1.0, 'monitor.persist': 50, 'monitor.cf_threshold': 1e-9,

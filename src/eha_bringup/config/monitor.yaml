@@ -18,8 +18,8 @@ ideal:
   - default
   - tuned
   duration: 30.0
-  runs: 12
   lost_tracking: []
+  runs: 12
   floors:
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
@@ -33,6 +33,28 @@ ideal:
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.01
     monitor.sigma1_threshold: 16.9
+  by_controller:
+    bsmcdo:
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
+      monitor.bias_threshold: 0.005
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 16.4
+    dbc:
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
+      monitor.bias_threshold: 0.005
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 16.9
+    proposed:
+      monitor.cf_threshold: 1.0e-10
+      monitor.rho_threshold: 0.005
+      monitor.bias_threshold: 0.005
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.01
+      monitor.sigma1_threshold: 14.1
   trip_level_max:
     leakage: 2.4970698860661027e-11
     valve_loe: 0.00038462789903903616
@@ -48,6 +70,24 @@ ideal:
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 16.3
+      monitor.bsmcdo.cf_threshold: 1.0e-10
+      monitor.bsmcdo.rho_threshold: 0.005
+      monitor.bsmcdo.bias_threshold: 0.005
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.01
+      monitor.bsmcdo.sigma1_threshold: 16.1
+      monitor.dbc.cf_threshold: 1.0e-10
+      monitor.dbc.rho_threshold: 0.005
+      monitor.dbc.bias_threshold: 0.005
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.01
+      monitor.dbc.sigma1_threshold: 16.2
+      monitor.proposed.cf_threshold: 1.0e-10
+      monitor.proposed.rho_threshold: 0.005
+      monitor.proposed.bias_threshold: 0.005
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.01
+      monitor.proposed.sigma1_threshold: 13.6
     q=0.95:
       monitor.cf_threshold: 1.0e-10
       monitor.rho_threshold: 0.005
@@ -55,6 +95,24 @@ ideal:
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 16.6
+      monitor.bsmcdo.cf_threshold: 1.0e-10
+      monitor.bsmcdo.rho_threshold: 0.005
+      monitor.bsmcdo.bias_threshold: 0.005
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.01
+      monitor.bsmcdo.sigma1_threshold: 16.2
+      monitor.dbc.cf_threshold: 1.0e-10
+      monitor.dbc.rho_threshold: 0.005
+      monitor.dbc.bias_threshold: 0.005
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.01
+      monitor.dbc.sigma1_threshold: 16.5
+      monitor.proposed.cf_threshold: 1.0e-10
+      monitor.proposed.rho_threshold: 0.005
+      monitor.proposed.bias_threshold: 0.005
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.01
+      monitor.proposed.sigma1_threshold: 13.9
     q=0.99:
       monitor.cf_threshold: 1.0e-10
       monitor.rho_threshold: 0.005
@@ -62,6 +120,24 @@ ideal:
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 16.9
+      monitor.bsmcdo.cf_threshold: 1.0e-10
+      monitor.bsmcdo.rho_threshold: 0.005
+      monitor.bsmcdo.bias_threshold: 0.005
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.01
+      monitor.bsmcdo.sigma1_threshold: 16.4
+      monitor.dbc.cf_threshold: 1.0e-10
+      monitor.dbc.rho_threshold: 0.005
+      monitor.dbc.bias_threshold: 0.005
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.01
+      monitor.dbc.sigma1_threshold: 16.8
+      monitor.proposed.cf_threshold: 1.0e-10
+      monitor.proposed.rho_threshold: 0.005
+      monitor.proposed.bias_threshold: 0.005
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.01
+      monitor.proposed.sigma1_threshold: 14.1
     q=0.995:
       monitor.cf_threshold: 1.0e-10
       monitor.rho_threshold: 0.005
@@ -69,6 +145,24 @@ ideal:
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 16.9
+      monitor.bsmcdo.cf_threshold: 1.0e-10
+      monitor.bsmcdo.rho_threshold: 0.005
+      monitor.bsmcdo.bias_threshold: 0.005
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.01
+      monitor.bsmcdo.sigma1_threshold: 16.4
+      monitor.dbc.cf_threshold: 1.0e-10
+      monitor.dbc.rho_threshold: 0.005
+      monitor.dbc.bias_threshold: 0.005
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.01
+      monitor.dbc.sigma1_threshold: 16.9
+      monitor.proposed.cf_threshold: 1.0e-10
+      monitor.proposed.rho_threshold: 0.005
+      monitor.proposed.bias_threshold: 0.005
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.01
+      monitor.proposed.sigma1_threshold: 14.1
     q=1:
       monitor.cf_threshold: 1.0e-10
       monitor.rho_threshold: 0.005
@@ -76,6 +170,24 @@ ideal:
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.01
       monitor.sigma1_threshold: 16.9
+      monitor.bsmcdo.cf_threshold: 1.0e-10
+      monitor.bsmcdo.rho_threshold: 0.005
+      monitor.bsmcdo.bias_threshold: 0.005
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.01
+      monitor.bsmcdo.sigma1_threshold: 16.4
+      monitor.dbc.cf_threshold: 1.0e-10
+      monitor.dbc.rho_threshold: 0.005
+      monitor.dbc.bias_threshold: 0.005
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.01
+      monitor.dbc.sigma1_threshold: 16.9
+      monitor.proposed.cf_threshold: 1.0e-10
+      monitor.proposed.rho_threshold: 0.005
+      monitor.proposed.bias_threshold: 0.005
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.01
+      monitor.proposed.sigma1_threshold: 14.2
 realistic:
   quantile: 0.995
   margin: 1.25
@@ -89,68 +201,181 @@ realistic:
   trajectories:
   - vfs
   - ramp
+  - multisine
+  - scurve
   case: case1
   gains:
   - tuned
   duration: 30.0
-  runs: 144
+  runs: 288
   lost_tracking: []
   floors:
-    monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.0005
     monitor.cf_threshold: 1.0e-10
     monitor.rho_threshold: 0.005
   thresholds:
-    monitor.cf_threshold: 1.84e-09
-    monitor.rho_threshold: 0.0196
-    monitor.bias_threshold: 0.005
+    monitor.cf_threshold: 1.68e-09
+    monitor.rho_threshold: 0.0219
+    monitor.bias_threshold: 0.00234
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.0005
-    monitor.sigma1_threshold: 15.1
+    monitor.sigma1_threshold: 20.6
+  by_controller:
+    bsmcdo:
+      monitor.cf_threshold: 9.61e-10
+      monitor.rho_threshold: 0.0197
+      monitor.bias_threshold: 0.00121
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.0005
+      monitor.sigma1_threshold: 18.6
+    dbc:
+      monitor.cf_threshold: 1.85e-09
+      monitor.rho_threshold: 0.0237
+      monitor.bias_threshold: 0.00243
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.0005
+      monitor.sigma1_threshold: 22.6
+    proposed:
+      monitor.cf_threshold: 8.81e-10
+      monitor.rho_threshold: 0.018
+      monitor.bias_threshold: 0.00109
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.0005
+      monitor.sigma1_threshold: 3.33
   trip_level_max:
     leakage: 1.4912781949448043e-09
-    valve_loe: 0.01608837511691963
+    valve_loe: 0.01960405923829045
     valve_bias: 0.0019419695343608307
     position_sensor: 0.0
     position_step: 0.0
-    pressure_sensor: 12.450620244283586
+    pressure_sensor: 19.506933543614984
   roc:
     q=0.9:
-      monitor.cf_threshold: 5.73e-10
-      monitor.rho_threshold: 0.00782
-      monitor.bias_threshold: 0.005
+      monitor.cf_threshold: 7.84e-10
+      monitor.rho_threshold: 0.0147
+      monitor.bias_threshold: 0.00117
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 14.0
+      monitor.sigma1_threshold: 17.0
+      monitor.bsmcdo.cf_threshold: 6.75e-10
+      monitor.bsmcdo.rho_threshold: 0.0143
+      monitor.bsmcdo.bias_threshold: 0.000906
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 14.8
+      monitor.dbc.cf_threshold: 1.17e-09
+      monitor.dbc.rho_threshold: 0.0169
+      monitor.dbc.bias_threshold: 0.00194
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 18.0
+      monitor.proposed.cf_threshold: 6.62e-10
+      monitor.proposed.rho_threshold: 0.0137
+      monitor.proposed.bias_threshold: 0.00085
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 3.04
     q=0.95:
-      monitor.cf_threshold: 1.12e-09
-      monitor.rho_threshold: 0.0131
-      monitor.bias_threshold: 0.005
+      monitor.cf_threshold: 1.01e-09
+      monitor.rho_threshold: 0.0172
+      monitor.bias_threshold: 0.00154
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 14.3
+      monitor.sigma1_threshold: 17.8
+      monitor.bsmcdo.cf_threshold: 7.91e-10
+      monitor.bsmcdo.rho_threshold: 0.0161
+      monitor.bsmcdo.bias_threshold: 0.001
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 15.9
+      monitor.dbc.cf_threshold: 1.33e-09
+      monitor.dbc.rho_threshold: 0.0196
+      monitor.dbc.bias_threshold: 0.00203
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 18.6
+      monitor.proposed.cf_threshold: 7.47e-10
+      monitor.proposed.rho_threshold: 0.0153
+      monitor.proposed.bias_threshold: 0.000925
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 3.12
     q=0.99:
-      monitor.cf_threshold: 1.67e-09
-      monitor.rho_threshold: 0.0184
-      monitor.bias_threshold: 0.005
+      monitor.cf_threshold: 1.44e-09
+      monitor.rho_threshold: 0.0204
+      monitor.bias_threshold: 0.00218
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 14.8
+      monitor.sigma1_threshold: 20.3
+      monitor.bsmcdo.cf_threshold: 9.41e-10
+      monitor.bsmcdo.rho_threshold: 0.0197
+      monitor.bsmcdo.bias_threshold: 0.0012
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 17.6
+      monitor.dbc.cf_threshold: 1.84e-09
+      monitor.dbc.rho_threshold: 0.0228
+      monitor.dbc.bias_threshold: 0.00243
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 20.8
+      monitor.proposed.cf_threshold: 8.69e-10
+      monitor.proposed.rho_threshold: 0.0179
+      monitor.proposed.bias_threshold: 0.00107
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 3.31
     q=0.995:
-      monitor.cf_threshold: 1.84e-09
-      monitor.rho_threshold: 0.0196
-      monitor.bias_threshold: 0.005
+      monitor.cf_threshold: 1.68e-09
+      monitor.rho_threshold: 0.0219
+      monitor.bias_threshold: 0.00234
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 15.1
+      monitor.sigma1_threshold: 20.6
+      monitor.bsmcdo.cf_threshold: 9.61e-10
+      monitor.bsmcdo.rho_threshold: 0.0197
+      monitor.bsmcdo.bias_threshold: 0.00121
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 18.6
+      monitor.dbc.cf_threshold: 1.85e-09
+      monitor.dbc.rho_threshold: 0.0237
+      monitor.dbc.bias_threshold: 0.00243
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 22.6
+      monitor.proposed.cf_threshold: 8.81e-10
+      monitor.proposed.rho_threshold: 0.018
+      monitor.proposed.bias_threshold: 0.00109
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 3.33
     q=1:
       monitor.cf_threshold: 1.86e-09
-      monitor.rho_threshold: 0.0201
-      monitor.bias_threshold: 0.005
+      monitor.rho_threshold: 0.0245
+      monitor.bias_threshold: 0.00243
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 15.6
+      monitor.sigma1_threshold: 24.4
+      monitor.bsmcdo.cf_threshold: 9.8e-10
+      monitor.bsmcdo.rho_threshold: 0.0198
+      monitor.bsmcdo.bias_threshold: 0.00123
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 19.6
+      monitor.dbc.cf_threshold: 1.86e-09
+      monitor.dbc.rho_threshold: 0.0245
+      monitor.dbc.bias_threshold: 0.00243
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 24.4
+      monitor.proposed.cf_threshold: 8.93e-10
+      monitor.proposed.rho_threshold: 0.0182
+      monitor.proposed.bias_threshold: 0.0011
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 3.35
 bench:
   quantile: 0.995
   margin: 1.25
@@ -164,11 +389,13 @@ bench:
   trajectories:
   - vfs
   - ramp
+  - multisine
+  - scurve
   case: case1
   gains:
   - tuned_bench
   duration: 30.0
-  runs: 72
+  runs: 144
   lost_tracking: []
   floors:
     monitor.bias_threshold: 0.005
@@ -177,52 +404,164 @@ bench:
     monitor.cf_threshold: 1.0e-10
     monitor.rho_threshold: 0.005
   thresholds:
-    monitor.cf_threshold: 2.02e-09
-    monitor.rho_threshold: 0.198
-    monitor.bias_threshold: 0.028
+    monitor.cf_threshold: 2.25e-09
+    monitor.rho_threshold: 0.31
+    monitor.bias_threshold: 0.0289
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.0005
-    monitor.sigma1_threshold: 185.0
+    monitor.sigma1_threshold: 184.0
+  by_controller:
+    bsmcdo:
+      monitor.cf_threshold: 2.35e-09
+      monitor.rho_threshold: 0.242
+      monitor.bias_threshold: 0.0297
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.0005
+      monitor.sigma1_threshold: 145.0
+    dbc:
+      monitor.cf_threshold: 1.49e-09
+      monitor.rho_threshold: 0.236
+      monitor.bias_threshold: 0.0216
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.0005
+      monitor.sigma1_threshold: 185.0
+    proposed:
+      monitor.cf_threshold: 1.8e-09
+      monitor.rho_threshold: 0.32
+      monitor.bias_threshold: 0.0271
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.0005
+      monitor.sigma1_threshold: 153.0
   trip_level_max:
-    leakage: 1.6495428448404106e-09
-    valve_loe: 0.1759079765039624
+    leakage: 1.9128175957694977e-09
+    valve_loe: 0.26009946509175186
     valve_bias: 0.02499081629963358
     position_sensor: 0.0
     position_step: 0.0
     pressure_sensor: 148.93497316323487
   roc:
     q=0.9:
-      monitor.cf_threshold: 1.15e-09
-      monitor.rho_threshold: 0.0896
-      monitor.bias_threshold: 0.0145
+      monitor.cf_threshold: 1.4e-09
+      monitor.rho_threshold: 0.152
+      monitor.bias_threshold: 0.0199
+      monitor.kin_threshold: 0.0005
+      monitor.kin_spike: 0.0005
+      monitor.sigma1_threshold: 144.0
+      monitor.bsmcdo.cf_threshold: 1.97e-09
+      monitor.bsmcdo.rho_threshold: 0.135
+      monitor.bsmcdo.bias_threshold: 0.022
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 118.0
+      monitor.dbc.cf_threshold: 9.18e-10
+      monitor.dbc.rho_threshold: 0.112
+      monitor.dbc.bias_threshold: 0.0135
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 159.0
+      monitor.proposed.cf_threshold: 1.29e-09
+      monitor.proposed.rho_threshold: 0.22
+      monitor.proposed.bias_threshold: 0.0194
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 145.0
+    q=0.95:
+      monitor.cf_threshold: 1.9e-09
+      monitor.rho_threshold: 0.219
+      monitor.bias_threshold: 0.0223
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 151.0
-    q=0.95:
-      monitor.cf_threshold: 1.45e-09
-      monitor.rho_threshold: 0.125
-      monitor.bias_threshold: 0.0213
+      monitor.bsmcdo.cf_threshold: 2.07e-09
+      monitor.bsmcdo.rho_threshold: 0.151
+      monitor.bsmcdo.bias_threshold: 0.0231
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 129.0
+      monitor.dbc.cf_threshold: 1.16e-09
+      monitor.dbc.rho_threshold: 0.13
+      monitor.dbc.bias_threshold: 0.0146
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 173.0
+      monitor.proposed.cf_threshold: 1.54e-09
+      monitor.proposed.rho_threshold: 0.286
+      monitor.proposed.bias_threshold: 0.0219
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 149.0
+    q=0.99:
+      monitor.cf_threshold: 2.14e-09
+      monitor.rho_threshold: 0.304
+      monitor.bias_threshold: 0.0266
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 164.0
-    q=0.99:
-      monitor.cf_threshold: 1.98e-09
-      monitor.rho_threshold: 0.176
-      monitor.bias_threshold: 0.0248
+      monitor.sigma1_threshold: 179.0
+      monitor.bsmcdo.cf_threshold: 2.3e-09
+      monitor.bsmcdo.rho_threshold: 0.234
+      monitor.bsmcdo.bias_threshold: 0.0282
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 141.0
+      monitor.dbc.cf_threshold: 1.44e-09
+      monitor.dbc.rho_threshold: 0.231
+      monitor.dbc.bias_threshold: 0.0202
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 185.0
+      monitor.proposed.cf_threshold: 1.79e-09
+      monitor.proposed.rho_threshold: 0.315
+      monitor.proposed.bias_threshold: 0.0263
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 153.0
+    q=0.995:
+      monitor.cf_threshold: 2.25e-09
+      monitor.rho_threshold: 0.31
+      monitor.bias_threshold: 0.0289
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 184.0
-    q=0.995:
-      monitor.cf_threshold: 2.02e-09
-      monitor.rho_threshold: 0.198
-      monitor.bias_threshold: 0.028
-      monitor.kin_threshold: 0.0005
-      monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 185.0
+      monitor.bsmcdo.cf_threshold: 2.35e-09
+      monitor.bsmcdo.rho_threshold: 0.242
+      monitor.bsmcdo.bias_threshold: 0.0297
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 145.0
+      monitor.dbc.cf_threshold: 1.49e-09
+      monitor.dbc.rho_threshold: 0.236
+      monitor.dbc.bias_threshold: 0.0216
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 185.0
+      monitor.proposed.cf_threshold: 1.8e-09
+      monitor.proposed.rho_threshold: 0.32
+      monitor.proposed.bias_threshold: 0.0271
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 153.0
     q=1:
-      monitor.cf_threshold: 2.06e-09
-      monitor.rho_threshold: 0.22
+      monitor.cf_threshold: 2.39e-09
+      monitor.rho_threshold: 0.325
       monitor.bias_threshold: 0.0312
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 186.0
+      monitor.bsmcdo.cf_threshold: 2.39e-09
+      monitor.bsmcdo.rho_threshold: 0.251
+      monitor.bsmcdo.bias_threshold: 0.0312
+      monitor.bsmcdo.kin_threshold: 0.0005
+      monitor.bsmcdo.kin_spike: 0.0005
+      monitor.bsmcdo.sigma1_threshold: 150.0
+      monitor.dbc.cf_threshold: 1.53e-09
+      monitor.dbc.rho_threshold: 0.241
+      monitor.dbc.bias_threshold: 0.0231
+      monitor.dbc.kin_threshold: 0.0005
+      monitor.dbc.kin_spike: 0.0005
+      monitor.dbc.sigma1_threshold: 186.0
+      monitor.proposed.cf_threshold: 1.82e-09
+      monitor.proposed.rho_threshold: 0.325
+      monitor.proposed.bias_threshold: 0.028
+      monitor.proposed.kin_threshold: 0.0005
+      monitor.proposed.kin_spike: 0.0005
+      monitor.proposed.sigma1_threshold: 154.0

@@ -27,12 +27,29 @@ detection for other quantiles, from the same runs (alarm_step over the recorded 
 """
 
 import math
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from eha_common.registry import CASES, FAULT_TYPES, fault_rows
-from eha_observers.monitor import CHECKS, THRESHOLD_ROWS, _alarms
+from eha_observers.monitor import alarms_over, calibrated_rows, thresholds
+from eha_observers.monitor_alarm import CHECKS
 
 from eha_bringup.batch import map_runs
+
+FloatArray = npt.NDArray[np.float64]
+#: {statistic (STATS): trip level} of one run
+Levels = dict[str, float]
+#: {monitor row: threshold}
+Rows = dict[str, float]
+#: the calibration's trip-level table: one row per run (controller, trajectory, seed, gains,
+#: the levels), monitor_levels_<profile>.csv
+Table = list[dict[str, Any]]
+#: one run of a calibration or validation: controller, trajectory, case, severity, profile,
+#: seed, duration, plant rows, threshold sets {label: rows}, gain set name
+Job = tuple[str, str, str, float, str, int, float | None, dict[str, Any] | None,
+            dict[str, Rows] | None, str | None]
 
 #: the calibrated statistics: (name, threshold row, column of check_values or 'spike')
 STATS = (('leakage', 'monitor.cf_threshold', 0),
@@ -48,9 +65,17 @@ CAL_GAINS = {'ideal': (None, 'tuned'), 'realistic': ('tuned',), 'bench': ('tuned
 #: pidff and adrc came later; with them in, ADRC's realistic oscillations would set the
 #: thresholds and blind the monitor: docs/faults.md)
 CAL_CONTROLLERS = ('dbc', 'bsmcdo', 'proposed')
-#: calibration trajectories (the tuning trajectories; held-out ones are for validation)
+#: calibration trajectories per profile. realistic, bench: all four, on the calibration
+#: seeds (the validation's seeds are held out): with the tuning trajectories vfs and ramp
+#: alone, DBC's force residual on scurve and multisine (holds and fast moves: up to 16.8 N
+#: against 12.6 N on vfs and ramp) crossed the thresholds in 4 of 200 held-out realistic
+#: runs, at every quantile (docs/faults.md section 3). ideal (deterministic: the seed
+#: changes nothing, so a held-out seed is the same run) keeps multisine and scurve out:
+#: they are its only held-out data
 __all__ = ("CHECKS",)
-CAL_TRAJECTORIES = ('vfs', 'ramp')
+CAL_TRAJECTORIES = {'ideal': ('vfs', 'ramp'),
+                    'realistic': ('vfs', 'ramp', 'multisine', 'scurve'),
+                    'bench': ('vfs', 'ramp', 'multisine', 'scurve')}
 QUANTILE = 0.995
 MARGIN = 1.25
 #: the quantiles of the ROC-style table
@@ -86,7 +111,9 @@ CAL_RUNS = {'ideal': 1, 'realistic': 12, 'bench': 12}
 HELD_OUT_BASE = 100000
 #: the fault cases validated: (label, tolerance type (eha_bringup.tolerance: its case and
 #: its severity grid SEVERITIES), extra plant rows, severities or None: the type's grid)
-FAULT_CASES = (('leakage', 'leakage', {}, None),
+FaultCase = tuple[str, str, dict[str, Any], tuple[float, ...] | None]
+FAULT_CASES: tuple[FaultCase, ...] = (
+               ('leakage', 'leakage', {}, None),
                ('valve_loe', 'valve_loe', {}, None),
                ('valve_bias', 'valve_bias', {}, None),
                ('position_sensor bias', 'position_sensor', {}, None),
@@ -95,14 +122,15 @@ FAULT_CASES = (('leakage', 'leakage', {}, None),
                ('pressure_sensor bias', 'pressure_sensor', {}, None))
 
 
-def trip_levels(t, res, kin_raw, values):
+def trip_levels(t: FloatArray, res: FloatArray, kin_raw: FloatArray,
+                values: Mapping[str, Any]) -> Levels:
     """{stat: trip level} of one run (see the module docstring) from the monitor's recorded
     residuals (monitor.run_monitor: ``residuals``, ``kin_raw``) and its parameter values."""
     on = t >= values['monitor.t_start']
     learnt = on & (t >= values['monitor.learn_time'])
-    out = {}
+    out: Levels = {}
     for name, _row, col in STATS:
-        if col == 'spike':
+        if not isinstance(col, int):        # 'spike': the step test
             x = np.abs(kin_raw[on])
             out[name] = float(x.max()) if x.size else -math.inf
             continue
@@ -116,7 +144,8 @@ def trip_levels(t, res, kin_raw, values):
     return out
 
 
-def thresholds_from(levels, quantile=QUANTILE, margin=MARGIN):
+def thresholds_from(levels: Sequence[Mapping[str, float]], quantile: float = QUANTILE,
+                    margin: float = MARGIN) -> Rows:
     """{threshold row: value}: margin x the quantile of each statistic's trip levels
     (``levels``: a list of trip_levels dicts). A statistic whose quantile is not positive
     (a residual that never leaves 0) keeps margin x its largest magnitude, floored at the
@@ -130,8 +159,10 @@ def thresholds_from(levels, quantile=QUANTILE, margin=MARGIN):
     return out
 
 
-def run_case(controller, trajectory, case, severity, profile, seed, duration=None,
-             plant=None, monitor_rows=None, gains=None):
+def run_case(controller: str, trajectory: str, case: str, severity: float, profile: str,
+             seed: int, duration: float | None = None, plant: Mapping[str, Any] | None = None,
+             monitor_rows: Mapping[str, Any] | None = None,
+             gains: Any = None) -> tuple[dict[str, FloatArray], dict[str, Any], float | None]:
     """One run with the monitor: (data, monitor values, onset or None). ``monitor_rows``
     override the profile's thresholds."""
     from eha_bringup import jit_engine, system
@@ -160,14 +191,7 @@ def run_case(controller, trajectory, case, severity, profile, seed, duration=Non
     return data, values['fault_monitor'], onset
 
 
-def _first_alarm(t, res, kin, thr):
-    n = len(t)
-    a, c = np.empty(n), np.empty(n)
-    first, t_alarm = _alarms(t, res, kin, thr, a, c)
-    return (int(first), float(t_alarm)) if first >= 0 else (None, None)
-
-
-def _job(job):
+def _job(job: Job) -> dict[str, Any]:
     """One run of a calibration or a validation: its trip levels, its first alarm under each
     threshold set of ``sets`` ({label: rows}), the post-onset eRMS (true position)."""
     (controller, trajectory, case, severity, profile, seed, duration, plant, sets,
@@ -184,37 +208,42 @@ def _job(job):
     if not np.all(np.isfinite(e)) or (onset is None
                                       and float(np.sqrt(np.mean(e ** 2))) > DIVERGED):
         return {'job': job[:6], 'diverged': f'eRMS above {DIVERGED} m (lost tracking)'}
-    out = {'job': job[:6], 'gains': gains_name, 'onset': onset,
-           'levels': trip_levels(t, data['residuals'], data['kin_raw'], values)}
+    out: dict[str, Any] = {'job': job[:6], 'gains': gains_name, 'onset': onset,
+                           'levels': trip_levels(t, data['residuals'], data['kin_raw'],
+                                                 values)}
     t_from = onset if onset is not None else 10.0
     m = t >= t_from
     out['erms_after'] = float(np.sqrt(np.mean(e[m] ** 2))) if m.any() else math.nan
-    alarms = {}
+    alarms: dict[str, tuple[int | None, float | None]] = {}
     for label, rows in (sets or {}).items():
-        vals = {**values, **rows}
-        thr = np.array([float(vals[r]) for r in THRESHOLD_ROWS])
-        alarms[label] = _first_alarm(t, data['residuals'], data['kin_raw'], thr)
+        alarms[label] = alarms_over(t, data['residuals'], data['kin_raw'],
+                                    thresholds({**values, **rows}))
     out['alarms'] = alarms
     return out
 
 
-def run_jobs(jobs, workers=2):
+def run_jobs(jobs: Sequence[Job], workers: int = 2) -> list[dict[str, Any]]:
     return map_runs(_job, jobs, workers, chunksize=4)
 
 
-def calibration_seeds(profile, runs=None):
+def calibration_seeds(profile: str, runs: int | None = None) -> list[int]:
     return list(range(runs if runs is not None else CAL_RUNS[profile]))
 
 
-def held_out_seeds(runs):
+def held_out_seeds(runs: int) -> list[int]:
     return [HELD_OUT_BASE + i for i in range(runs)]
 
 
-def calibrate(profile, runs=None, quantile=QUANTILE, margin=MARGIN, controllers=None,
-              trajectories=CAL_TRAJECTORIES, duration=None, workers=2, gains=None):
+def calibrate(profile: str, runs: int | None = None, quantile: float = QUANTILE,
+              margin: float = MARGIN, controllers: Sequence[str] | None = None,
+              trajectories: Sequence[str] | None = None, duration: float | None = None,
+              workers: int = 2, gains: Sequence[str | None] | None = None,
+              ) -> tuple[Rows, dict[str, Any], Table]:
     """(thresholds {row: value}, record for config/monitor.yaml, the trip levels).
-    ``gains``: the gain sets (None: the defaults) every controller runs with."""
+    ``gains``: the gain sets (None: the defaults) every controller runs with;
+    ``trajectories``: default CAL_TRAJECTORIES[profile]."""
     seeds = calibration_seeds(profile, runs)
+    trajectories = tuple(trajectories or CAL_TRAJECTORIES[profile])
     gains = gains or CAL_GAINS.get(profile, (None,))
     controllers = list(controllers or CAL_CONTROLLERS)
     jobs = [(c, tr, 'case1', 1.0, profile, s, duration, None, None, g)
@@ -224,27 +253,53 @@ def calibrate(profile, runs=None, quantile=QUANTILE, margin=MARGIN, controllers=
     results = [r for r in results if 'diverged' not in r]
     if not results:
         raise RuntimeError(f'every calibration run lost tracking, e.g. {bad[0]["job"]}')
-    levels = [r['levels'] for r in results]
-    table = [{'controller': r['job'][0], 'trajectory': r['job'][1], 'seed': r['job'][5],
-              'gains': r['gains'] or 'default', **r['levels']} for r in results]
-    thr = apply_floors(thresholds_from(levels, quantile, margin), profile)
-    record = {'quantile': float(quantile), 'margin': float(margin),
-              'calibration_seeds': [int(seeds[0]), int(seeds[-1])],
-              'controllers': controllers, 'trajectories': list(trajectories),
-              'case': 'case1', 'gains': [g or 'default' for g in gains],
-              'duration': float(duration) if duration else 30.0, 'runs': len(results),
-              'lost_tracking': [list(r['job']) for r in bad],
-              'floors': floors(profile),
-              'thresholds': thr,
-              'trip_level_max': {n: float(max(lv[n] for lv in levels)) for n, _r, _c in STATS}}
-    return thr, record, table
+    table: Table = [{'controller': r['job'][0], 'trajectory': r['job'][1],
+                     'seed': r['job'][5], 'gains': r['gains'] or 'default', **r['levels']}
+                    for r in results]
+    record: dict[str, Any] = {
+        'quantile': float(quantile), 'margin': float(margin),
+        'calibration_seeds': [int(seeds[0]), int(seeds[-1])],
+        'controllers': controllers, 'trajectories': list(trajectories),
+        'case': 'case1', 'gains': [g or 'default' for g in gains],
+        'duration': float(duration) if duration else 30.0,
+        'lost_tracking': [list(r['job']) for r in bad]}
+    record = record_from_table(profile, table, record)
+    return dict(record['thresholds']), record, table
 
 
-def levels_from_table(table):
+def record_from_table(profile: str, table: Table,
+                      record: Mapping[str, Any]) -> dict[str, Any]:
+    """``record`` (the calibration's seeds, controllers, trajectories, gains...) with what
+    the trip-level table ``table`` (one row per run, monitor_levels_<profile>.csv) gives:
+    the pooled and per-controller thresholds at the record's quantile and margin, the
+    floors, the largest trip levels, the ROC-style sets (eha detect --calibrate
+    --from-levels recomputes these without a run)."""
+    levels = levels_from_table(table)
+    q, m = record['quantile'], record['margin']
+    return {**record, 'runs': len(table), 'floors': floors(profile),
+            'thresholds': apply_floors(thresholds_from(levels, q, m), profile),
+            'by_controller': thresholds_by_controller(table, q, m, profile),
+            'trip_level_max': {n: float(max(lv[n] for lv in levels)) for n, _r, _c in STATS},
+            'roc': roc_sets(table, profile)}
+
+
+def thresholds_by_controller(table: Table, quantile: float = QUANTILE, margin: float = MARGIN,
+                             profile: str | None = None) -> dict[str, Rows]:
+    """{controller: {threshold row: value}}: each controller's own thresholds from its rows
+    of the calibration's trip-level table (the monitor applies its controller's: DBC's
+    force residual is 5-10x the proposed controller's, so one pooled threshold blinds the
+    monitor of the quieter controllers)."""
+    ctls = sorted({row['controller'] for row in table})
+    return {c: apply_floors(thresholds_from(levels_from_table(
+        [row for row in table if row['controller'] == c]), quantile, margin), profile)
+        for c in ctls}
+
+
+def levels_from_table(table: Table) -> list[Levels]:
     return [{name: float(row[name]) for name, _r, _c in STATS} for row in table]
 
 
-def encoder_velocity(profile):
+def encoder_velocity(profile: str) -> bool:
     """Whether ``profile`` differences its velocity from the encoder (the monitor's
     monitor.v_cutoff > 0: realism.v_from_z)."""
     from eha_bringup import system
@@ -252,16 +307,29 @@ def encoder_velocity(profile):
     return float(mon.get('monitor.v_cutoff', 0.0)) > 0.0
 
 
-def floors(profile=None):
+def floors(profile: str | None = None) -> Rows:
     """{threshold row: floor} (BIAS_FLOOR, KIN_FLOORS, FLOW_FLOORS; the step test's
-    KIN_SPIKE_FLOOR_ENCODER in a profile whose velocity comes from the encoder)."""
+    KIN_SPIKE_FLOOR_ENCODER in a profile whose velocity comes from the encoder). The bias
+    floor only where the valve input has a resolution (bench: its DAC) or the calibration
+    few distinct runs (ideal, deterministic); realistic has neither (a continuous input,
+    a random draw per seed), and its calibrated bias thresholds (1.1-2.4 mV) see the
+    5.1 mV bias that degrades DBC's tracking by 1.3x (the 5 mV floor did not)."""
     kin = dict(KIN_FLOORS)
     if profile is not None and encoder_velocity(profile):
         kin['monitor.kin_spike'] = KIN_SPIKE_FLOOR_ENCODER
-    return {'monitor.bias_threshold': bias_floor(), **kin, **FLOW_FLOORS}
+    bias = {'monitor.bias_threshold': bias_floor()} if profile in (
+        None, 'ideal') or dac_step(profile) > 0.0 else {}
+    return {**bias, **kin, **FLOW_FLOORS}
 
 
-def apply_floors(thr, profile=None):
+def dac_step(profile: str | None) -> float:
+    """The valve input's resolution [V] in ``profile`` (realism.dac_quantum; 0: none)."""
+    from eha_bringup import system
+    return float(system.profile_sections(profile, 0).get('plant', {}).get(
+        'realism.dac_quantum', 0.0))
+
+
+def apply_floors(thr: Mapping[str, float], profile: str | None = None) -> Rows:
     """The thresholds raised to their floors (``floors(profile)``) and held inside their
     rows' ranges (a level beyond a row's maximum, e.g. 1 - rho_hat above 1 in bench, is
     that maximum: the check cannot trip in that profile; the nodes refuse values out of
@@ -273,14 +341,14 @@ def apply_floors(thr, profile=None):
             for row, v in thr.items()}
 
 
-def bias_floor():
+def bias_floor() -> float:
     """BIAS_FLOOR x the valve's range [V] (eha_common.blocks: the plant's valve.u_max)."""
     from eha_common import blocks
     spec = next(s for s in blocks.PLANT.param_specs() if s.name == 'valve.u_max')
     return BIAS_FLOOR * float(spec.default)
 
 
-def severity_grid(ftype, severities=None):
+def severity_grid(ftype: str, severities: Sequence[float] | None = None) -> list[float]:
     """The severities of ``severities`` (default: the tolerance grid of ``ftype``,
     eha_bringup.tolerance.SEVERITIES) that registry.fault_rows accepts for its case."""
     from eha_bringup import tolerance
@@ -294,21 +362,24 @@ def severity_grid(ftype, severities=None):
     return out
 
 
-def roc_sets(levels, profile=None):
-    """{label: threshold rows} of the ROC-style table: each quantile of ROC_QUANTILES at the
-    margin, from the calibration trip levels (the floors of ``profile`` kept)."""
+def roc_sets(table: Table, profile: str | None = None) -> dict[str, Rows]:
+    """{label: monitor rows} of the ROC-style table: each quantile of ROC_QUANTILES at the
+    margin, pooled and per controller, from the calibration's trip-level table (the floors
+    of ``profile`` kept; monitor.calibrated_rows)."""
     out = {}
     for q in ROC_QUANTILES:
-        out[f'q={q:g}'] = apply_floors(thresholds_from(levels, q, MARGIN), profile)
+        pooled = apply_floors(thresholds_from(levels_from_table(table), q, MARGIN), profile)
+        out[f'q={q:g}'] = calibrated_rows(pooled, thresholds_by_controller(
+            table, q, MARGIN, profile))
     return out
 
 
-def check_of(label):
+def check_of(label: str) -> str:
     """The monitor check that must name a validated fault (its FaultType)."""
     return FAULT_TYPES[label.split()[0]].name
 
 
-def case_of(ftype):
+def case_of(ftype: str) -> str:
     """The case whose fault a tolerance type's severity scales."""
     from eha_bringup import tolerance
     return tolerance.CASE_OF[ftype]

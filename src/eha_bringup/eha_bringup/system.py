@@ -27,6 +27,7 @@ import yaml
 from eha_controller.gain_params import OWNER
 from eha_controller.gains import ControllerGains
 from eha_controller.trajectory import make_trajectory
+from eha_observers.monitor import calibrated_rows
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 
@@ -271,11 +272,10 @@ def monitor_calibration(profile, path=None):
 
 def monitor_sections(profile):
     """{'fault_monitor': {row: threshold}} of ``profile``'s calibration (docs/faults.md
-    section 3), or {} for a profile not calibrated."""
+    section 3: pooled and per controller), or {} for a profile not calibrated."""
     rec = monitor_calibration(profile)
-    if not rec:
-        return {}
-    return {'fault_monitor': {k: float(v) for k, v in rec['thresholds'].items()}}
+    return {'fault_monitor': calibrated_rows(rec['thresholds'], rec.get(
+        'by_controller', {}))} if rec else {}
 
 
 #: the layouts with one process per node: ``processes`` and its processes split over two

@@ -18,12 +18,16 @@ controller x trajectory (x severity) instead. ``--out`` writes detect.md and
 detect.json; ``--docs`` also puts detect.md into docs/faults.md (between its markers).
 """
 
+import argparse
 import json
 import math
 import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from eha_observers.monitor import calibrated_rows
 
 from eha_bringup.commands import UsageError
 from eha_bringup.commands.detect_table import markdown, put_in_docs
@@ -31,13 +35,16 @@ from eha_bringup.commands.options import load_gains
 from eha_common import registry
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     from eha_bringup.system import PROFILES
     p.add_argument('--profile', default='ideal', choices=PROFILES)
     p.add_argument('--calibrate', action='store_true',
                    help='recalibrate the thresholds first and write config/monitor.yaml')
     p.add_argument('--calibrate-only', action='store_true',
                    help='with --calibrate: no validation')
+    p.add_argument('--from-levels', action='store_true',
+                   help='with --calibrate: recompute the thresholds from the stored trip '
+                        'levels (config/monitor_levels_<profile>.csv) without a run')
     p.add_argument('--cal-runs', type=int, default=None,
                    help='calibration seeds (default: 1 ideal (deterministic), 12 realistic)')
     p.add_argument('--runs', type=int, default=200, help='held-out fault-free runs')
@@ -52,12 +59,16 @@ def add_arguments(p):
                         'realistic draws)')
     from eha_bringup import batch
     batch.add_arguments(p)
+    p.add_argument('--curves', default=None, metavar='FILE',
+                   help='tolerance.json of eha tolerance that decides which faults matter '
+                        '(default: the one under docs/ for the profile; none: the '
+                        'validation\'s own runs decide)')
     p.add_argument('--out', default=None, metavar='DIR')
     p.add_argument('--docs', action='store_true',
                    help='write the table into docs/faults.md')
 
 
-def _source_config():
+def _source_config() -> Path:
     root = os.environ.get('EHA_ROOT')
     if root and (Path(root) / 'src/eha_bringup/config').is_dir():
         return Path(root) / 'src/eha_bringup/config'
@@ -65,7 +76,8 @@ def _source_config():
     return system.config_dir()
 
 
-def write_calibration(profile, record, path=None):
+def write_calibration(profile: str, record: Mapping[str, Any],
+                      path: str | Path | None = None) -> Path:
     import yaml
     path = Path(path) if path else _source_config() / 'monitor.yaml'
     data = yaml.safe_load(path.read_text()) if path.is_file() else {}
@@ -77,13 +89,13 @@ def write_calibration(profile, record, path=None):
     return path
 
 
-def levels_file(profile):
+def levels_file(profile: str) -> Path:
     """The calibration's trip levels, one row per run (the record of config/monitor.yaml is
     reproducible from them and them from their seeds: test/core/test_detection.py)."""
     return _source_config() / f'monitor_levels_{profile}.csv'
 
 
-def write_levels(profile, table):
+def write_levels(profile: str, table: Sequence[Mapping[str, Any]]) -> None:
     import csv
     with open(levels_file(profile), 'w', newline='') as f:
         w = csv.DictWriter(f, fieldnames=list(table[0]))
@@ -92,47 +104,94 @@ def write_levels(profile, table):
             w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
 
 
-def read_levels(profile):
+def read_levels(profile: str) -> list[dict[str, Any]]:
     import csv
     with open(levels_file(profile), newline='') as f:
         return list(csv.DictReader(f))
 
 
-def _cycle(i, controllers, trajectories):
+#: where eha report / eha tolerance keep their curves (docs/results/tolerance: eha report's
+#: realistic run, docs/tolerance: the ideal one); the profile is read from each file's meta
+CURVE_FILES = ('docs/results/tolerance/tolerance.json', 'docs/tolerance/tolerance.json')
+#: the degradation from which a fault matters (issue 20)
+MATTERS = 1.2
+
+
+def find_curves(profile: str,
+                path: str | None = None) -> tuple[str | None, dict[str, Any] | None]:
+    """(name, tolerance.json data) of ``profile``'s tolerance curves: ``path`` or the first
+    of CURVE_FILES (under EHA_ROOT) whose meta names the profile; (None, None) if none."""
+    root = Path(os.environ.get('EHA_ROOT', '.'))
+    for name in ([path] if path else CURVE_FILES):
+        cand = Path(name) if path else root / name
+        if cand.is_file():
+            data = json.loads(cand.read_text())
+            if data.get('meta', {}).get('profile') == profile:
+                return str(name), data
+    return None, None
+
+
+def curve_degradation(curves: Mapping[str, Any], ftype: str,
+                      severity: float) -> dict[str, float] | None:
+    """{controller: median degradation} of the tolerance curves at a grid point (every
+    trajectory of the curves; None: the curves lack the type or the severity)."""
+    out: dict[str, float] = {}
+    for key, c in curves['curves'].items():
+        typ, controller, trajectory = key.split('|')
+        if typ != ftype:
+            continue
+        for i, s in enumerate(c['severity']):
+            if math.isclose(s, severity, rel_tol=1e-9):
+                med = c['median'][i]
+                med = math.inf if med is None or not math.isfinite(med) else float(med)
+                out[controller] = max(out.get(controller, 0.0), med)
+    return out or None
+
+
+def _cycle(i: int, controllers: Sequence[str], trajectories: Sequence[str]) -> tuple[str, str]:
     return controllers[i % len(controllers)], trajectories[(i // len(controllers))
                                                            % len(trajectories)]
 
 
-def _pct(x, q):
+def _pct(x: Sequence[float], q: float) -> float:
     return float(np.percentile(x, q)) if len(x) else math.nan
 
 
-def _deterministic(profile):
+def _deterministic(profile: str) -> bool:
     """Whether a profile's runs do not depend on the seed (ideal: no noise, no draws)."""
     return profile == 'ideal'
 
 
-def validate(profile, record, runs, fault_runs, fallback_runs, fault_duration, gains,
-             workers, controllers=None, trajectories=None):
-    """The validation's results (a JSON-able dict; see the module docstring)."""
+def validate(profile: str, record: Mapping[str, Any], runs: int, fault_runs: int,
+             fallback_runs: int, fault_duration: float, gains: str | None, workers: int,
+             controllers: Sequence[str] | None = None,
+             trajectories: Sequence[str] | None = None,
+             curves: Mapping[str, Any] | None = None,
+             curves_path: str | None = None) -> dict[str, Any]:
+    """The validation's results (a JSON-able dict; see the module docstring). ``curves``
+    (tolerance.json data, from ``curves_path``) decide which grid points matter where they
+    hold the point; the validation's own runs (median degradation against the twins)
+    elsewhere."""
     from eha_bringup import detection as D
     from eha_bringup.engine import prepare
     from eha_bringup.jit_engine import unsupported
     from eha_bringup.scenarios import get_scenario
     controllers = list(controllers or D.CAL_CONTROLLERS)
     trajectories = list(trajectories or registry.TRAJECTORIES)
-    sets = {'applied': record['thresholds'], **record.get('roc', {})}
+    sets = {'applied': calibrated_rows(record['thresholds'], record.get('by_controller', {})),
+            **record.get('roc', {})}
     det = _deterministic(profile)
     combos = [(c, tr) for tr in trajectories for c in controllers]
     if det:      # one distinct run per controller x trajectory (x severity)
         runs = len(combos)
     seeds = D.held_out_seeds(max(runs, fault_runs))
-    jobs = []
+    jobs: list[Any] = []
     for i in range(runs):
         c, tr = _cycle(i, controllers, trajectories)
         jobs.append((c, tr, 'case1', 1.0, profile, seeds[0 if det else i], None, None, sets,
                      gains))
-    points, twin_keys = [], {}
+    points: list[tuple[str, float]] = []
+    twin_keys: dict[tuple[str, str, int], None] = {}
     for label, ftype, plant, severities in D.FAULT_CASES:
         case = D.case_of(ftype)
         _n, _ts, values = prepare('proposed', get_scenario('vfs', case),
@@ -157,19 +216,22 @@ def validate(profile, record, runs, fault_runs, fallback_runs, fault_duration, g
         jobs.append((c, tr, 'case1', 0.0, profile, seed, fault_duration, None, sets, gains))
     results = D.run_jobs(jobs, workers)
     free = results[:runs]
-    by_point = {}
+    by_point: dict[tuple[str, float], list[dict[str, Any]]] = {}
     for key, r in zip(points, results[runs:runs + len(points)], strict=True):
         by_point.setdefault(key, []).append(r)
     twins = {(r['job'][0], r['job'][1], r['job'][5]): r
              for r in results[runs + len(points):]}
     out = {'profile': profile, 'calibration': {key: record[key] for key in (
         'quantile', 'margin', 'calibration_seeds', 'controllers', 'trajectories', 'runs',
-        'gains', 'thresholds', 'floors') if key in record},
+        'gains', 'thresholds', 'by_controller', 'floors') if key in record},
         'deterministic': det,
         'held_out_seeds': [seeds[0], seeds[0 if det else runs - 1]],
         'fault_seeds': [seeds[0], seeds[0 if det else fault_runs - 1]],
         'controllers': controllers, 'trajectories': trajectories,
-        'fault_duration': fault_duration, 'gains': gains or 'default'}
+        'fault_duration': fault_duration, 'gains': gains or 'default',
+        'curves': None if curves is None else {
+            'path': str(curves_path), **{k: curves['meta'].get(k) for k in (
+                'profile', 'runs_per_point', 'controllers', 'trajectories', 'gains')}}}
     # false alarms (any alarm in a fault-free 30 s run)
     ok = [r for r in free if 'diverged' not in r]
     fa = {}
@@ -185,40 +247,59 @@ def validate(profile, record, runs, fault_runs, fallback_runs, fault_duration, g
     out['false_alarms'] = fa
     out['lost_tracking'] = [list(r['job']) for r in free if 'diverged' in r]
     # faults
-    rows = []
+    rows: list[dict[str, Any]] = []
     for (label, sev), rs in by_point.items():
         want = D.check_of(label)
         good = [r for r in rs if 'diverged' not in r]
-        row = {'fault': label, 'severity': sev, 'runs': len(good),
+        row: dict[str, Any] = {'fault': label, 'severity': sev, 'runs': len(good),
                'magnitude': _magnitude(label, sev),
                'lost_tracking': len(rs) - len(good), 'by_set': {}}
-        degr = {}
+        degr: dict[str, list[float]] = {}
         for r in good:
             twin = twins.get((r['job'][0], r['job'][1], r['job'][5]))
             if twin and 'erms_after' in twin:
                 degr.setdefault(r['job'][0], []).append(r['erms_after'] / twin['erms_after'])
         row['degradation'] = {c: float(np.median(v)) for c, v in degr.items()}
-        row['matters'] = any(v >= 1.2 for v in row['degradation'].values()) or (
-            len(rs) > len(good))
+        # the curves scale the type's own case (a stuck encoder is not on them)
+        on_type = next((f for lab, f, _p, s in D.FAULT_CASES if lab == label and s is None),
+                       None)
+        on_curve = curve_degradation(curves, on_type, sev) if curves and on_type else None
+        if on_curve is not None:
+            row['curve_degradation'] = on_curve
+            row['matters'] = any(v >= MATTERS for v in on_curve.values())
+            row['decided_by'] = 'curves'
+        else:
+            row['matters'] = any(v >= MATTERS for v in row['degradation'].values()) or (
+                len(rs) > len(good))
+            row['decided_by'] = 'runs'
         for lab in sets:
             row['by_set'][lab] = _score_runs(good, lab, want)
+        # the runs the applied thresholds miss or misname: (controller, trajectory, seed,
+        # named or None, alarm time or None), to find the causes run by run
+        row['misses'] = [[r['job'][0], r['job'][1], r['job'][5],
+                          None if r['alarms']['applied'][0] is None
+                          else D.CHECKS[r['alarms']['applied'][0]], r['alarms']['applied'][1]]
+                         for r in good if r['alarms']['applied'][0] is None
+                         or D.CHECKS[r['alarms']['applied'][0]] != want]
         rows.append(row)
     out['faults'] = rows
     out['summary'] = _summary(rows, by_point, sets)
     return out
 
 
-def _magnitude(label, sev):
+def _magnitude(label: str, sev: float) -> float:
     from eha_bringup import tolerance
     from eha_bringup.detection import FAULT_CASES
     ftype = next(f for lab, f, _p, _s in FAULT_CASES if lab == label)
     return float(tolerance.magnitude(ftype, sev))
 
 
-def _score_runs(good, lab, want):
+def _score_runs(good: Sequence[Mapping[str, Any]], lab: str, want: str) -> dict[str, Any]:
     """Detection, isolation, delays of fault runs ``good`` under threshold set ``lab``."""
     from eha_bringup import detection as D
-    det, iso, delays, early, named = 0, 0, [], 0, {}
+    det, iso, early = 0, 0, 0
+    delays: list[float] = []
+    named: dict[str, int] = {}
     for r in good:
         first, t_a = r['alarms'][lab]
         if first is None:
@@ -236,7 +317,9 @@ def _score_runs(good, lab, want):
             'delay_median': _pct(delays, 50), 'delay_p95': _pct(delays, 95)}
 
 
-def _summary(rows, by_point, sets):
+def _summary(rows: Sequence[Mapping[str, Any]],
+             by_point: Mapping[tuple[str, float], Sequence[Mapping[str, Any]]],
+             sets: Mapping[str, Any]) -> dict[str, Any]:
     """Per fault label: the runs at the grid points that matter, pooled (detected and
     correctly isolated, delay median / p95), and the smallest magnitude that matters."""
     from eha_bringup import detection as D
@@ -256,7 +339,7 @@ def _summary(rows, by_point, sets):
     return out
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from eha_bringup import detection as D
     from eha_bringup import system
     for name in ('runs', 'fault_runs', 'fallback_runs', 'workers'):
@@ -265,12 +348,20 @@ def run(args):
     if args.gains:
         for c in registry.controller_names():
             load_gains(args.gains, c)
-    if args.calibrate:
+    if args.calibrate and args.from_levels:
+        old = system.monitor_calibration(args.profile, _source_config() / 'monitor.yaml')
+        if not old:
+            raise UsageError(f'profile {args.profile} has no calibration to recompute')
+        record = D.record_from_table(args.profile, read_levels(args.profile), old)
+        path = write_calibration(args.profile, record)
+        print(f'recomputed {args.profile} from its {record["runs"]} stored trip levels '
+              f'({levels_file(args.profile).name}): wrote {path}')
+    elif args.calibrate:
         _thr, record, table = D.calibrate(args.profile, args.cal_runs, workers=args.workers)
-        record['roc'] = D.roc_sets(D.levels_from_table(table), args.profile)
         path = write_calibration(args.profile, record)
         write_levels(args.profile, table)
         print(f'calibrated {args.profile} on {record["runs"]} runs: wrote {path}')
+    if args.calibrate:
         for row, value in record['thresholds'].items():
             print(f'  {row} = {value:.3g}')
         if args.calibrate_only:
@@ -279,8 +370,12 @@ def run(args):
     if not record:
         raise UsageError(f'profile {args.profile} has no calibration in config/monitor.yaml '
                          '(run eha detect --calibrate)')
+    curves_path, curves = find_curves(args.profile, args.curves)
+    if args.curves and curves is None:
+        raise UsageError(f'{args.curves}: no tolerance curves of profile {args.profile}')
     res = validate(args.profile, record, args.runs, args.fault_runs, args.fallback_runs,
-                   args.fault_duration, args.gains, args.workers)
+                   args.fault_duration, args.gains, args.workers, curves=curves,
+                   curves_path=curves_path)
     res['calibration_command'] = (
         f'eha detect --calibrate --calibrate-only --profile {args.profile} --cal-runs '
         f'{record["calibration_seeds"][1] - record["calibration_seeds"][0] + 1}')

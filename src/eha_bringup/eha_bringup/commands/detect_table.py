@@ -4,7 +4,9 @@ docs/faults.md between the generated markers (:func:`put_in_docs`)."""
 
 import math
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from eha_bringup.commands import UsageError
 
@@ -13,12 +15,32 @@ BEGIN = '<!-- eha detect {profile}: begin (generated, do not edit) -->'
 END = '<!-- eha detect {profile}: end -->'
 
 
-def _f(x, fmt='.3f'):
+def _f(x: float | None, fmt: str = '.3f') -> str:
     return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
         format(x, fmt)
 
 
-def markdown(res):
+def _source(res: Mapping[str, Any]) -> str:
+    """Which degradations decide that a grid point matters (eha detect's ``curves``)."""
+    c = res.get('curves')
+    if not c:
+        return 'the validation\'s own runs decide (no tolerance curves of this profile)'
+    return (f'on the tolerance curves of `eha tolerance` where they hold the point: '
+            f'{c["path"]}, {c["runs_per_point"]} runs per point, controllers '
+            f'{", ".join(c["controllers"] or [])}, trajectories '
+            f'{", ".join(c["trajectories"] or [])}, gains {c["gains"]}; elsewhere the '
+            'validation\'s own runs')
+
+
+def _decided(row: Mapping[str, Any]) -> str:
+    """'curves: <largest median>' or 'runs' for the per-grid-point table."""
+    if row.get('decided_by') != 'curves':
+        return 'runs'
+    c, v = max(row['curve_degradation'].items(), key=lambda kv: kv[1])
+    return f'curves: {c} {v:.2f}'
+
+
+def markdown(res: Mapping[str, Any]) -> str:
     from eha_bringup import detection as D
     cal = res['calibration']
     det = res.get('deterministic')
@@ -38,13 +60,23 @@ def markdown(res):
              f'{cal["quantile"]:g}, margin {cal["margin"]:g}, floors '
              + ', '.join(f'`{k}` {v:g}' for k, v in cal.get('floors', {}).items())
              + f'. Validation: {seeds}; controllers {", ".join(res["controllers"])}, '
-             f'trajectories {", ".join(res["trajectories"])} (held out of calibration: '
-             + ', '.join(t for t in res['trajectories'] if t not in cal['trajectories'])
+             f'trajectories {", ".join(res["trajectories"])} ('
+             + (('held out of calibration: ' + ', '.join(held)) if (held := [
+                 t for t in res['trajectories'] if t not in cal['trajectories']]) else
+                'every one also in the calibration, on its seeds')
              + f'), gains {res["gains"]}; fault runs {res["fault_duration"]:g} s, onset 10 s, '
              'each with its fault-free twin (same seed, controller, trajectory; severity 0).',
-             '', '| threshold | value |', '|---|---|']
+             '']
+    by = cal.get('by_controller') or {}
+    lines += ['| ' + ' | '.join(['threshold', 'pooled (other controllers)', *by]) + ' |',
+              '|---|---|' + '---|' * len(by)]
     for name, row, _c in D.STATS:
-        lines.append(f'| `{row}` ({name}) | {cal["thresholds"][row]:.3g} |')
+        lines.append('| ' + ' | '.join([f'`{row}` ({name})', f'{cal["thresholds"][row]:.3g}',
+                                        *(f'{by[c][row]:.3g}' for c in by)]) + ' |')
+    if by:
+        lines += ['', 'The monitor applies the column of the controller that runs (its '
+                  '`monitor.<controller>.<threshold>` rows, each from that controller\'s '
+                  'calibration runs alone), the pooled one for any other controller.']
     fa = res['false_alarms']['applied']
     lines += ['', f'False alarms: **{fa["alarms"]} of {fa["runs"]}** fault-free held-out runs '
               f'({100 * fa["rate"]:.1f} % per 30 s run; by check: '
@@ -54,7 +86,8 @@ def markdown(res):
               + ')' + (f'; {len(res["lost_tracking"])} runs lost tracking (not counted)'
                        if res['lost_tracking'] else '') + '.', '',
               'Per fault type, pooled over the grid points that matter (some controller\'s '
-              'median degradation >= 1.2 against the twins):', '',
+              'median degradation >= 1.2 against the fault-free twins, '
+              + _source(res) + '):', '',
               '| fault | grid points (that matter) | smallest magnitude that matters | runs | '
               'detected | detected + isolated | delay median [s] | delay p95 [s] |',
               '|---|---|---|---|---|---|---|---|']
@@ -67,16 +100,17 @@ def markdown(res):
                      f'{_f(s["delay_median"])} | {_f(s["delay_p95"])} |')
     lines += ['', 'Per grid point (tolerance grid, eha_bringup.tolerance.SEVERITIES; magnitude '
               'in its unit, docs/faults.md section 5):', '',
-              '| fault | magnitude (severity) | runs | degradation (median per controller) | '
-              'matters | detected | isolated | named (runs) | delay median [s] | '
-              'delay p95 [s] |', '|---|---|---|---|---|---|---|---|---|---|']
+              '| fault | magnitude (severity) | runs | degradation (median per controller: '
+              'these runs) | matters (decided by) | detected | isolated | named (runs) | '
+              'delay median [s] | delay p95 [s] |', '|---|---|---|---|---|---|---|---|---|---|']
     for row in res['faults']:
         s = row['by_set']['applied']
         deg = ', '.join(f'{c} {v:.2f}' for c, v in sorted(row['degradation'].items()))
         lost = f' (+{row["lost_tracking"]} lost tracking)' if row['lost_tracking'] else ''
         lines.append(f'| {row["fault"]} | {row.get("magnitude", math.nan):.3g} '
                      f'({row["severity"]:.3g}) | {row["runs"]}{lost} | {deg or "-"} '
-                     f'| {"yes" if row["matters"] else "no"} | {100 * s["detected"]:.0f} % | '
+                     f'| {"yes" if row["matters"] else "no"} ({_decided(row)}) | '
+                     f'{100 * s["detected"]:.0f} % | '
                      f'{100 * s["isolated"]:.0f} % | '
                      + (', '.join(f'{k} {v}' for k, v in s['named'].items()) or '-')
                      + f' | {_f(s["delay_median"])} | {_f(s["delay_p95"])} |')
@@ -95,7 +129,7 @@ def markdown(res):
     return '\n'.join(lines) + '\n'
 
 
-def put_in_docs(profile, text, path=None):
+def put_in_docs(profile: str, text: str, path: str | Path | None = None) -> Path:
     root = os.environ.get('EHA_ROOT', '.')
     path = Path(path) if path else Path(root) / 'docs' / 'faults.md'
     doc = path.read_text()
