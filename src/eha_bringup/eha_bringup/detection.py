@@ -33,8 +33,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from eha_common.registry import CASES, FAULT_TYPES, fault_rows
-from eha_observers.monitor import alarms_over, calibrated_rows, thresholds
+from eha_observers.monitor import alarms_over, thresholds
 from eha_observers.monitor_alarm import CHECKS
+from eha_observers.monitor_rows import (
+    CALIBRATED_ROWS,
+    MONITOR_ROWS,
+    calibrated_rows,
+    controller_row,
+)
 
 from eha_bringup.batch import map_runs
 
@@ -164,7 +170,8 @@ def run_case(controller: str, trajectory: str, case: str, severity: float, profi
              monitor_rows: Mapping[str, Any] | None = None,
              gains: Any = None) -> tuple[dict[str, FloatArray], dict[str, Any], float | None]:
     """One run with the monitor: (data, monitor values, onset or None). ``monitor_rows``
-    override the profile's thresholds."""
+    override the profile's thresholds (a pooled threshold row the running controller's
+    calibrated one too)."""
     from eha_bringup import jit_engine, system
     from eha_bringup.engine import prepare
     from eha_bringup.scenarios import get_scenario
@@ -175,8 +182,10 @@ def run_case(controller: str, trajectory: str, case: str, severity: float, profi
     sections = [system.profile_sections(profile, seed, random_mismatch=profile != 'ideal')]
     if rows:
         sections.append({'plant': rows})
-    if monitor_rows:
-        sections.append({'fault_monitor': dict(monitor_rows)})
+    if monitor_rows:      # a pooled row overrides the controller's calibrated one too
+        sections.append({'fault_monitor': {**dict(monitor_rows), **{
+            controller_row(controller, k): v for k, v in monitor_rows.items()
+            if k in CALIBRATED_ROWS}}})
     with np.errstate(all='ignore'):
         res = jit_engine.run(controller, sc, gains, duration, sections=tuple(sections),
                              monitor=True)
@@ -334,7 +343,6 @@ def apply_floors(thr: Mapping[str, float], profile: str | None = None) -> Rows:
     rows' ranges (a level beyond a row's maximum, e.g. 1 - rho_hat above 1 in bench, is
     that maximum: the check cannot trip in that profile; the nodes refuse values out of
     range)."""
-    from eha_observers.monitor import MONITOR_ROWS
     top = {r.name: r.max for r in MONITOR_ROWS if r.max is not None}
     low = floors(profile)
     return {row: min(max(v, low.get(row, v)), top.get(row, math.inf))

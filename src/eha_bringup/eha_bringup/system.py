@@ -27,7 +27,7 @@ import yaml
 from eha_controller.gain_params import OWNER
 from eha_controller.gains import ControllerGains
 from eha_controller.trajectory import make_trajectory
-from eha_observers.monitor import calibrated_rows
+from eha_observers.monitor_rows import calibrated_rows
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from eha_observers.monitor import calibrated_rows
+from eha_observers.monitor_rows import calibrated_rows
 
 from eha_bringup.commands import UsageError
 from eha_bringup.commands.detect_table import markdown, put_in_docs
