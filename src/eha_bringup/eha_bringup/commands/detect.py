@@ -1,18 +1,22 @@
 """The fault monitor's thresholds from fault-free calibration runs, validated on held-out runs.
 
-eha detect [--profile P] [--calibrate [--calibrate-only]] [--cal-runs N] [--runs N] [--fault-runs M]
-           [--fallback-runs K] [--fault-duration S] [--gains NAME|FILE] [--workers W]
-           [--out DIR] [--docs]
+eha detect [--profile P] [--calibrate [--calibrate-only] [--from-levels]] [--cal-runs N]
+           [--runs N] [--fault-runs M] [--fallback-runs K] [--fault-duration S]
+           [--gains NAME|FILE] [--workers W] [--curves FILE] [--out DIR] [--docs]
 
-``--calibrate``: run the profile's calibration (fault-free case1 runs, every controller x vfs,
-ramp, seeds 0 .. N-1; eha_bringup.detection) and write its thresholds, quantile, margin and
-seeds to config/monitor.yaml, which the profile then applies to every run. Then (always) the
+``--calibrate``: run the profile's calibration (fault-free case1 runs, the calibration
+controllers x detection.CAL_TRAJECTORIES[profile], seeds 0 .. N-1; eha_bringup.detection)
+and write its thresholds (pooled and per controller), quantile, margin and seeds to
+config/monitor.yaml, which the profile then applies to every run (``--from-levels``: the
+same record from the stored trip levels, no run). Then (always) the
 validation on held-out seeds 100000 + i, disjoint from the calibration seeds: the false-alarm
 rate of N fault-free 30 s runs (controllers and trajectories in turn), and for every fault
 case M held-out runs spread over the severities of its tolerance grid
-(eha_bringup.tolerance.SEVERITIES), the controllers and the trajectories (the held-out
-ones too), each with its fault-free twin (same seed, severity 0): detection probability,
-isolation accuracy, delay median / p95, degradation; a threshold-quantile vs false-alarm vs
+(eha_bringup.tolerance.SEVERITIES), the controllers and the trajectories, each with its
+fault-free twin (same seed, severity 0): detection probability, isolation accuracy, delay
+median / p95, degradation; which grid points matter (some controller's median degradation
+>= 1.2) on the tolerance curves of eha tolerance where they hold the point (``--curves``, or
+the profile's under docs/), else on these runs; a threshold-quantile vs false-alarm vs
 detection table. ``ideal`` is deterministic (the seed changes nothing): one run per
 controller x trajectory (x severity) instead. ``--out`` writes detect.md and
 detect.json; ``--docs`` also puts detect.md into docs/faults.md (between its markers).
