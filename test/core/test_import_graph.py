@@ -38,12 +38,9 @@ MAX_LOCAL_PROJECT_IMPORTS = 51
 MAX_LOCAL_OTHER_IMPORTS = 18
 
 MAX_LINES = 400
-# Modules not yet split (issue 22), with their current length as a ceiling: other helpers
-# work on these files on their branches (bringup and system: their sizes with the
-# two-hosts layout merged).
-LONG_MODULES = {
-    'eha_observers.monitor': 516,
-}
+# Modules over MAX_LINES, with their length as a ceiling that may only go down (issue 22:
+# none is left).
+LONG_MODULES: dict[str, int] = {}
 
 
 def _modules():

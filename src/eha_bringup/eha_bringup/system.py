@@ -26,6 +26,7 @@ import yaml
 from eha_controller.gain_params import OWNER
 from eha_controller.gains import ControllerGains
 from eha_controller.trajectory import make_trajectory
+from eha_observers.monitor_rows import calibrated_rows
 from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 
@@ -279,11 +280,10 @@ def monitor_calibration(profile: str, path: str | Path | None = None) -> dict[st
 
 def monitor_sections(profile: str) -> Sections:
     """{'fault_monitor': {row: threshold}} of ``profile``'s calibration (docs/faults.md
-    section 3), or {} for a profile not calibrated."""
+    section 3: pooled and per controller), or {} for a profile not calibrated."""
     rec = monitor_calibration(profile)
-    if not rec:
-        return {}
-    return {'fault_monitor': {k: float(v) for k, v in rec['thresholds'].items()}}
+    return {'fault_monitor': calibrated_rows(rec['thresholds'], rec.get(
+        'by_controller', {}))} if rec else {}
 
 
 def resolve(block: blocks.Block, *section_sets: Mapping[str, Mapping[str, Any]]) -> Section:
