@@ -326,12 +326,12 @@ def floors(profile: str | None = None) -> Rows:
     kin = dict(KIN_FLOORS)
     if profile is not None and encoder_velocity(profile):
         kin['monitor.kin_spike'] = KIN_SPIKE_FLOOR_ENCODER
-    bias = {'monitor.bias_threshold': bias_floor()} if profile in (
-        None, 'ideal') or dac_step(profile) > 0.0 else {}
+    bias = {'monitor.bias_threshold': bias_floor()} if (
+        profile is None or profile == 'ideal' or dac_step(profile) > 0.0) else {}
     return {**bias, **kin, **FLOW_FLOORS}
 
 
-def dac_step(profile: str | None) -> float:
+def dac_step(profile: str) -> float:
     """The valve input's resolution [V] in ``profile`` (realism.dac_quantum; 0: none)."""
     from eha_bringup import system
     return float(system.profile_sections(profile, 0).get('plant', {}).get(

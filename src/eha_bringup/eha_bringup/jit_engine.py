@@ -138,10 +138,11 @@ def run(controller: str, scenario: Any, gains: Any = None, duration: float | Non
     if bad >= 0:
         raise FloatingPointError(f'{controller}: the closed loop diverged at step {bad} '
                                  f'(t = {bad * ts:.3f} s)')
-    t = np.arange(n) * ts
+    t: Any = np.arange(n) * ts                 # float64 (numpy's stubs: floating[Any])
     col = {name: rec[:, j] for j, name in enumerate(k.recorded)}
-    data = {'t': t, 'z_d': reference(values['position_loop']['trajectory'], n, float(ts))[:, 0]
-            .copy(), 'z_true': z_out, 'u': col['u'].copy()}
+    data: dict[str, Any] = {'t': t, 'z_d': reference(values['position_loop']['trajectory'], n,
+                                                     float(ts))[:, 0].copy(),
+                            'z_true': z_out, 'u': col['u'].copy()}
     if monitor:
         from eha_observers.monitor import run_monitor
         data.update(z=col['z'], v=col['v'], F=col['F'], sigma1_hat=col['sigma1_hat'],

@@ -370,10 +370,11 @@ def run(args: argparse.Namespace) -> int:
             print(f'  {row} = {value:.3g}')
         if args.calibrate_only:
             return 0
-    record = system.monitor_calibration(args.profile, _source_config() / 'monitor.yaml')
-    if not record:
+    stored = system.monitor_calibration(args.profile, _source_config() / 'monitor.yaml')
+    if not stored:
         raise UsageError(f'profile {args.profile} has no calibration in config/monitor.yaml '
                          '(run eha detect --calibrate)')
+    record = stored
     curves_path, curves = find_curves(args.profile, args.curves)
     if args.curves and curves is None:
         raise UsageError(f'{args.curves}: no tolerance curves of profile {args.profile}')
