@@ -10,22 +10,14 @@ import pytest
 from eha_bringup.engine import run_in_process
 from eha_bringup.scenarios import get_scenario
 from eha_plant.block import PlantCore
-from eha_plant.model_params import PLANT_PARAMS
 from eha_plant.plant import NO_MECHANICS, bench_force, end_stop_contact
+from test_realism import DEFAULTS, TS, values  # the plant's defaults with realism rows set
 
 from eha_bringup import system
 from eha_plant import realism
 
-TS = 1e-3
-DEFAULTS = {s.name: s.default for s in PLANT_PARAMS}
 #: friction only: Fc 100 N, Fs 50 N, vs 0.01 m/s, viscous 300 N s/m, tanh at 1 mm/s
 FRICTION = (100.0, 50.0, 0.01, 300.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 1e8, 2e4)
-
-
-def values(**rows):
-    v = dict(DEFAULTS)
-    v.update({f'realism.{k}': x for k, x in rows.items()})
-    return v
 
 
 def test_every_bench_row_is_off_by_default():
