@@ -31,15 +31,21 @@ def _law_names():
     return names
 
 
+def _assert_the_engine_names_none_of(names, *texts):
+    """Neither jit_engine's nor kernel_source's source names any of ``names`` (as a word)
+    or holds any of ``texts``."""
+    for module in (jit_engine, kernel_source):
+        src = inspect.getsource(module)
+        found = sorted(n for n in names if re.search(rf'\b{n}\b', src))
+        found += [x for x in texts if x in src]
+        assert not found, (module.__name__, found)
+
+
 def test_the_engine_and_the_generator_name_no_law():
     names = _law_names()
     assert {'ntsmc_law', 'actor_critic_law', 'dbc_outer', 'pidff_outer', 'adrc_outer',
             'mismatched_step', 'matched_step'} <= names
-    for module in (jit_engine, kernel_source):
-        text = inspect.getsource(module)
-        found = sorted(n for n in names if re.search(rf'\b{n}\b', text))
-        assert not found, (module.__name__, found)
-        assert 'OUTER_LAWS' not in text and 'outer_law ==' not in text
+    _assert_the_engine_names_none_of(names, 'OUTER_LAWS', 'outer_law ==')
 
 
 def test_each_kernel_calls_the_declared_functions_of_its_controller_only():
@@ -107,11 +113,7 @@ def test_the_plant_part_is_the_stage_chains_declared_steps_in_order():
     names = {s.step.function.__name__ for k in declared for s in declared[k]}
     names |= {cls.__name__ for k in stages.CHAINS for cls in stages.CHAINS[k]}
     assert {'sensors_step', 'valve_step', 'quantise', 'position_fault', 'Sensors'} <= names
-    for module in (jit_engine, kernel_source):
-        src = inspect.getsource(module)
-        found = sorted(n for n in names if re.search(rf'\b{n}\b', src))
-        assert not found, (module.__name__, found)
-        assert '_NO_SENSORS' not in src and 'kernel_config' not in src
+    _assert_the_engine_names_none_of(names, '_NO_SENSORS', 'kernel_config')
 
 
 def test_absent_stages_declare_the_names_and_types_of_present_ones():
