@@ -29,7 +29,7 @@ from eha_plant.jit import JitStep, jitable
 from eha_plant.parameters import PlantParameters
 
 from eha_controller.gains import ControllerGains
-from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
+from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, outer_inputs
 from eha_controller.pidff import StatefulLaw
 
 
@@ -82,10 +82,8 @@ class ADRCOuter(StatefulLaw):
 
     def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
              sigma1_hat_prev: float) -> OuterOutput:
-        zd, zd1, zd2, zd3 = ref_values(ref)
-        z, v, F = float(z), float(v), float(F)
-        check_finite('ADRC position loop', t, z, v, F, float(sigma1_hat_prev),
-                     zd, zd1, zd2, zd3)
+        z, v, F, _, zd, zd1, zd2, zd3 = outer_inputs('ADRC position loop', t, z, v, F, ref,
+                                                      sigma1_hat_prev)
         a, a_dot, s, e1, self.first, x1, x2, x3 = adrc_outer(
             self.gains, self.params, self.Ts, self.first, *self.x, z, zd, zd1, zd2, zd3)
         self.x = (x1, x2, x3)

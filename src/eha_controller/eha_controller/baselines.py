@@ -25,7 +25,7 @@ from eha_plant.parameters import PlantParameters
 
 from eha_controller.actor_critic import InnerOutput, input_gain, saturate
 from eha_controller.gains import ControllerGains
-from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
+from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, outer_inputs
 
 
 @jitable
@@ -99,9 +99,8 @@ class _Base:
 class DBCOuter(_Base):
     def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
              sigma1_hat_prev: float) -> OuterOutput:
-        zd, zd1, zd2, zd3 = ref_values(ref)
-        z, v, F = float(z), float(v), float(F)
-        check_finite('DBC position loop', t, z, v, F, float(sigma1_hat_prev), zd, zd1, zd2, zd3)
+        z, v, F, _, zd, zd1, zd2, zd3 = outer_inputs('DBC position loop', t, z, v, F, ref,
+                                                      sigma1_hat_prev)
         return OuterOutput(*dbc_outer(self.gains, self.params, z, v, F, zd, zd1, zd2, zd3))
 
     def jit_law(self) -> JitStep:
@@ -126,9 +125,8 @@ class DBCInner(_Base):
 class BSMCDOOuter(_Base):
     def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
              sigma1_hat_prev: float) -> OuterOutput:
-        zd, zd1, zd2, zd3 = ref_values(ref)
-        z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
-        check_finite('BSMCDO position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
+        z, v, F, d, zd, zd1, zd2, zd3 = outer_inputs('BSMCDO position loop', t, z, v, F, ref,
+                                                      sigma1_hat_prev)
         return OuterOutput(*bsmcdo_outer(self.gains, self.params, z, v, F, d,
                                          zd, zd1, zd2, zd3))
 

@@ -56,6 +56,17 @@ def ref_values(ref: Iterable[float]) -> tuple[float, ...]:
     return values
 
 
+def outer_inputs(where: str, t: float, z: float, v: float, F: float, ref: Iterable[float],
+                 sigma1_hat_prev: float) -> tuple[float, float, float, float, float, float,
+                                                  float, float]:
+    """A position loop's inputs as floats, (z [m], v [m/s], F [N], sigma1_hat [N], z_d [m],
+    z_d_dot [m/s], z_d_ddot [m/s^2], z_d_dddot [m/s^3]), each checked finite (and t [s])."""
+    zd, zd1, zd2, zd3 = ref_values(ref)
+    z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
+    check_finite(where, t, z, v, F, d, zd, zd1, zd2, zd3)
+    return z, v, F, d, zd, zd1, zd2, zd3
+
+
 class NTSMCOuter:
     """Position loop of the proposed controller (eq. 11, 15, Remark 3)."""
 
@@ -82,9 +93,8 @@ class NTSMCOuter:
 
     def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
              sigma1_hat_prev: float) -> OuterOutput:
-        zd, zd1, zd2, zd3 = ref_values(ref)
-        z, v, F, d = float(z), float(v), float(F), float(sigma1_hat_prev)
-        check_finite('position loop', t, z, v, F, d, zd, zd1, zd2, zd3)
+        z, v, F, d, zd, zd1, zd2, zd3 = outer_inputs('position loop', t, z, v, F, ref,
+                                                      sigma1_hat_prev)
         mf = self.manifold
         return OuterOutput(*ntsmc_law(self.gains, self.params, mf.k1s, mf.k2s,
                                       z, v, F, d, zd, zd1, zd2, zd3))

@@ -41,7 +41,7 @@ from eha_plant.parameters import PlantParameters
 
 from eha_controller.actor_critic import InnerOutput, input_gain, saturate
 from eha_controller.gains import ControllerGains
-from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, ref_values
+from eha_controller.ntsmc import OUTER_FIELDS, REF, OuterOutput, check_finite, outer_inputs
 
 
 @jitable
@@ -108,10 +108,8 @@ class PIDFFOuter(StatefulLaw):
 
     def step(self, t: float, z: float, v: float, F: float, ref: Iterable[float],
              sigma1_hat_prev: float) -> OuterOutput:
-        zd, zd1, zd2, zd3 = ref_values(ref)
-        z, v, F = float(z), float(v), float(F)
-        check_finite('PIDFF position loop', t, z, v, F, float(sigma1_hat_prev),
-                     zd, zd1, zd2, zd3)
+        z, v, F, _, zd, zd1, zd2, zd3 = outer_inputs('PIDFF position loop', t, z, v, F, ref,
+                                                      sigma1_hat_prev)
         a, a_dot, e1d, e1, self.xi = pidff_outer(self.gains, self.params, self.Ts, self.xi,
                                                  z, v, F, zd, zd1, zd2, zd3)
         return OuterOutput(a, a_dot, e1d, e1)
