@@ -221,23 +221,11 @@ def _lines(steps: dict[str, JitStep]) -> Iterator[tuple[str, str]]:
                 raise ValueError(f'{where}: {name} reads {a!r}, which is none of its '
                                  f'parameters, states or inputs ({", ".join(inputs)})')
             args.append(var)
-        outs = []
         own = {f for t in b.outputs for f in T.FIELDS[t]}
-        for o in s.outputs:
-            if o in s.state:
-                outs.append(f'st{i}_{_ident(o)}')
-            elif o in own:
-                outs.append(f'c_{o}')
-                produced.add(o)
-            elif o == '_':
-                outs.append('_')
-            else:
-                raise ValueError(f'{where}: {name} returns {o!r}, which is none of its '
-                                 f'states or output fields ({", ".join(own)})')
-        for x in s.state:
-            yield 'arg', f'{b.name}\0state\0{x}'
-            yield 'sig', f'st{i}_{_ident(x)}_0'
-            yield 'init', f'st{i}_{_ident(x)} = st{i}_{_ident(x)}_0'
+        outs = _targets(s, f'st{i}', {f: f'c_{f}' for f in own}, f'{where}: {name}',
+                        f'output fields ({", ".join(own)})')
+        produced.update(o for o in s.outputs if o in own and o not in s.state)
+        yield from _state_lines(b.name, s, f'st{i}', 'sig')
         target = ', '.join(outs) + (',' if len(outs) == 1 else '')
         yield 'step', f'{target} = {fn}({", ".join(args)})'
     for f in lagged:
@@ -257,6 +245,30 @@ def _lines(steps: dict[str, JitStep]) -> Iterator[tuple[str, str]]:
     yield 'step', f'u = c_{command}'
     for f in lagged:
         yield 'step', f'p_{f} = c_{f}'
+
+
+def _targets(s: JitStep, pre: str, others: Mapping[str, str], who: str, what: str
+             ) -> list[str]:
+    """The variables a step's outputs are assigned to: a state's ``<pre>_<name>``, another
+    output's ``others[o]``, ``_`` (dropped); ValueError naming ``what`` on any other."""
+    outs = []
+    for o in s.outputs:
+        if o in s.state:
+            outs.append(f'{pre}_{_ident(o)}')
+        elif o in others or o == '_':
+            outs.append(others.get(o, '_'))
+        else:
+            raise ValueError(f'{who} returns {o!r}, which is none of its states or {what}')
+    return outs
+
+
+def _state_lines(label: str, s: JitStep, pre: str, sig: str) -> Iterator[tuple[str, str]]:
+    """('arg' | ``sig`` | 'init', line): each state of the step an argument
+    ``<pre>_<name>_0``, copied to ``<pre>_<name>`` before the loop."""
+    for x in s.state:
+        yield 'arg', f'{label}\0state\0{x}'
+        yield sig, f'{pre}_{_ident(x)}_0'
+        yield 'init', f'{pre}_{_ident(x)} = {pre}_{_ident(x)}_0'
 
 
 def _stage_steps(plant: PlantSteps | None) -> dict[str, StageStep]:
@@ -301,21 +313,9 @@ def _stage_lines(plant: PlantSteps | None) -> Iterator[tuple[str, str]]:
                                  f'parameters, states, tables or signals '
                                  f'({", ".join(signals)})')
             args.append(var)
-        outs = []
-        for o in s.outputs:
-            if o in s.state:
-                outs.append(f'w{c}_{_ident(o)}')
-            elif o in signals and o != 't':
-                outs.append(signals[o])
-            elif o == '_':
-                outs.append('_')
-            else:
-                raise ValueError(f'{where}: {name} returns {o!r}, which is none of its '
-                                 f'states or signals')
-        for x in s.state:
-            yield 'arg', f'{label}\0state\0{x}'
-            yield 'psig', f'w{c}_{_ident(x)}_0'
-            yield 'init', f'w{c}_{_ident(x)} = w{c}_{_ident(x)}_0'
+        outs = _targets(s, f'w{c}', {o: x for o, x in signals.items() if o != 't'},
+                        f'{where}: {name}', 'signals')
+        yield from _state_lines(label, s, f'w{c}', 'psig')
         target = ', '.join(outs)           # a stage's one output: the value itself
         yield kind, f'if on_{c}:'
         yield kind, f'    {target} = {fn}({", ".join(args)})'
