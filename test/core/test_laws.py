@@ -119,11 +119,11 @@ def test_bsmcdo_outer_by_hand(case):
     z, v, F, zd, zd1, zd2, zd3, d = case
     e1, e1d = z - zd, v - zd1
     s = M * e1d + ETA * e1
-    alpha2 = -K1 * e1d + M * zd2 + KB * v - K2 * s - d
-    vdot = (-KB * v + F + d) / M
-    e1dd = vdot - zd2
-    sdot = M * e1dd + ETA * e1d
-    alpha2_dot = -K1 * e1dd + M * zd3 + KB * vdot - K2 * sdot
+    # s substituted: alpha2 collected by error term, alpha2_dot its time derivative term by
+    # term (d/dt e1 = e1d, d/dt e1d = v' - zd2, v' = (F + d - kb v) / m, d held)
+    alpha2 = M * zd2 + KB * v - d - (K1 + K2 * M) * e1d - K2 * ETA * e1
+    vdot = (F + d - KB * v) / M
+    alpha2_dot = M * zd3 + KB * vdot - (K1 + K2 * M) * (vdot - zd2) - K2 * ETA * e1d
     out = BSMCDOOuter(G, P, TS).step(0.0, z, v, F, (zd, zd1, zd2, zd3), d)
     assert out.e1 == _approx(e1)
     assert out.s == _approx(s)
