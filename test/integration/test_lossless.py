@@ -33,6 +33,26 @@ STOP_SECONDS = 7.0
 STOP_AT = 0.8
 
 
+def _stop_recorder(sysm, state, seen):
+    """SIGSTOP the live recorder once the plant reports STOP_AT of sim time, noting in
+    ``seen`` its 'pid', the plant's 't_at_stop' and the wall time 'stopped_at'; True when
+    this call stopped it (once per run)."""
+    rec = sysm.recorder
+    if seen['stopped_at'] is not None or state['t'] < STOP_AT or not rec.alive():
+        return False
+    seen['pid'] = rec.popen.pid
+    seen['t_at_stop'] = state['t']
+    seen['stopped_at'] = time.monotonic()
+    os.kill(rec.popen.pid, signal.SIGSTOP)
+    return True
+
+
+def _stopped_long_enough(seen):
+    """The recorder was stopped STOP_SECONDS of wall time ago or more."""
+    return seen['stopped_at'] is not None and \
+        time.monotonic() - seen['stopped_at'] >= STOP_SECONDS
+
+
 @pytest.fixture
 def cpu_hogs(request):
     """``n`` busy-looping processes competing for the two cores, killed at the end."""
@@ -47,20 +67,13 @@ def cpu_hogs(request):
 @pytest.mark.parametrize('cpu_hogs', [0, 2], indirect=True, ids=['idle', 'two-cpu-hogs'])
 def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path, cpu_hogs):
     bag = tmp_path / 'stopped'
-    seen = {'stopped_at': None, 'plant_t_at_stop': None, 'plant_t_at_cont': None,
-            'recorder_pid': None}
+    seen = {'stopped_at': None, 't_at_stop': None, 'plant_t_at_cont': None, 'pid': None}
 
     def during(sysm, state):
-        rec = sysm.recorder
-        if seen['stopped_at'] is None and state['t'] >= STOP_AT and rec.alive():
-            seen['recorder_pid'] = rec.popen.pid
-            seen['plant_t_at_stop'] = state['t']
-            seen['stopped_at'] = time.monotonic()
-            os.kill(rec.popen.pid, signal.SIGSTOP)
-        elif seen['stopped_at'] is not None and seen['plant_t_at_cont'] is None and \
-                time.monotonic() - seen['stopped_at'] >= STOP_SECONDS:
+        if not _stop_recorder(sysm, state, seen) and seen['plant_t_at_cont'] is None and \
+                _stopped_long_enough(seen):
             seen['plant_t_at_cont'] = state['t']
-            os.kill(rec.popen.pid, signal.SIGCONT)
+            os.kill(sysm.recorder.popen.pid, signal.SIGCONT)
 
     try:
         sysm, codes = run_system('proposed', 'vfs', 'case1', layout='processes',
@@ -69,7 +82,7 @@ def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path, cpu_hogs):
     finally:
         # whatever happened: never leave a stopped process behind (run_system has stopped
         # or killed it; SIGCONT to a reaped pid would be harmless but is skipped)
-        pid = seen['recorder_pid']
+        pid = seen['pid']
         if pid is not None and seen['plant_t_at_cont'] is None:
             try:
                 os.kill(pid, signal.SIGCONT)
@@ -85,7 +98,7 @@ def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path, cpu_hogs):
     # the plant waited for the frozen recorder: within 7 s it advanced at most the window
     # (the stop follows a progress line within 0.1 s: allow 0.5 s of sim time for it)
     window = qos.RECORDER_WINDOW * TS
-    advanced = seen['plant_t_at_cont'] - seen['plant_t_at_stop']
+    advanced = seen['plant_t_at_cont'] - seen['t_at_stop']
     assert advanced <= window + 0.5, (advanced, seen)
     assert seen['plant_t_at_cont'] < DURATION - 0.5, seen
     missing = missing_samples(bag, STEPS)
@@ -101,17 +114,11 @@ def test_with_spools_a_recorder_stopped_for_7_s_holds_nothing_back_and_loses_no_
     timer = []
 
     def during(sysm, state):
-        rec = sysm.recorder
-        if seen['stopped_at'] is None and state['t'] >= STOP_AT and rec.alive():
-            seen['pid'] = rec.popen.pid
-            seen['t_at_stop'] = state['t']
-            seen['stopped_at'] = time.monotonic()
-            os.kill(rec.popen.pid, signal.SIGSTOP)
-            t = threading.Timer(STOP_SECONDS, os.kill, (rec.popen.pid, signal.SIGCONT))
+        if _stop_recorder(sysm, state, seen):
+            t = threading.Timer(STOP_SECONDS, os.kill, (seen['pid'], signal.SIGCONT))
             t.start()
             timer.append(t)
-        elif seen['stopped_at'] is not None and 'resumed' not in seen and \
-                time.monotonic() - seen['stopped_at'] >= STOP_SECONDS:
+        elif 'resumed' not in seen and _stopped_long_enough(seen):
             seen['resumed'] = state['t']
     # lockstep at most 2x (so the plant is still running when the recorder resumes)
     overrides = {'lockstep.max_speed': 2.0} if mode == 'lockstep' else None
