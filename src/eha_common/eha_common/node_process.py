@@ -10,15 +10,17 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from types import FrameType
 from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from sensor_msgs.msg import JointState
 
 from eha_common.blocks import BadReference, check_references
 from eha_common.hot_loop import HotLoop
+from eha_common.intra import Writer
 from eha_common.params import ParameterError, Values
 from eha_common.spool import SpoolWriter
 from eha_common.spool import path_of as spool_path
@@ -93,6 +95,17 @@ def open_spool(params: Values, node_name: str, intra: object = None) -> SpoolWri
         return None
     return SpoolWriter(spool_path(spool_dir, node_name))
 
+
+
+def open_writers(node: Any, params: Values, topics: Iterable[str], intra: Any, profile: Any
+                 ) -> tuple[SpoolWriter | None, dict[str, Writer]]:
+    """(the node's spool, :func:`open_spool`; {topic: its Writer}) of a node's sampled
+    output topics: each a JointState publisher at ``profile`` (the control QoS), the
+    intra-process exchange ``intra`` and the spool (eha_common.intra.Writer)."""
+    spool = open_spool(params, node.get_name(), intra)
+    return spool, {t: Writer(node.create_publisher(JointState, t, profile), t, node.key,
+                             intra, node.get_name(), spool=spool, lockstep=node.lockstep)
+                   for t in topics}
 
 
 def close_spool(node: Any) -> None:

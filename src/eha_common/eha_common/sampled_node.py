@@ -25,8 +25,8 @@ from eha_common import blocks, qos
 from eha_common import topics as T
 from eha_common.guard import ChainGuard
 from eha_common.hot_loop import drain, take
-from eha_common.intra import Writer, subscribe
-from eha_common.node_process import close_spool, open_spool, run
+from eha_common.intra import subscribe
+from eha_common.node_process import close_spool, open_writers, run
 from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.step_sync import StepSync
 
@@ -80,11 +80,7 @@ class SampledNode(NamedUndeclared, ChainGuard, Node):
         self.exit_code = 0
         self.done = False
         profile = qos.control_qos(p['mode'])
-        self.spool = open_spool(p, self.get_name(), intra)
-        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t, self.key,
-                                intra, self.get_name(), spool=self.spool,
-                                lockstep=self.lockstep)
-                      for t in b.outputs}
+        self.spool, self._pubs = open_writers(self, p, b.outputs, intra, profile)
         extra = p['startup.extra_subscribers']
         self._expected = {t: len(blocks.readers_of(t)) + extra for t in b.outputs}
         self._barrier_done = False

@@ -35,8 +35,8 @@ from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eha_common.guard import ChainGuard
-from eha_common.intra import Writer, subscribe
-from eha_common.node_process import close_spool, open_spool, run
+from eha_common.intra import subscribe
+from eha_common.node_process import close_spool, open_writers, run
 from eha_common.registry import FAULT_TYPES
 from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.sampled_node import RateLimitedLog
@@ -86,11 +86,7 @@ class PlantNode(NamedUndeclared, ChainGuard, StartBarrier, Node):
         self._pace_anchor: tuple[int, float] | None = None
 
         profile = qos.control_qos(p['mode'])
-        self.spool = open_spool(p, self.get_name(), intra)
-        self._pubs = {t: Writer(self.create_publisher(JointState, t, profile), t, self.key,
-                                intra, self.get_name(), spool=self.spool,
-                                lockstep=self.lockstep)
-                      for t in BLOCK.outputs}
+        self.spool, self._pubs = open_writers(self, p, BLOCK.outputs, intra, profile)
         self.clock_pub = (self.create_publisher(Clock, T.CLOCK, qos.CLOCK_QOS)
                           if self.lockstep and p['publish_clock'] else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
