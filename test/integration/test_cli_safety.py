@@ -122,25 +122,17 @@ def test_compare_warns_when_the_fault_comes_after_the_end(tmp_path):
     assert report.count('scheduled at 10 s') == 2
 
 
-def test_run_with_an_unscorable_bag_exits_2_with_one_line(tmp_path, monkeypatch, capsys):
+def test_run_with_an_unscorable_bag_exits_2_with_one_line(tmp_path, monkeypatch, capsys,
+                                                          write_malformed_bag):
     """``eha run`` scores the bag it recorded; a bag with a malformed message is one line
     and exit 2, like ``eha score`` (the run itself is replaced by one that writes it)."""
     from eha_bringup.commands import run as run_command
 
-    from eha_analysis import bag_writer
     from eha_bringup import bringup, cli
-    from eha_common import topics as T
     path = tmp_path / 'bad'
 
     def fake_run(*args, **kwargs):
-        w = bag_writer.BagWriter(path, {t: T.TOPIC_TYPES[t] for t in T.SAMPLED_TOPICS})
-        for k in range(5):
-            for topic in T.SAMPLED_TOPICS:
-                data = T.encode_state(k * 1e-3, 0, 0, 0) if topic == T.STATE else \
-                    T.encode_vector(topic, k * 1e-3, [0.0] * len(T.LAYOUTS[topic]))
-                w.write(w.connections[topic], k, data)
-        w.write(w.connections[T.STATE], 9, b'\x00\x01\x00\x00\x07\x00\x00\x00\xff\xff')
-        w.close()
+        write_malformed_bag(path)
         return bringup.RunOutcome(0, path, 0.1, 0.005, {'plant': 0}, tmp_path)
     monkeypatch.setattr(run_command, 'run_scenario', fake_run)   # where eha run calls it
     rc = cli.main(['run', '--bags-dir', str(tmp_path), '--bag', 'bad', '--quiet'])

@@ -181,17 +181,9 @@ def test_score_plots_on_a_file_is_one_line_before_the_table(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and 'not a directory' in r.stderr
 
 
-def test_malformed_message_is_one_bag_error(tmp_path):
+def test_malformed_message_is_one_bag_error(tmp_path, write_malformed_bag):
     path = tmp_path / 'bad'
-    w = bag_writer.BagWriter(path, {t: node_io.TOPIC_TYPES[t] for t in node_io.SAMPLED_TOPICS})
-    for k in range(5):
-        for topic in node_io.SAMPLED_TOPICS:
-            data = node_io.encode_state(k * 1e-3, 0, 0, 0) if topic == node_io.STATE else \
-                node_io.encode_vector(topic, k * 1e-3, [0.0] * len(node_io.LAYOUTS[topic]))
-            w.write(w.connections[topic], k, data)
-    w.write(w.connections[node_io.STATE], 9, b'\x00\x01\x00\x00\x07\x00\x00\x00\xff\xff')
-    w.write(w.connections[node_io.REFERENCE], 9, node_io.encode_state(0.01, 0, 0, 0))
-    w.close()
+    write_malformed_bag(path, (node_io.REFERENCE, 9, node_io.encode_state(0.01, 0, 0, 0)))
     for reader in ('rosbags', 'mcap'):
         with pytest.raises(bagmod.BagError, match='malformed') as err:
             scoring.score_bag(path, reader=reader)
