@@ -69,12 +69,17 @@ def _deriv(t: float, v: float, F: float, u: float, p: KernelParams, fa: float, f
 _deriv = njit(cache=True)(_deriv)
 
 
-def _rk4_sum(x: float, h: float, k1: float, k2: float, k3: float, k4: float) -> float:
-    """One RK4 step of x over h [s] from its four stage slopes k1..k4 (classical weights)."""
-    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+def _rk4_end(z: float, v: float, F: float, h: float, v2: float, v3: float, v4: float,
+             a1: float, a2: float, a3: float, a4: float, b1: float, b2: float, b3: float,
+             b4: float) -> State:
+    """(z [m], v [m/s], F [N]) one RK4 step of h [s] on, from the four stages' slopes (of z:
+    v, v2, v3, v4; of v: a1..a4 [m/s^2]; of F: b1..b4 [N/s]), the classical weights."""
+    return (z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+            v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            F + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
 
 
-_rk4_sum = njit(cache=True)(_rk4_sum)
+_rk4_end = njit(cache=True)(_rk4_end)
 
 
 def _rk4(z: float, v: float, F: float, u: float, t: float, h: float, n: int, beta_e: float,
@@ -94,9 +99,7 @@ def _rk4(z: float, v: float, F: float, u: float, t: float, h: float, n: int, bet
         v4 = v + h * a3
         F4 = F + h * b3
         a4, b4 = _deriv(ti + h, v4, F4, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
-        z = _rk4_sum(z, h, v, v2, v3, v4)
-        v = _rk4_sum(v, h, a1, a2, a3, a4)
-        F = _rk4_sum(F, h, b1, b2, b3, b4)
+        z, v, F = _rk4_end(z, v, F, h, v2, v3, v4, a1, a2, a3, a4, b1, b2, b3, b4)
     return z, v, F
 
 
@@ -167,9 +170,7 @@ def _rk4x(z: float, v: float, F: float, u: float, t: float, h: float, n: int, be
         F4 = F + h * b3
         a4, b4 = _deriv(ti + h, v4, F4, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         a4 = a4 + bench_force(z4, v4, ext) / m
-        z = _rk4_sum(z, h, v, v2, v3, v4)
-        v = _rk4_sum(v, h, a1, a2, a3, a4)
-        F = _rk4_sum(F, h, b1, b2, b3, b4)
+        z, v, F = _rk4_end(z, v, F, h, v2, v3, v4, a1, a2, a3, a4, b1, b2, b3, b4)
     return z, v, F
 
 
