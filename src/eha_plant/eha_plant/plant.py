@@ -69,6 +69,19 @@ def _deriv(t: float, v: float, F: float, u: float, p: KernelParams, fa: float, f
 _deriv = njit(cache=True)(_deriv)
 
 
+def _rk4_end(z: float, v: float, F: float, h: float, v2: float, v3: float, v4: float,
+             a1: float, a2: float, a3: float, a4: float, b1: float, b2: float, b3: float,
+             b4: float) -> State:
+    """(z [m], v [m/s], F [N]) one RK4 step of h [s] on, from the four stages' slopes (of z:
+    v, v2, v3, v4; of v: a1..a4 [m/s^2]; of F: b1..b4 [N/s]), the classical weights."""
+    return (z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+            v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            F + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
+
+
+_rk4_end = njit(cache=True)(_rk4_end)
+
+
 def _rk4(z: float, v: float, F: float, u: float, t: float, h: float, n: int, beta_e: float,
          ks: float, kb: float, m: float, A: float, Ps: float, Vc: float, C0: float,
          fa: float, fv: float, la: float, qa: float, w: float, cf0: float, alpha: float,
@@ -86,9 +99,7 @@ def _rk4(z: float, v: float, F: float, u: float, t: float, h: float, n: int, bet
         v4 = v + h * a3
         F4 = F + h * b3
         a4, b4 = _deriv(ti + h, v4, F4, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
-        z = z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        F = F + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        z, v, F = _rk4_end(z, v, F, h, v2, v3, v4, a1, a2, a3, a4, b1, b2, b3, b4)
     return z, v, F
 
 
@@ -159,9 +170,7 @@ def _rk4x(z: float, v: float, F: float, u: float, t: float, h: float, n: int, be
         F4 = F + h * b3
         a4, b4 = _deriv(ti + h, v4, F4, u, p, fa, fv, la, qa, w, cf0, alpha, t0, fon)
         a4 = a4 + bench_force(z4, v4, ext) / m
-        z = z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        F = F + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        z, v, F = _rk4_end(z, v, F, h, v2, v3, v4, a1, a2, a3, a4, b1, b2, b3, b4)
     return z, v, F
 
 
