@@ -138,15 +138,11 @@ REALISM_PARAMS = (
               read_only=True),
     ParamSpec('realism.valve_deadband', 0.0, 'Servo-valve overlap as an input dead zone, '
               'half-width [V]; 0: none.', min=0.0, max=10.0, read_only=True),
-    ParamSpec('realism.p1_gain', 1.0, 'Gain error of pressure sensor 1 (P1, or the P_L '
-              'sensor): reading = gain p + offset + noise.', min=0.5, max=2.0,
-              read_only=True),
-    ParamSpec('realism.p1_offset', 0.0, 'Offset [Pa] of pressure sensor 1.', min=-1e7,
-              max=1e7, read_only=True),
-    ParamSpec('realism.p2_gain', 1.0, 'Gain error of pressure sensor 2 (P2).', min=0.5,
-              max=2.0, read_only=True),
-    ParamSpec('realism.p2_offset', 0.0, 'Offset [Pa] of pressure sensor 2.', min=-1e7,
-              max=1e7, read_only=True),
+    *(spec for i, name in ((1, 'P1, or the P_L sensor'), (2, 'P2')) for spec in (
+        ParamSpec(f'realism.p{i}_gain', 1.0, f'Gain error of pressure sensor {i} ({name}): '
+                  'reading = gain p + offset + noise.', min=0.5, max=2.0, read_only=True),
+        ParamSpec(f'realism.p{i}_offset', 0.0, f'Offset [Pa] of pressure sensor {i}.',
+                  min=-1e7, max=1e7, read_only=True))),
     ParamSpec('realism.friction_coulomb', 0.0, 'Seal friction: Coulomb level Fc [N] '
               '(inside the integrator, tanh-regularised); 0: none.', min=0.0, max=1e5,
               read_only=True),
