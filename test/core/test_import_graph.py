@@ -19,23 +19,26 @@ OPTIONAL_HEAVY = frozenset({
     'matplotlib',                   # figures
     'dask', 'distributed',          # eha_bringup.batch's cluster scheduler
     'optuna',                       # eha tune --search optuna
-    'numba',                        # the jitted laws and engine
-    'tqdm',                         # progress bars of batches
+    'numba',                        # the jitted laws and engine (eha_plant.jit: EHA_NO_JIT)
     'rosbags', 'mcap', 'mcap_ros2',  # the bag readers other than the own stream reader
-    'zstandard',                    # compressed chunks
+    'zstandard',                    # the stream reader's zstd chunks (NotStreamable without)
 })
+# Project modules that load an optional heavy dependency at module level, which a
+# function-level import of them defers (the only project modules imported so).
+HEAVY_MODULES = {'eha_analysis.plots': 'matplotlib'}
 
 # Import circles still there, each a sorted tuple of its modules (none: keep it so).
 KNOWN_CYCLES: set = set()
 
 # Function-level imports of project modules (issue 22 counted 91 lines; this test counts
-# every imported module: 183 on 3bd6d10, 117 on 8479b61; 51 once the commands import their
-# modules at module level, all but the jitted engine (numba) and the figures (matplotlib)).
-# A ceiling that may only go down.
-MAX_LOCAL_PROJECT_IMPORTS = 51
-# Function-level imports of anything else (the standard library, rclpy, numpy...): not
+# every imported module: 183 on 3bd6d10, 117 on 8479b61, 51 once the commands imported their
+# modules at module level; 3 once only the figures' module (matplotlib) is left: the jitted
+# engine is no heavier than the cores, which load numba already). A ceiling that may only go
+# down.
+MAX_LOCAL_PROJECT_IMPORTS = 3
+# Function-level imports of anything else (the standard library, rclpy, numpy, tqdm...): not
 # allowed; the ones still there, a ceiling that may only go down.
-MAX_LOCAL_OTHER_IMPORTS = 18
+MAX_LOCAL_OTHER_IMPORTS = 0
 
 MAX_LINES = 400
 # Modules over MAX_LINES, with their length as a ceiling that may only go down (issue 22:
@@ -195,6 +198,19 @@ def test_function_level_project_imports():
     report = '\n'.join(f'{m}:{n} imports {t}' for m, t, n in LOCAL_PROJECT)
     print(f'{len(LOCAL_PROJECT)} function-level imports of project modules:\n{report}')
     assert len(LOCAL_PROJECT) <= MAX_LOCAL_PROJECT_IMPORTS, report
+    light = [f'{m}:{n} imports {t}' for m, t, n in LOCAL_PROJECT if t not in HEAVY_MODULES]
+    assert not light, 'function-level imports of modules without a heavy dependency ' \
+        '(import them at module level):\n' + '\n'.join(light)
+
+
+@pytest.mark.parametrize('module', sorted(HEAVY_MODULES))
+def test_heavy_modules_load_their_dependency_at_module_level(module):
+    tree = ast.parse(MODULES[module].read_text())
+    top = {a.name.split('.')[0] for node in tree.body if isinstance(node, ast.Import)
+           for a in node.names}
+    top |= {(node.module or '').split('.')[0] for node in tree.body
+            if isinstance(node, ast.ImportFrom)}
+    assert HEAVY_MODULES[module] in top and HEAVY_MODULES[module] in OPTIONAL_HEAVY
 
 
 def test_no_function_level_imports_but_optional_heavy_ones():

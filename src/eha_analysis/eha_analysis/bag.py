@@ -80,7 +80,7 @@ RUN_KEYS = ('controller', 'trajectory', 'case', 'mode')
 @functools.lru_cache(maxsize=1)
 def typestore() -> Any:
     """rosbags' type store of the Jazzy messages (one, cached)."""
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_typestore  # local: heavy, optional (rosbags)
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -121,7 +121,7 @@ def _iter_messages(bag: BagLike, reader: str = 'rosbags',
     wanted = None if topics is None else set(topics)
     try:
         if reader == 'rosbags':
-            from rosbags.rosbag2 import Reader
+            from rosbags.rosbag2 import Reader  # local: heavy, optional reader (rosbags)
             store = typestore()
             with tempfile.TemporaryDirectory(prefix='eha_bag_') as tmp:
                 target: Path = bag.mcap
@@ -141,8 +141,8 @@ def _iter_messages(bag: BagLike, reader: str = 'rosbags',
                                     _rosbags_deserialize, store, conn.msgtype)
                             yield conn.topic, conn.msgtype, stamp, data, dec
         elif reader == 'mcap':
-            from mcap.reader import make_reader
-            from mcap_ros2.decoder import DecoderFactory
+            from mcap.reader import make_reader  # local: heavy, optional reader (mcap)
+            from mcap_ros2.decoder import DecoderFactory  # local: as mcap (mcap_ros2)
             factory = DecoderFactory()
             decoders: dict[int, Callable[[bytes], Any]] = {}
             with bag.stream() as stream:

@@ -34,6 +34,8 @@ import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import BinaryIO
 
+import zstandard
+
 #: a message payload as the writer takes it
 Payload = bytes | bytearray | memoryview
 
@@ -95,7 +97,6 @@ class McapWriter:
         self._compression = compression
         self._compress: Callable[[bytes], bytes] | None = None
         if compression == 'zstd':
-            import zstandard
             self._compress = zstandard.ZstdCompressor(
                 level=ZSTD_FAST_LEVEL if level is None else int(level)).compress
         self._message_index = bool(message_index)

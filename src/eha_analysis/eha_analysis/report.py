@@ -55,7 +55,7 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, *,
                  failures: Iterable[tuple[str, str]] = (),
                  title: str = 'EHA controller comparison', notes: Iterable[str] = ()) -> Path:
     """runs: [(score, BagData)]; failures: [(run name, message)]. Returns report.md's path."""
-    from eha_analysis.plots import write_plots
+    from eha_analysis.plots import write_plots  # local: heavy (matplotlib at import)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scores = [s for s, _ in runs]
@@ -114,11 +114,11 @@ def write_fault_report(runs: Sequence[Run], out_dir: str | Path) -> list[Path]:
                         '' if v is None else v])
     (out / 'faults.csv').write_text(buf.getvalue())
     paths.append(out / 'faults.csv')
-    import matplotlib
+    import matplotlib  # local: heavy (matplotlib, 0.4-1.2 s), figures only
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # local: as above (matplotlib)
 
-    from eha_analysis.plots import curves
+    from eha_analysis.plots import curves  # local: heavy (matplotlib at import)
     for s, data in runs:
         c, _nz = curves(data)
         if 'e_true' not in c:

@@ -264,7 +264,7 @@ class BagStream:
     def _decompress(compression: str, data: Any) -> bytes:
         if compression == 'zstd':
             try:
-                import zstandard
+                import zstandard  # local: optional (without it: NotStreamable, rosbags reads)
             except ImportError:
                 raise NotStreamable('zstd chunk without the zstandard module') from None
             return zstandard.ZstdDecompressor().decompressobj().decompress(data)

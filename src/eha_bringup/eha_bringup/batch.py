@@ -18,6 +18,10 @@ from multiprocessing import Pool
 from multiprocessing.pool import Pool as PoolType
 from typing import Any, Protocol, TypeVar
 
+from tqdm import tqdm
+
+from eha_bringup.commands import UsageError
+
 Job = TypeVar('Job')
 Result = TypeVar('Result')
 
@@ -59,7 +63,7 @@ class _Session:
         if self.scheduler == 'pool':
             return None
         if self._client is None:
-            from distributed import Client, LocalCluster
+            from distributed import Client, LocalCluster  # local: heavy (distributed, ~0.9 s)
             if self.scheduler == 'local':
                 self._cluster = LocalCluster(n_workers=max(1, self.workers),
                                              threads_per_worker=1, processes=True,
@@ -69,7 +73,6 @@ class _Session:
                 try:
                     self._client = Client(self.scheduler, timeout=10)
                 except OSError as exc:
-                    from eha_bringup.commands import UsageError
                     raise UsageError(f'--scheduler {self.scheduler}: cannot connect '
                                      f'({exc})') from None
         return self._client
@@ -141,7 +144,6 @@ def progress_bar(total: int, desc: str = 'runs',
         enabled = sys.stderr.isatty()
     if not enabled or total < 2:
         return contextlib.nullcontext(_NoBar())
-    from tqdm import tqdm
     bar: contextlib.AbstractContextManager[Bar] = tqdm(
         total=total, desc=desc, unit='run', file=sys.stderr, leave=False, dynamic_ncols=True)
     return bar
@@ -196,7 +198,7 @@ def _imap(pool: PoolType, fn: Callable[[Job], Result], jobs: list[Job], chunksiz
 
 def _map_dask(client: Any, fn: Callable[[Job], Result], jobs: list[Job], chunksize: int,
               desc: str, progress: bool | None) -> list[Result]:
-    from distributed import as_completed
+    from distributed import as_completed  # local: heavy (distributed, ~0.9 s)
     chunks = [jobs[i:i + chunksize] for i in range(0, len(jobs), chunksize)]
     futures = client.map(_chunk, [fn] * len(chunks), chunks, pure=False)
     index = {f.key: i for i, f in enumerate(futures)}

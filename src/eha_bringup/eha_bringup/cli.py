@@ -12,6 +12,7 @@ from typing import NoReturn
 
 from eha_common.blocks import BadReference, check_references
 
+from eha_bringup import batch
 from eha_bringup.commands import COMMANDS, UsageError
 
 
@@ -53,7 +54,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not hasattr(args, 'scheduler'):
             return int(args._run(args) or 0)
         # a command that runs batches: every batch.map_runs of it on the chosen scheduler
-        from eha_bringup import batch
         try:
             scope = batch.session_of(args)
         except ValueError as exc:

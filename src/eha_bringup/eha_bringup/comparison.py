@@ -198,9 +198,9 @@ def _grouped_bars(path: str | Path, figsize: tuple[float, float],
                   tick_size: float, hline: tuple[float, str], ylabel: str, title: str) -> None:
     """One log-scale bar chart: ``series`` [(label, [y per group])] side by side per group,
     the dashed line ``hline`` (value, label), the groups' ``ticks``."""
-    import matplotlib
+    import matplotlib  # local: heavy (matplotlib, 0.4-1.2 s), figures only
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # local: as above (matplotlib)
     fig, ax = plt.subplots(figsize=figsize)
     width = 0.8 / len(series)
     for i, (label, y) in enumerate(series):

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from eha_common.registry import CASES, FAULT_TYPES, fault_rows
-from eha_observers.monitor import alarms_over, thresholds
+from eha_observers.monitor import alarms_over, run_monitor, thresholds
 from eha_observers.monitor_alarm import CHECKS
 from eha_observers.monitor_rows import (
     CALIBRATED_ROWS,
@@ -42,7 +42,11 @@ from eha_observers.monitor_rows import (
     controller_row,
 )
 
+from eha_bringup import gainsets, jit_engine, system, tolerance
 from eha_bringup.batch import map_runs
+from eha_bringup.engine import prepare
+from eha_bringup.scenarios import get_scenario
+from eha_common import blocks
 
 FloatArray = npt.NDArray[np.float64]
 #: {statistic (STATS): trip level} of one run
@@ -172,9 +176,6 @@ def run_case(controller: str, trajectory: str, case: str, severity: float, profi
     """One run with the monitor: (data, monitor values, onset or None). ``monitor_rows``
     override the profile's thresholds (a pooled threshold row the running controller's
     calibrated one too)."""
-    from eha_bringup import jit_engine, system
-    from eha_bringup.engine import prepare
-    from eha_bringup.scenarios import get_scenario
     sc = get_scenario(trajectory, case, severity)
     rows = dict(plant or {})
     if severity == 0.0:
@@ -192,7 +193,6 @@ def run_case(controller: str, trajectory: str, case: str, severity: float, profi
     _n, _ts, values = prepare(controller, sc, gains, duration, sections=tuple(sections))
     data = res.data
     if 'residuals' not in data:            # the Python engine: the monitor over its arrays
-        from eha_observers.monitor import run_monitor
         data.update(run_monitor(values['fault_monitor'], sc.Ts, data['t'], data['z'],
                                 data['v'], data['F'], data['sigma1_hat'],
                                 data['sigma2_hat'], data['u']))
@@ -205,7 +205,6 @@ def _job(job: Job) -> dict[str, Any]:
     threshold set of ``sets`` ({label: rows}), the post-onset eRMS (true position)."""
     (controller, trajectory, case, severity, profile, seed, duration, plant, sets,
      gains_name) = job
-    from eha_bringup import gainsets
     gains = gainsets.load(gains_name, controller) if gains_name else None
     try:
         data, values, onset = run_case(controller, trajectory, case, severity, profile, seed,
@@ -311,7 +310,6 @@ def levels_from_table(table: Table) -> list[Levels]:
 def encoder_velocity(profile: str) -> bool:
     """Whether ``profile`` differences its velocity from the encoder (the monitor's
     monitor.v_cutoff > 0: realism.v_from_z)."""
-    from eha_bringup import system
     mon = system.profile_sections(profile, 0).get('fault_monitor', {})
     return float(mon.get('monitor.v_cutoff', 0.0)) > 0.0
 
@@ -333,7 +331,6 @@ def floors(profile: str | None = None) -> Rows:
 
 def dac_step(profile: str) -> float:
     """The valve input's resolution [V] in ``profile`` (realism.dac_quantum; 0: none)."""
-    from eha_bringup import system
     return float(system.profile_sections(profile, 0).get('plant', {}).get(
         'realism.dac_quantum', 0.0))
 
@@ -351,7 +348,6 @@ def apply_floors(thr: Mapping[str, float], profile: str | None = None) -> Rows:
 
 def bias_floor() -> float:
     """BIAS_FLOOR x the valve's range [V] (eha_common.blocks: the plant's valve.u_max)."""
-    from eha_common import blocks
     spec = next(s for s in blocks.PLANT.param_specs() if s.name == 'valve.u_max')
     return BIAS_FLOOR * float(spec.default)
 
@@ -359,7 +355,6 @@ def bias_floor() -> float:
 def severity_grid(ftype: str, severities: Sequence[float] | None = None) -> list[float]:
     """The severities of ``severities`` (default: the tolerance grid of ``ftype``,
     eha_bringup.tolerance.SEVERITIES) that registry.fault_rows accepts for its case."""
-    from eha_bringup import tolerance
     out = []
     for s in severities or tolerance.SEVERITIES[ftype]:
         try:
@@ -389,5 +384,4 @@ def check_of(label: str) -> str:
 
 def case_of(ftype: str) -> str:
     """The case whose fault a tolerance type's severity scales."""
-    from eha_bringup import tolerance
     return tolerance.CASE_OF[ftype]

@@ -36,11 +36,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from eha_controller.trajectory import reference_table
+from eha_observers.monitor import run_monitor
 from eha_plant.jit import JitStep
 from eha_plant.plant import NO_MECHANICS
 from eha_plant.stages import CHAINS, jit_steps
 
-from eha_bringup.engine import SimResult, prepare
+from eha_bringup.engine import SimResult, prepare, run_in_process
 from eha_bringup.kernel_source import PlantSteps, kernel, kernel_value
 from eha_common import blocks
 
@@ -127,7 +128,6 @@ def run(controller: str, scenario: Any, gains: Any = None, duration: float | Non
     if why is not None:
         if not fallback:
             raise ValueError(why)
-        from eha_bringup.engine import run_in_process
         return run_in_process(controller, scenario, gains, duration, params, sections)
     stages = plant_steps(cores.plant)
     k = last_kernel = kernel(cores.steps, stages)
@@ -144,7 +144,6 @@ def run(controller: str, scenario: Any, gains: Any = None, duration: float | Non
                                                      float(ts))[:, 0].copy(),
                             'z_true': z_out, 'u': col['u'].copy()}
     if monitor:
-        from eha_observers.monitor import run_monitor
         data.update(z=col['z'], v=col['v'], F=col['F'], sigma1_hat=col['sigma1_hat'],
                     sigma2_hat=col['sigma2_hat'])
         out = run_monitor(values['fault_monitor'], ts, t, data['z'], data['v'], data['F'],

@@ -45,16 +45,16 @@ def objective_value(key: Key) -> float:
 
 def storage_of(path: str | Path) -> Any:
     """The Optuna storage of a study file: SQLite by its suffix, else a journal file."""
-    import optuna
+    import optuna  # local: heavy (optuna, ~0.1 s), eha tune --search optuna only
     name = str(path)
     if name.endswith(('.db', '.sqlite', '.sqlite3')):
         return optuna.storages.RDBStorage(f'sqlite:///{name}')
-    from optuna.storages.journal import JournalFileBackend
+    from optuna.storages.journal import JournalFileBackend  # local: as optuna
     return optuna.storages.JournalStorage(JournalFileBackend(name))
 
 
 def _sampler(name: str, start: dict[str, float], seed: int) -> Any:
-    import optuna
+    import optuna  # local: heavy (optuna, ~0.1 s), eha tune --search optuna only
     if name == 'cmaes':
         with warnings.catch_warnings():
             # x0 (the mean's start) is deprecated from Optuna 4.9 (removed in 6.0) without a
@@ -80,7 +80,7 @@ def search(controller: str, start: dict[str, float], trials: int, sampler: str |
     the descent's robustness options (draws, worst, fault cases), passed to ``evaluate``;
     ``bounds(name)`` -> (lo, hi) and ``evaluate`` are the descent's (commands/tune.py:
     bounds, _eval: a module-level function, the pool's workers import it)."""
-    import optuna
+    import optuna  # local: heavy (optuna, ~0.1 s), eha tune --search optuna only
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings('ignore', category=optuna.exceptions.ExperimentalWarning)

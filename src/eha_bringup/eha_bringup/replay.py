@@ -23,7 +23,11 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
+from eha_analysis.series import NotStreamable
+from eha_analysis.stream import BagStream
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from eha_analysis import bag as bagmod
 from eha_common import qos
@@ -46,7 +50,6 @@ class Messages:
 
     def __init__(self, path: str | os.PathLike[str],
                  topics: Sequence[str] | None = None) -> None:
-        from eha_analysis.stream import BagStream
         self.bag = bagmod.open_bag(path)
         self._wanted = topics
         self._stream = BagStream
@@ -70,7 +73,6 @@ class Messages:
         return types
 
     def __iter__(self) -> Iterator[Message]:
-        from eha_analysis.series import NotStreamable
         try:
             yield from self._stream(self.bag.path).raw(self._wanted)
         except NotStreamable:
@@ -104,7 +106,6 @@ def replay(node: Any, messages: Iterable[Message], *, rate: float = 1.0, clock: 
     None: as recorded); returns the number of messages published."""
     if rate <= 0:
         raise ValueError('rate must be > 0')
-    from rosgraph_msgs.msg import Clock
     types: dict[str, str] | None = getattr(messages, 'topics', None)
     if types is None:                           # a list of messages
         types = {}
@@ -148,7 +149,6 @@ def replay(node: Any, messages: Iterable[Message], *, rate: float = 1.0, clock: 
                 on_progress(sent)
         if not loop:
             break
-    from rclpy.duration import Duration
     for pub in pubs.values():  # reliable delivery of the tail before the node goes away
         pub.wait_for_all_acked(Duration(seconds=5.0))
     return sent

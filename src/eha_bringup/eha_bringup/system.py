@@ -17,12 +17,15 @@ declare are ignored), so the engine and the nodes get the same values.
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
+from ament_index_python.packages import get_package_share_directory
 from eha_controller.gain_params import OWNER
 from eha_controller.gains import ControllerGains
 from eha_controller.trajectory import make_trajectory
@@ -227,9 +230,6 @@ def profile_sections(profile: str = 'ideal', seed: int = 0, random_mismatch: boo
         if compute_delay:
             out['plant'] = {'realism.compute_delay': True}
         return out
-    import math
-
-    import numpy as np
     p = params or PlantParameters()
     plant = {**(BENCH if profile == 'bench' else REALISTIC), 'seed': int(seed)}
     if compute_delay:
@@ -333,7 +333,6 @@ def all_files() -> dict[str, str]:
 def config_dir() -> Path:
     """The installed config directory (falls back to the source tree)."""
     try:
-        from ament_index_python.packages import get_package_share_directory
         return Path(get_package_share_directory('eha_bringup')) / 'config'
     except Exception:  # noqa: BLE001 - not installed: use the source tree
         return Path(__file__).resolve().parents[1] / 'config'

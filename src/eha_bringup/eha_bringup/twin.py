@@ -15,6 +15,7 @@ import numpy as np
 from eha_analysis.paired import paired_scores
 from eha_controller.gains import ControllerGains
 
+from eha_bringup import jit_engine
 from eha_bringup.engine import SimResult
 from eha_bringup.scenarios import get_scenario
 from eha_common import registry
@@ -37,9 +38,9 @@ def run_case(controller: str, trajectory: str, case: str, severity: float = 1.0,
              sections: SectionSets = (), monitor: bool = False) -> SimResult:
     """SimResult of one run of ``case`` at ``severity`` (``monitor``: with the fault
     monitor's outputs, jit_engine.run); FloatingPointError if it diverges."""
-    from eha_bringup.jit_engine import run
-    return run(controller, get_scenario(trajectory, case, severity), gains, duration,
-               sections=tuple(cast(dict[str, Any], s) for s in sections), monitor=monitor)
+    return jit_engine.run(controller, get_scenario(trajectory, case, severity), gains,
+                          duration, sections=tuple(cast(dict[str, Any], s) for s in sections),
+                          monitor=monitor)
 
 
 def alarm_outcome(data: Mapping[str, Any], t_fault: float | None,

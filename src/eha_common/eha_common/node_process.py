@@ -4,6 +4,7 @@ lean wait set of eha_common.hot_loop, or rclpy's events executor), the spool a n
 processes layout writes (eha_common.spool), and the CPU line each process logs at the end.
 """
 
+import cProfile
 import gc
 import os
 import signal
@@ -15,7 +16,9 @@ from types import FrameType
 from typing import Any
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 
 from eha_common.blocks import BadReference, check_references
 from eha_common.hot_loop import HotLoop
@@ -51,8 +54,6 @@ def spin(nodes: Sequence[Any], until: Callable[[], bool] | None = None,
         HotLoop(nodes, subs, timers=[(due, fire) for due, fire, _ in timers],
                 intra=intra, realtime=realtime).spin(until=until)
         return
-    from rclpy.clock import Clock, ClockType
-    from rclpy.experimental import EventsExecutor
     steady = Clock(clock_type=ClockType.STEADY_TIME)
     made = []
     for (due, fire, period), owner in [(t, n) for n in nodes for t in n.hot_timers()]:
@@ -167,7 +168,6 @@ def run(make_nodes: Callable[[], Any], args: Sequence[str] | None = None, name: 
             freeze_heap()
             cpu0 = (time.monotonic(), time.process_time(), time.thread_time())
             if os.environ.get('EHA_PROFILE_DIR'):
-                import cProfile
                 prof = cProfile.Profile(time.thread_time)
                 prof.enable()
             spin(nodes, until=lambda: stop['flag'] or any(n.done for n in nodes))

@@ -12,6 +12,7 @@ loads a :class:`ControllerEntry` (or a dict of its fields).
 import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Any, cast
 
 ENTRY_POINT_GROUP = 'eha.controllers'
@@ -79,7 +80,6 @@ _controllers: dict[str, ControllerEntry] | None = None
 
 
 def _entry_points() -> list[ControllerEntry]:
-    from importlib.metadata import entry_points
     out = []
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         obj = ep.load()

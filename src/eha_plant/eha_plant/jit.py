@@ -177,7 +177,7 @@ def _import_numba() -> ModuleType:
     if block:
         cast(Any, sys.modules)['coverage'] = None  # `import coverage` raises ImportError
     try:
-        import numba
+        import numba  # local: heavy and optional (numba; this function is its one import)
     finally:
         if block and sys.modules.get('coverage', 0) is None:
             del sys.modules['coverage']
@@ -192,8 +192,8 @@ def _load_cached_without_refresh() -> None:
     compile (a cache miss) still refreshes the contexts itself (``CompilerBase.__init__``).
     numba is pinned (requirements.lock); another version without these hooks keeps numba's
     own load."""
-    from numba.core import caching
-    from numba.core.runtime import nrt
+    from numba.core import caching  # local: optional (numba)
+    from numba.core.runtime import nrt  # local: optional (numba)
     cache = caching.Cache
     if not (hasattr(cache, '_guard_against_spurious_io_errors')
             and hasattr(cache, '_load_overload') and hasattr(nrt, 'rtsys')):

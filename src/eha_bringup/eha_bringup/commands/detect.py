@@ -23,6 +23,7 @@ detect.json; ``--docs`` also puts detect.md into docs/faults.md (between its mar
 """
 
 import argparse
+import csv
 import json
 import math
 import os
@@ -31,17 +32,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from eha_observers.monitor_rows import calibrated_rows
 
+from eha_bringup import batch, system, tolerance
+from eha_bringup import detection as D
 from eha_bringup.commands import UsageError
 from eha_bringup.commands.detect_table import markdown, put_in_docs
 from eha_bringup.commands.options import load_gains
+from eha_bringup.engine import prepare
+from eha_bringup.jit_engine import unsupported
+from eha_bringup.scenarios import get_scenario
 from eha_common import registry
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from eha_bringup.system import PROFILES
-    p.add_argument('--profile', default='ideal', choices=PROFILES)
+    p.add_argument('--profile', default='ideal', choices=system.PROFILES)
     p.add_argument('--calibrate', action='store_true',
                    help='recalibrate the thresholds first and write config/monitor.yaml')
     p.add_argument('--calibrate-only', action='store_true',
@@ -61,7 +67,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--gains', default='tuned', metavar='NAME|FILE',
                    help='gain set (default tuned: the default gains lose tracking in '
                         'realistic draws)')
-    from eha_bringup import batch
     batch.add_arguments(p)
     p.add_argument('--curves', default=None, metavar='FILE',
                    help='tolerance.json of eha tolerance that decides which faults matter '
@@ -76,13 +81,11 @@ def _source_config() -> Path:
     root = os.environ.get('EHA_ROOT')
     if root and (Path(root) / 'src/eha_bringup/config').is_dir():
         return Path(root) / 'src/eha_bringup/config'
-    from eha_bringup import system
     return system.config_dir()
 
 
 def write_calibration(profile: str, record: Mapping[str, Any],
                       path: str | Path | None = None) -> Path:
-    import yaml
     path = Path(path) if path else _source_config() / 'monitor.yaml'
     data = yaml.safe_load(path.read_text()) if path.is_file() else {}
     data = data or {}
@@ -100,7 +103,6 @@ def levels_file(profile: str) -> Path:
 
 
 def write_levels(profile: str, table: Sequence[Mapping[str, Any]]) -> None:
-    import csv
     with open(levels_file(profile), 'w', newline='') as f:
         w = csv.DictWriter(f, fieldnames=list(table[0]))
         w.writeheader()
@@ -109,7 +111,6 @@ def write_levels(profile: str, table: Sequence[Mapping[str, Any]]) -> None:
 
 
 def read_levels(profile: str) -> list[dict[str, Any]]:
-    import csv
     with open(levels_file(profile), newline='') as f:
         return list(csv.DictReader(f))
 
@@ -176,10 +177,6 @@ def validate(profile: str, record: Mapping[str, Any], runs: int, fault_runs: int
     (tolerance.json data, from ``curves_path``) decide which grid points matter where they
     hold the point; the validation's own runs (median degradation against the twins)
     elsewhere."""
-    from eha_bringup import detection as D
-    from eha_bringup.engine import prepare
-    from eha_bringup.jit_engine import unsupported
-    from eha_bringup.scenarios import get_scenario
     controllers = list(controllers or D.CAL_CONTROLLERS)
     trajectories = list(trajectories or registry.TRAJECTORIES)
     sets = {'applied': calibrated_rows(record['thresholds'], record.get('by_controller', {})),
@@ -292,15 +289,12 @@ def validate(profile: str, record: Mapping[str, Any], runs: int, fault_runs: int
 
 
 def _magnitude(label: str, sev: float) -> float:
-    from eha_bringup import tolerance
-    from eha_bringup.detection import FAULT_CASES
-    ftype = next(f for lab, f, _p, _s in FAULT_CASES if lab == label)
+    ftype = next(f for lab, f, _p, _s in D.FAULT_CASES if lab == label)
     return float(tolerance.magnitude(ftype, sev))
 
 
 def _score_runs(good: Sequence[Mapping[str, Any]], lab: str, want: str) -> dict[str, Any]:
     """Detection, isolation, delays of fault runs ``good`` under threshold set ``lab``."""
-    from eha_bringup import detection as D
     det, iso, early = 0, 0, 0
     delays: list[float] = []
     named: dict[str, int] = {}
@@ -326,7 +320,6 @@ def _summary(rows: Sequence[Mapping[str, Any]],
              sets: Mapping[str, Any]) -> dict[str, Any]:
     """Per fault label: the runs at the grid points that matter, pooled (detected and
     correctly isolated, delay median / p95), and the smallest magnitude that matters."""
-    from eha_bringup import detection as D
     out = {}
     for label, _f, _p, _s in D.FAULT_CASES:
         mine = [r for r in rows if r['fault'] == label]
@@ -344,8 +337,6 @@ def _summary(rows: Sequence[Mapping[str, Any]],
 
 
 def run(args: argparse.Namespace) -> int:
-    from eha_bringup import detection as D
-    from eha_bringup import system
     for name in ('runs', 'fault_runs', 'fallback_runs', 'workers'):
         if getattr(args, name) < (1 if name in ('runs', 'workers') else 0):
             raise UsageError(f'--{name.replace("_", "-")} is too small')

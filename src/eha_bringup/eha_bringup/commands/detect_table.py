@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from eha_bringup import detection as D
 from eha_bringup.commands import UsageError
 
 ANCHOR = '<!-- eha detect tables -->'
@@ -41,7 +42,6 @@ def _decided(row: Mapping[str, Any]) -> str:
 
 
 def markdown(res: Mapping[str, Any]) -> str:
-    from eha_bringup import detection as D
     cal = res['calibration']
     det = res.get('deterministic')
     seeds = (f'seed {res["held_out_seeds"][0]} (the profile is deterministic: every seed '

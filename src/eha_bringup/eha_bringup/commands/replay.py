@@ -9,9 +9,14 @@ run's nodes accept it (a bag keeps blank tags: eha_bringup.replay).
 
 import argparse
 import os
+import signal
 import sys
 
+import rclpy
+from eha_analysis.bag import BagError
+
 from eha_bringup.commands import UsageError
+from eha_bringup.replay import load_messages, replay
 from eha_common import topics as node_io
 
 
@@ -30,11 +35,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import signal
-
-    from eha_analysis.bag import BagError
-
-    from eha_bringup.replay import load_messages, replay
     if not args.rate > 0:
         raise UsageError(f'--rate must be > 0, got {args.rate}')
     try:       # the run the replay feeds: its nodes accept samples signed with its key
@@ -45,7 +45,6 @@ def run(args: argparse.Namespace) -> int:
         messages = load_messages(args.bag, args.topics)
     except BagError as exc:
         raise UsageError(str(exc)) from None
-    import rclpy
     stop = {'flag': False}
 
     def on_signal(signum: int, frame: object) -> None:

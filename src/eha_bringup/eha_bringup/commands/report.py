@@ -39,7 +39,7 @@ import numpy as np
 from eha_analysis.metrics import tracking_metrics
 
 from eha_analysis import paper_tables
-from eha_bringup import batch, cli, gainsets, system
+from eha_bringup import batch, cli, gainsets, jit_engine, system
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import COMMANDS, UsageError
 from eha_bringup.commands.options import check_duration
@@ -97,12 +97,11 @@ def _job(job: Job) -> tuple[tuple[Any, ...], dict[str, Any]]:
     """One run on the jitted engine: (key, {erms, ea, emax, erms_after, u_rms, u_max,
     clamped}) or (key, {'diverged': reason})."""
     key, controller, traj, case, gains_name, changes, profile, seed, duration, onset = job
-    from eha_bringup.jit_engine import run  # numba: only the commands that run it
     gains = gainsets.load(gains_name, controller).replace(**changes)
     try:
         with np.errstate(all='ignore'):
-            r = run(controller, get_scenario(traj, case), gains, duration,
-                    sections=(system.profile_sections(profile, seed),))
+            r = jit_engine.run(controller, get_scenario(traj, case), gains, duration,
+                               sections=(system.profile_sections(profile, seed),))
             t, e, u = r.data['t'], np.asarray(r.e), np.asarray(r.data['u'])
             m = tracking_metrics(t, e, onset)
     except (ValueError, FloatingPointError, ZeroDivisionError) as exc:

@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(scoring.markdown(scores, args.window))
     if plots is not None:
-        from eha_analysis.plots import write_plots
+        from eha_analysis.plots import write_plots  # local: heavy (matplotlib at import)
         try:
             paths = write_plots(runs, plots)
         except OSError as exc:

@@ -25,7 +25,7 @@ from eha_analysis.paired import rows as paired_rows
 from eha_controller.gains import ControllerGains
 
 from eha_analysis import paper_tables
-from eha_bringup import batch, gainsets, system
+from eha_bringup import batch, gainsets, jit_engine, system
 from eha_bringup.commands import UsageError, options
 from eha_bringup.scenarios import get_scenario
 from eha_bringup.twin import detection, onset, run_with_twin
@@ -68,14 +68,13 @@ def _duration(text: str | None) -> float | None:
 
 
 def _run_one(job: Job) -> tuple[tuple[str, str, str], Windows]:
-    from eha_bringup.jit_engine import run  # numba: only the commands that run it
     controller, trajectory, case, gains, duration, *rest = job
     sections = (rest[0],) if rest and rest[0] else ()
     severity = rest[1] if len(rest) > 1 else 1.0
     if callable(gains):
         gains = gains(controller)
-    result = run(controller, get_scenario(trajectory, case, severity), gains, duration,
-                 sections=sections)
+    result = jit_engine.run(controller, get_scenario(trajectory, case, severity), gains,
+                            duration, sections=sections)
     return job[:3], result.metrics()
 
 
@@ -84,10 +83,9 @@ def motionless(trajectory: str, duration: float | None = None, ts: float = 1e-3)
     ``trajectory`` over a run of ``duration`` s (default: the scenario's 30 s): the error
     z_d(0) - z_d(t_k) of ``eha_controller.trajectory.motionless_error``, from the reference
     samples the jitted engine uses (``jit_engine.reference``, the same values)."""
-    from eha_bringup.jit_engine import reference  # numba: only the commands that run it
     sc = get_scenario(trajectory, 'case1')
     n = sc.steps if duration is None else int(round(float(duration) / ts))
-    z_d = reference(trajectory, n, float(ts))[:, 0]
+    z_d = jit_engine.reference(trajectory, n, float(ts))[:, 0]
     return tracking_metrics(np.arange(n) * ts, z_d[0] - z_d)['full']
 
 

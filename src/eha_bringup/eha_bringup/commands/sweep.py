@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from eha_bringup import batch, gainsets, system
+from eha_bringup import batch, gainsets, jit_engine, system
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
 from eha_bringup.commands.options import check_duration, load_gains, resolve_gains
@@ -70,7 +70,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _one(job: tuple[str, str, str, int, int, str, float | None, str | Path]
          ) -> tuple[tuple[str, str, str, int], dict[str, Any]]:
     controller, traj, case, i, seed, profile, duration, gains_file = job
-    from eha_bringup.jit_engine import run  # numba: only the commands that run it
     s = run_seed(seed, i)
     sections = (system.profile_sections(profile, s, random_mismatch=True),)
     gains = gainsets.load(gains_file, controller)
@@ -78,7 +77,8 @@ def _one(job: tuple[str, str, str, int, int, str, float | None, str | Path]
     alarm: dict[str, Any] = {'false_alarm': False, 't_alarm': None, 'delay': None, 'isolated': None}
     try:
         with np.errstate(all='ignore'):
-            res = run(controller, sc, gains, duration, sections=sections, monitor=True)
+            res = jit_engine.run(controller, sc, gains, duration, sections=sections,
+                                 monitor=True)
         m = res.metrics()['full']
         alarm.update(alarm_outcome(res.data, sc.t_fault, registry.CASES[case].fault))
     except (ValueError, FloatingPointError):
@@ -154,9 +154,9 @@ def markdown(stats: Stats, runs: int, seed: int, profile: str,
 
 
 def boxplot(results: Results, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # local: heavy (matplotlib, 0.4-1.2 s), figures only
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # local: as above (matplotlib)
     groups: dict[tuple[str, str, str], list[float]] = {}
     for (c, t, k, _i), m in results.items():
         groups.setdefault((c, t, k), []).append(m['erms'])

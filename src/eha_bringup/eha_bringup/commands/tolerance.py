@@ -106,9 +106,9 @@ def markdown(curves: Curves, meta: dict[str, Any]) -> str:
 
 
 def figures(curves: Curves, out: str | Path) -> list[Path]:
-    import matplotlib
+    import matplotlib  # local: heavy (matplotlib, 0.4-1.2 s), figures only
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # local: as above (matplotlib)
     paths = []
     trajs = sorted({k[2] for k in curves})
     for ftype in tol.SEVERITIES:

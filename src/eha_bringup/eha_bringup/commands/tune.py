@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from eha_controller.gains import ControllerGains
 
-from eha_bringup import batch, gainsets, system
+from eha_bringup import batch, gainsets, jit_engine, system
 from eha_bringup.batch import map_runs
 from eha_bringup.commands import UsageError
 from eha_bringup.optuna_search import SAMPLERS, search
@@ -173,7 +173,6 @@ def evaluate(controller: str, gains: ControllerGains, duration: float | None = N
              fault_cases: Iterable[str] = ()) -> list[Row]:
     """[(run, eRMS mm, None or the bound it breaks)] for every world x train_runs()."""
     duration = TRAIN_DURATION if duration is None else duration
-    from eha_bringup.jit_engine import run  # numba: only the commands that run it
     rows: list[Row] = []
     for world, sections in train_worlds(profile, draws):
         for traj, case in train_runs(fault_cases):
@@ -183,7 +182,7 @@ def evaluate(controller: str, gains: ControllerGains, duration: float | None = N
                                                         sc.t_fault + TRAIN_POST_FAULT)
             try:
                 with np.errstate(all='ignore'):
-                    r = run(controller, sc, gains, d, sections=sections)
+                    r = jit_engine.run(controller, sc, gains, d, sections=sections)
                 e = float(r.metrics()['full']['erms'])
             except (ValueError, FloatingPointError, ZeroDivisionError):
                 e = math.inf
