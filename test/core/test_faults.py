@@ -119,7 +119,7 @@ def test_valve_loe_exponential_onset():
              faults__valve_loe__alpha=10.0)
     t = 0.1
     rho = 1.0 - 0.5 * (1.0 - math.exp(-10.0 * t))
-    assert c.fault_stages['valve_loe'].rho(t) == pytest.approx(rho, rel=1e-14)
+    assert c.fault_stages['valve_loe'].now(t) == pytest.approx(rho, rel=1e-14)
     assert c.actuator(t, 2.0) == pytest.approx(2.0 * rho, rel=1e-14)
 
 

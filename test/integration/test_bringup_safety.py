@@ -103,6 +103,20 @@ def _reap(p):
         p.kill()
         p.communicate()
 
+
+def _run_with_a_killed_node(victim_name, *args):
+    """``eha run *args`` whose child ``victim_name`` is SIGKILLed (_kill_during_run); the run
+    fails with exit code 1 and no traceback -> (stdout, stderr, seconds from the kill to the
+    run's end)."""
+    p = _popen('run', *args)
+    try:
+        out, err, after = _kill_during_run(p, victim_name)
+    finally:
+        _reap(p)
+    assert p.returncode == 1, err
+    assert 'Traceback' not in err
+    return out, err, after
+
 @pytest.mark.parametrize('layout', ['composed', 'processes'])
 def test_disk_full_ends_the_run_with_one_line(tmp_path, layout):
     (tmp_path / 'small').mkdir()
@@ -124,14 +138,9 @@ def test_disk_full_ends_the_run_with_one_line(tmp_path, layout):
 
 def test_realtime_node_death_is_reported_at_once_and_the_run_goes_on(tmp_path):
     duration = 5.0
-    p = _popen('run', '--bags-dir', tmp_path, '--bag', 'rt', '--duration', duration,
-               '--mode', 'realtime', '--layout', 'processes', '--quiet', '--controller', 'dbc')
-    try:
-        out, err, _ = _kill_during_run(p, 'force_loop_node')
-    finally:
-        _reap(p)
-    assert p.returncode == 1, err
-    assert 'Traceback' not in err
+    out, err, _ = _run_with_a_killed_node(
+        'force_loop_node', '--bags-dir', tmp_path, '--bag', 'rt', '--duration', duration,
+        '--mode', 'realtime', '--layout', 'processes', '--quiet', '--controller', 'dbc')
     notice = [ln for ln in err.splitlines() if ln.startswith('eha: force_loop exited with -9')]
     assert len(notice) == 1, err
     assert abs(_sim_time(out) - duration) < 0.05, out    # the run went on to its end
@@ -145,14 +154,9 @@ def test_realtime_node_death_is_reported_at_once_and_the_run_goes_on(tmp_path):
 
 
 def test_lockstep_node_death_stops_the_run_at_once(tmp_path):
-    p = _popen('run', '--bags-dir', tmp_path, '--bag', 'ls', '--duration', '200',
-               '--layout', 'processes', '--quiet', '--controller', 'dbc')
-    try:
-        out, err, after = _kill_during_run(p, '/matched_observer_node')
-    finally:
-        _reap(p)
-    assert p.returncode == 1, err
-    assert 'Traceback' not in err
+    out, err, after = _run_with_a_killed_node(
+        '/matched_observer_node', '--bags-dir', tmp_path, '--bag', 'ls', '--duration', '200',
+        '--layout', 'processes', '--quiet', '--controller', 'dbc')
     assert any(ln.startswith('eha run: error: matched_observer exited with -9') for ln in
                err.splitlines()), err
     assert _sim_time(out) < 200.0 and after < 30.0

@@ -12,7 +12,7 @@ types).
 """
 
 import math
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 import numpy.typing as npt
@@ -73,25 +73,53 @@ def valve_gain(u: float, gain: float) -> float:
     return u * gain
 
 
-class ValveGain:
-    def __init__(self, gain: float) -> None:
-        self.gain = float(gain)
+class _OneValueStage:
+    """An actuator stage u -> ``function(u, value)`` of one value, the plant row ``ROW``,
+    named ``PARAM`` in its jitted step; ``OFF``: the value of a stage that is absent (a
+    no-op); built only where ``acts(value)``."""
+
+    ROW: str
+    PARAM: str
+    OFF: float
+
+    def __init__(self, value: float) -> None:
+        self.value = float(value)
+
+    @staticmethod
+    def acts(value: float) -> bool:
+        raise NotImplementedError
 
     @classmethod
     def from_values(cls, values: Values, ts: float,
-                    rng: np.random.Generator | None) -> 'ValveGain | None':
-        gain = values.get('realism.valve_gain', 1.0)
-        return cls(gain) if gain != 1.0 else None
+                    rng: np.random.Generator | None) -> 'Self | None':
+        value = values.get(cls.ROW, cls.OFF)
+        return cls(value) if cls.acts(value) else None
+
+    @staticmethod
+    def function(*args: Any, **kwargs: Any) -> Any:
+        raise NotImplementedError
 
     def __call__(self, t: float, u: float) -> float:
-        return valve_gain(u, self.gain)
+        out: float = self.function(u, self.value)
+        return out
 
     def jit_step(self) -> JitStep:
-        return JitStep(valve_gain, ('u', 'gain'), ('u',), params={'gain': self.gain})
+        return JitStep(self.function, ('u', self.PARAM), ('u',), params={self.PARAM: self.value})
 
     @classmethod
     def jit_off(cls, ts: float) -> JitStep:
-        return cls(1.0).jit_step()
+        return cls(cls.OFF).jit_step()
+
+
+class ValveGain(_OneValueStage):
+    """The valve's real flow gain over the nominal one [1]."""
+
+    ROW, PARAM, OFF = 'realism.valve_gain', 'gain', 1.0
+    function = staticmethod(valve_gain)
+
+    @staticmethod
+    def acts(value: float) -> bool:
+        return value != 1.0
 
 
 class ServoValve:
@@ -185,27 +213,15 @@ def compute_delay(u: float, held: float) -> tuple[float, float]:
     return held, u
 
 
-class DAC:
-    """The analog output's quantisation: u rounded to the nearest multiple of ``quantum``."""
+class DAC(_OneValueStage):
+    """The analog output's quantisation: u rounded to the nearest multiple of the quantum [V]."""
 
-    def __init__(self, quantum: float) -> None:
-        self.quantum = float(quantum)
+    ROW, PARAM, OFF = 'realism.dac_quantum', 'quantum', 0.0
+    function = staticmethod(quantise)
 
-    @classmethod
-    def from_values(cls, values: Values, ts: float,
-                    rng: np.random.Generator | None) -> 'DAC | None':
-        q = values.get('realism.dac_quantum', 0.0)
-        return cls(q) if q > 0.0 else None
-
-    def __call__(self, t: float, u: float) -> float:
-        return quantise(u, self.quantum)
-
-    def jit_step(self) -> JitStep:
-        return JitStep(quantise, ('u', 'quantum'), ('u',), params={'quantum': self.quantum})
-
-    @classmethod
-    def jit_off(cls, ts: float) -> JitStep:
-        return cls(0.0).jit_step()
+    @staticmethod
+    def acts(value: float) -> bool:
+        return value > 0.0
 
 
 class ValveInput:

@@ -9,29 +9,13 @@ them differently, so the two forms agree to rounding (test/core/test_core_physic
 """
 
 import math
-from typing import Protocol
 
 from eha_plant.jit import jitable
+from eha_plant.parameters import KernelParams, PlantParameters
 
-
-class Model(Protocol):
-    """The nominal parameters the terms read (eha_plant.parameters.PlantParameters, or the
-    namedtuple of them a jitted kernel passes), SI units."""
-
-    @property
-    def beta_e(self) -> float: ...
-    @property
-    def ks(self) -> float: ...
-    @property
-    def kb(self) -> float: ...
-    @property
-    def A(self) -> float: ...
-    @property
-    def Ps(self) -> float: ...
-    @property
-    def Vc(self) -> float: ...
-    @property
-    def C0(self) -> float: ...
+#: the nominal parameters the terms read, SI units: PlantParameters, or the named tuple of
+#: them the integration kernels pass (a jitted kernel's named tuple has the same fields)
+Model = PlantParameters | KernelParams
 
 
 @jitable

@@ -136,41 +136,50 @@ class _Stage:
                                                   or tc > self.profile.t0) else None
 
 
-class ValveLOE(_Stage):
+class _ValveStage(_Stage):
+    """An actuator fault of one magnitude ``PARAM``: u -> ``function(t, profile, value, u)``;
+    truth reports ``now(t)``."""
+
+    PARAM: str
+
+    @staticmethod
+    def function(*args: Any, **kwargs: Any) -> Any:
+        raise NotImplementedError
+
+    def now(self, t: float) -> float:
+        raise NotImplementedError
+
+    def __call__(self, t: float, u: float) -> float:
+        out: float = self.function(t, *self.profile.kernel_args(), self.values[self.PARAM], u)
+        return out
+
+    def jit_step(self) -> JitStep:
+        return self._jit(self.function, (self.PARAM, 'u'), ('u',),
+                         **{self.PARAM: float(self.values[self.PARAM])})
+
+    def truth(self, t: float) -> tuple[float, ...]:
+        return (self.now(t),)
+
+
+class ValveLOE(_ValveStage):
     """u -> rho(t) u, rho(t) = 1 - (1 - rho) p(t): ks -> rho ks (eq. 2 is linear in u)."""
 
-    TYPE = 'valve_loe'
+    TYPE, PARAM = 'valve_loe', 'rho'
+    function = staticmethod(valve_loe)
 
-    def rho(self, t: float) -> float:
+    def now(self, t: float) -> float:
         return loe_rho(self.values['rho'], self.profile.level(t))
 
-    def __call__(self, t: float, u: float) -> float:
-        return valve_loe(t, *self.profile.kernel_args(), self.values['rho'], u)
 
-    def jit_step(self) -> JitStep:
-        return self._jit(valve_loe, ('rho', 'u'), ('u',), rho=float(self.values['rho']))
-
-    def truth(self, t: float) -> tuple[float, ...]:
-        return (self.rho(t),)
-
-
-class ValveBias(_Stage):
+class ValveBias(_ValveStage):
     """u -> u + b p(t) [V]."""
 
-    TYPE = 'valve_bias'
+    TYPE, PARAM = 'valve_bias', 'bias'
+    function = staticmethod(valve_bias)
 
-    def bias(self, t: float) -> float:
+    def now(self, t: float) -> float:
         b: float = self.values['bias']
         return b * self.profile.level(t)
-
-    def __call__(self, t: float, u: float) -> float:
-        return valve_bias(t, *self.profile.kernel_args(), self.values['bias'], u)
-
-    def jit_step(self) -> JitStep:
-        return self._jit(valve_bias, ('bias', 'u'), ('u',), bias=float(self.values['bias']))
-
-    def truth(self, t: float) -> tuple[float, ...]:
-        return (self.bias(t),)
 
 
 class PositionSensorFault(_Stage):

@@ -6,6 +6,7 @@ C0 = 5e-13 m^3/(s Pa) (paper-notes section 4).
 
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 
 @dataclass(frozen=True)
@@ -37,3 +38,16 @@ class PlantParameters:
     def hydraulic_stiffness(self) -> float:
         """4 beta_e A^2 / Vc [N/m]."""
         return 4.0 * self.beta_e * self.A ** 2 / self.Vc
+
+
+class KernelParams(NamedTuple):
+    """The plant's parameters inside the integration kernels (in eha_plant.dynamics.Model)."""
+
+    beta_e: float
+    ks: float
+    kb: float
+    m: float
+    A: float
+    Ps: float
+    Vc: float
+    C0: float

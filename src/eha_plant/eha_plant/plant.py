@@ -15,6 +15,7 @@ from eha_plant.fault import LeakageFault, leakage_cf
 from eha_plant.jit import JIT as JIT  # re-exported
 from eha_plant.jit import jitable
 from eha_plant.jit import njit as njit  # re-exported
+from eha_plant.parameters import KernelParams as KernelParams  # re-exported
 from eha_plant.parameters import PlantParameters
 
 
@@ -35,18 +36,6 @@ State = tuple[float, float, float]
 #: the bench forces' configuration of a plant without them (see :func:`bench_force`)
 NO_MECHANICS: Mechanics = (0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
-
-class KernelParams(NamedTuple):
-    """The plant's parameters inside the integration kernels (eha_plant.dynamics.Model)."""
-
-    beta_e: float
-    ks: float
-    kb: float
-    m: float
-    A: float
-    Ps: float
-    Vc: float
-    C0: float
 
 
 def _deriv(t: float, v: float, F: float, u: float, p: KernelParams, fa: float, fv: float,
