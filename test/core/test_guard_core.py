@@ -161,3 +161,42 @@ def test_realtime_window_is_not_pulled_back_by_a_state_taken_late_from_a_backlog
         assert sync.add_state(k, (0.0,) * 3, now=10.0 + k * 1e-3 + 1e-4)
         assert [s[0] for s in sync.pop_ready()] == [k]
     assert sync.stats.rejected_stamps == 0
+
+
+def test_a_writer_whose_node_name_stays_unknown_is_reported_as_foreign():
+    """A second writer on a chain topic whose participant never names its node (a plain DDS
+    writer, or a loaded machine) is waited for UNNAMED_CHECKS checks, then reported."""
+    from types import SimpleNamespace
+
+    from eha_common import guard
+
+    class Node(guard.ChainGuard):
+        def __init__(self):
+            self.errors = []
+            self.writers = ['plant', guard.UNKNOWN_NODE]
+
+        def create_timer(self, period, callback):
+            pass
+
+        def count_publishers(self, topic):
+            return len(self.writers)
+
+        def get_publishers_info_by_topic(self, topic):
+            return [SimpleNamespace(node_name=n) for n in self.writers]
+
+        def get_logger(self):
+            return SimpleNamespace(error=self.errors.append, warn=self.errors.append)
+
+    node = Node()
+    node.guard_init(['/eha/state'])
+    for _ in range(guard.UNNAMED_CHECKS - 1):
+        node._check_writers()
+    assert not node.touched and not node.errors
+    node._check_writers()
+    assert node.touched
+    assert node.foreign_writers == {'/eha/state': [guard.UNNAMED]}
+    assert 'foreign writer on /eha/state: ' + guard.UNNAMED in node.errors[0]
+    # named at a later check: the report follows the name
+    node.writers = ['plant', 'intruder']
+    node._check_writers()
+    assert node.foreign_writers == {'/eha/state': ['intruder']}

@@ -20,9 +20,9 @@ HERE = Path(__file__).resolve().parent
 def _start_intruder(sysm, topic):
     env = dict(os.environ, ROS_DOMAIN_ID=str(sysm.domain_id))
     env.pop('EHA_RUN_KEY', None)                       # the intruder does not hold the key
+    log = open(Path(sysm.log_dir) / 'intruder.out', 'w')   # noqa: SIM115 (the child's)
     return subprocess.Popen([sys.executable, str(HERE / 'foreign_writer.py'), topic], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
 def _composed_without(monkeypatch, name):
@@ -83,7 +83,8 @@ def test_foreign_writer_is_refused_reported_and_fails_the_run(tmp_path, layout, 
             intruder['p'].kill()
             intruder['p'].wait(10)
     logs = _logs(sysm)
-    assert 'foreign writer on ' + topic in logs, logs[-3000:]
+    intruder_out = (Path(sysm.log_dir) / 'intruder.out').read_text()
+    assert 'foreign writer on ' + topic in logs, (logs[-3000:], intruder_out[-2000:])
     assert 'intruder' in logs
     # not exit 0: the chain was touched (exit code 3 of every node that reads the topic)
     assert any(c == 3 for c in codes.values()), codes

@@ -28,6 +28,11 @@ from eha_common import topics as T
 from eha_common.intra import finite
 
 TOUCHED_EXIT = 3
+#: the node name rmw gives a writer whose participant has not announced its nodes (yet)
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+#: checks (of ``period``) a writer may stay unnamed before it is reported as UNNAMED
+UNNAMED_CHECKS = 10
+UNNAMED = 'a writer with no ROS node name'
 
 if TYPE_CHECKING:      # what the mixin is mixed into: an rclpy Node (untyped: Any)
     from rclpy.node import Node as _NodeBase
@@ -46,6 +51,8 @@ class ChainGuard(_NodeBase):
         topics = list(topics)
         self._watch = {t: blocks.writer_of(t).name for t in topics}
         self._counts = {t: 1 for t in topics}
+        #: topic -> checks in a row that saw a writer whose node name is not known yet
+        self._unnamed = {t: 0 for t in topics}
         #: topic -> sorted node names of unexpected writers
         self.foreign_writers: dict[str, list[str]] = {}
         self.foreign_samples = 0
@@ -63,8 +70,15 @@ class ChainGuard(_NodeBase):
             if n == self._counts[topic] and n <= 1 and topic not in self.foreign_writers:
                 continue
             names = [i.node_name for i in self.get_publishers_info_by_topic(topic)]
-            if '_NODE_NAME_UNKNOWN_' in names:
-                continue  # discovered before its node's name: look again at the next check
+            if UNKNOWN_NODE in names:
+                # discovered before its node's name: look again at the next checks; a writer
+                # still unnamed after UNNAMED_CHECKS (a loaded machine, or a plain DDS writer
+                # that never announces a ROS node) is foreign all the same
+                self._unnamed[topic] += 1
+                if self._unnamed[topic] < UNNAMED_CHECKS:
+                    continue
+                names = [UNNAMED if n == UNKNOWN_NODE else n for n in names]
+            self._unnamed[topic] = 0
             self._counts[topic] = n
             if writer in names:
                 names.remove(writer)
