@@ -189,6 +189,11 @@ def test_a_writer_whose_node_name_stays_unknown_is_reported_as_foreign():
 
     node = Node()
     node.guard_init(['/eha/state'])
+    node.writers = [guard.UNKNOWN_NODE]          # the only writer, not named yet: waited for
+    for _ in range(3 * guard.UNNAMED_CHECKS):
+        node._check_writers()
+    assert not node.touched and not node.errors
+    node.writers = ['plant', guard.UNKNOWN_NODE]
     for _ in range(guard.UNNAMED_CHECKS - 1):
         node._check_writers()
     assert not node.touched and not node.errors

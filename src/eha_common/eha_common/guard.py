@@ -71,13 +71,14 @@ class ChainGuard(_NodeBase):
                 continue
             names = [i.node_name for i in self.get_publishers_info_by_topic(topic)]
             if UNKNOWN_NODE in names:
-                # discovered before its node's name: look again at the next checks; a writer
-                # still unnamed after UNNAMED_CHECKS (a loaded machine, or a plain DDS writer
-                # that never announces a ROS node) is foreign all the same
-                self._unnamed[topic] += 1
+                # discovered before its node's name: look again at the next checks; beside
+                # another writer (n > 1: the block table names one), a writer still unnamed
+                # after UNNAMED_CHECKS (a loaded machine, or a plain DDS writer that never
+                # announces a ROS node) is foreign all the same; the only writer is waited for
+                self._unnamed[topic] = self._unnamed[topic] + 1 if n > 1 else 0
                 if self._unnamed[topic] < UNNAMED_CHECKS:
                     continue
-                names = [UNNAMED if n == UNKNOWN_NODE else n for n in names]
+                names = [UNNAMED if w == UNKNOWN_NODE else w for w in names]
             self._unnamed[topic] = 0
             self._counts[topic] = n
             if writer in names:
