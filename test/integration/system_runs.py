@@ -50,6 +50,15 @@ def run_system(controller, trajectory, case, *, bag_path, duration, layout='comp
     return sysm, codes
 
 
+def exit_report(sysm, codes, n=12):
+    """{process: exit code} and the last ``n`` log lines of every process that did not exit
+    0, for an assertion message (a failure under load says why, not only that)."""
+    procs = {**sysm.procs, 'recorder': sysm.recorder}
+    tails = [f'--- {name} (exit {code}):\n{procs[name].tail(n)}'
+             for name, code in codes.items() if code != 0 and procs.get(name) is not None]
+    return '\n'.join([repr(codes), *tails])
+
+
 @contextlib.contextmanager
 def tmpfs(path, options):
     """A tmpfs mounted on the existing directory ``path`` with mount ``options`` (e.g.

@@ -18,7 +18,7 @@ import time
 
 import pytest
 from eha_analysis.bag import lost_samples, missing_samples
-from system_runs import run_system
+from system_runs import exit_report, run_system
 
 from eha_common import qos
 from eha_common import topics as T
@@ -92,7 +92,7 @@ def test_a_recorder_stopped_for_7_s_loses_no_sample(tmp_path, cpu_hogs):
     assert seen['stopped_at'] is not None, ('the run ended before the recorder was stopped',
                                             codes, logs)
     assert seen['plant_t_at_cont'] is not None, 'the run ended while the recorder was stopped'
-    assert all(c == 0 for c in codes.values()), codes
+    assert all(c == 0 for c in codes.values()), exit_report(sysm, codes)
     assert set(codes) >= {'plant', 'recorder'}
     assert not sysm.warning, sysm.warning
     # the plant waited for the frozen recorder: within 7 s it advanced at most the window
@@ -129,8 +129,8 @@ def test_with_spools_a_recorder_stopped_for_7_s_holds_nothing_back_and_loses_no_
     finally:
         for t in timer:
             t.join()
-    assert seen['stopped_at'] is not None, codes
-    assert all(c == 0 for c in codes.values()), codes
+    assert seen['stopped_at'] is not None, exit_report(sysm, codes)
+    assert all(c == 0 for c in codes.values()), exit_report(sysm, codes)
     assert not sysm.warning, sysm.warning
     # the plant went on while the recorder was frozen, far past the lockstep recorder window
     # (0.5 s: a plant held by the recorder stops there; at load 12-16 the 2x lockstep ran at
