@@ -207,20 +207,20 @@ realistic:
   gains:
   - tuned
   duration: 30.0
-  runs: 288
   lost_tracking: []
+  runs: 288
   floors:
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.0005
     monitor.cf_threshold: 1.0e-10
     monitor.rho_threshold: 0.005
   thresholds:
-    monitor.cf_threshold: 1.68e-09
-    monitor.rho_threshold: 0.0219
+    monitor.cf_threshold: 1.69e-09
+    monitor.rho_threshold: 0.0233
     monitor.bias_threshold: 0.00234
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.0005
-    monitor.sigma1_threshold: 20.6
+    monitor.sigma1_threshold: 21.1
   by_controller:
     bsmcdo:
       monitor.cf_threshold: 9.61e-10
@@ -228,14 +228,14 @@ realistic:
       monitor.bias_threshold: 0.00121
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 18.6
+      monitor.sigma1_threshold: 19.2
     dbc:
       monitor.cf_threshold: 1.85e-09
-      monitor.rho_threshold: 0.0237
+      monitor.rho_threshold: 0.0248
       monitor.bias_threshold: 0.00243
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 22.6
+      monitor.sigma1_threshold: 23.1
     proposed:
       monitor.cf_threshold: 8.81e-10
       monitor.rho_threshold: 0.018
@@ -245,11 +245,11 @@ realistic:
       monitor.sigma1_threshold: 3.33
   trip_level_max:
     leakage: 1.4912781949448043e-09
-    valve_loe: 0.01960405923829045
+    valve_loe: 0.020576699926007302
     valve_bias: 0.0019419695343608307
     position_sensor: 0.0
     position_step: 0.0
-    pressure_sensor: 19.506933543614984
+    pressure_sensor: 19.748165680670724
   roc:
     q=0.9:
       monitor.cf_threshold: 7.84e-10
@@ -264,12 +264,12 @@ realistic:
       monitor.bsmcdo.kin_threshold: 0.0005
       monitor.bsmcdo.kin_spike: 0.0005
       monitor.bsmcdo.sigma1_threshold: 14.8
-      monitor.dbc.cf_threshold: 1.17e-09
+      monitor.dbc.cf_threshold: 1.2e-09
       monitor.dbc.rho_threshold: 0.0169
       monitor.dbc.bias_threshold: 0.00194
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
-      monitor.dbc.sigma1_threshold: 18.0
+      monitor.dbc.sigma1_threshold: 18.1
       monitor.proposed.cf_threshold: 6.62e-10
       monitor.proposed.rho_threshold: 0.0137
       monitor.proposed.bias_threshold: 0.00085
@@ -282,15 +282,15 @@ realistic:
       monitor.bias_threshold: 0.00154
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 17.8
+      monitor.sigma1_threshold: 17.9
       monitor.bsmcdo.cf_threshold: 7.91e-10
       monitor.bsmcdo.rho_threshold: 0.0161
       monitor.bsmcdo.bias_threshold: 0.001
       monitor.bsmcdo.kin_threshold: 0.0005
       monitor.bsmcdo.kin_spike: 0.0005
       monitor.bsmcdo.sigma1_threshold: 15.9
-      monitor.dbc.cf_threshold: 1.33e-09
-      monitor.dbc.rho_threshold: 0.0196
+      monitor.dbc.cf_threshold: 1.35e-09
+      monitor.dbc.rho_threshold: 0.0203
       monitor.dbc.bias_threshold: 0.00203
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
@@ -302,12 +302,12 @@ realistic:
       monitor.proposed.kin_spike: 0.0005
       monitor.proposed.sigma1_threshold: 3.12
     q=0.99:
-      monitor.cf_threshold: 1.44e-09
-      monitor.rho_threshold: 0.0204
+      monitor.cf_threshold: 1.45e-09
+      monitor.rho_threshold: 0.0214
       monitor.bias_threshold: 0.00218
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 20.3
+      monitor.sigma1_threshold: 20.5
       monitor.bsmcdo.cf_threshold: 9.41e-10
       monitor.bsmcdo.rho_threshold: 0.0197
       monitor.bsmcdo.bias_threshold: 0.0012
@@ -315,11 +315,11 @@ realistic:
       monitor.bsmcdo.kin_spike: 0.0005
       monitor.bsmcdo.sigma1_threshold: 17.6
       monitor.dbc.cf_threshold: 1.84e-09
-      monitor.dbc.rho_threshold: 0.0228
+      monitor.dbc.rho_threshold: 0.0238
       monitor.dbc.bias_threshold: 0.00243
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
-      monitor.dbc.sigma1_threshold: 20.8
+      monitor.dbc.sigma1_threshold: 21.6
       monitor.proposed.cf_threshold: 8.69e-10
       monitor.proposed.rho_threshold: 0.0179
       monitor.proposed.bias_threshold: 0.00107
@@ -327,24 +327,24 @@ realistic:
       monitor.proposed.kin_spike: 0.0005
       monitor.proposed.sigma1_threshold: 3.31
     q=0.995:
-      monitor.cf_threshold: 1.68e-09
-      monitor.rho_threshold: 0.0219
+      monitor.cf_threshold: 1.69e-09
+      monitor.rho_threshold: 0.0233
       monitor.bias_threshold: 0.00234
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 20.6
+      monitor.sigma1_threshold: 21.1
       monitor.bsmcdo.cf_threshold: 9.61e-10
       monitor.bsmcdo.rho_threshold: 0.0197
       monitor.bsmcdo.bias_threshold: 0.00121
       monitor.bsmcdo.kin_threshold: 0.0005
       monitor.bsmcdo.kin_spike: 0.0005
-      monitor.bsmcdo.sigma1_threshold: 18.6
+      monitor.bsmcdo.sigma1_threshold: 19.2
       monitor.dbc.cf_threshold: 1.85e-09
-      monitor.dbc.rho_threshold: 0.0237
+      monitor.dbc.rho_threshold: 0.0248
       monitor.dbc.bias_threshold: 0.00243
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
-      monitor.dbc.sigma1_threshold: 22.6
+      monitor.dbc.sigma1_threshold: 23.1
       monitor.proposed.cf_threshold: 8.81e-10
       monitor.proposed.rho_threshold: 0.018
       monitor.proposed.bias_threshold: 0.00109
@@ -353,23 +353,23 @@ realistic:
       monitor.proposed.sigma1_threshold: 3.33
     q=1:
       monitor.cf_threshold: 1.86e-09
-      monitor.rho_threshold: 0.0245
+      monitor.rho_threshold: 0.0257
       monitor.bias_threshold: 0.00243
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
-      monitor.sigma1_threshold: 24.4
+      monitor.sigma1_threshold: 24.7
       monitor.bsmcdo.cf_threshold: 9.8e-10
       monitor.bsmcdo.rho_threshold: 0.0198
       monitor.bsmcdo.bias_threshold: 0.00123
       monitor.bsmcdo.kin_threshold: 0.0005
       monitor.bsmcdo.kin_spike: 0.0005
-      monitor.bsmcdo.sigma1_threshold: 19.6
+      monitor.bsmcdo.sigma1_threshold: 20.8
       monitor.dbc.cf_threshold: 1.86e-09
-      monitor.dbc.rho_threshold: 0.0245
+      monitor.dbc.rho_threshold: 0.0257
       monitor.dbc.bias_threshold: 0.00243
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
-      monitor.dbc.sigma1_threshold: 24.4
+      monitor.dbc.sigma1_threshold: 24.7
       monitor.proposed.cf_threshold: 8.93e-10
       monitor.proposed.rho_threshold: 0.0182
       monitor.proposed.bias_threshold: 0.0011
@@ -395,8 +395,8 @@ bench:
   gains:
   - tuned_bench
   duration: 30.0
-  runs: 144
   lost_tracking: []
+  runs: 144
   floors:
     monitor.bias_threshold: 0.005
     monitor.kin_threshold: 0.0005
@@ -404,17 +404,17 @@ bench:
     monitor.cf_threshold: 1.0e-10
     monitor.rho_threshold: 0.005
   thresholds:
-    monitor.cf_threshold: 2.25e-09
-    monitor.rho_threshold: 0.31
-    monitor.bias_threshold: 0.0289
+    monitor.cf_threshold: 2.23e-09
+    monitor.rho_threshold: 0.321
+    monitor.bias_threshold: 0.0305
     monitor.kin_threshold: 0.0005
     monitor.kin_spike: 0.0005
     monitor.sigma1_threshold: 184.0
   by_controller:
     bsmcdo:
-      monitor.cf_threshold: 2.35e-09
+      monitor.cf_threshold: 2.28e-09
       monitor.rho_threshold: 0.242
-      monitor.bias_threshold: 0.0297
+      monitor.bias_threshold: 0.031
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 145.0
@@ -426,15 +426,15 @@ bench:
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 185.0
     proposed:
-      monitor.cf_threshold: 1.8e-09
-      monitor.rho_threshold: 0.32
+      monitor.cf_threshold: 1.72e-09
+      monitor.rho_threshold: 0.323
       monitor.bias_threshold: 0.0271
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 153.0
   trip_level_max:
-    leakage: 1.9128175957694977e-09
-    valve_loe: 0.26009946509175186
+    leakage: 1.8473959318897333e-09
+    valve_loe: 0.25902249753090256
     valve_bias: 0.02499081629963358
     position_sensor: 0.0
     position_step: 0.0
@@ -443,7 +443,7 @@ bench:
     q=0.9:
       monitor.cf_threshold: 1.4e-09
       monitor.rho_threshold: 0.152
-      monitor.bias_threshold: 0.0199
+      monitor.bias_threshold: 0.0189
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 144.0
@@ -461,12 +461,12 @@ bench:
       monitor.dbc.sigma1_threshold: 159.0
       monitor.proposed.cf_threshold: 1.29e-09
       monitor.proposed.rho_threshold: 0.22
-      monitor.proposed.bias_threshold: 0.0194
+      monitor.proposed.bias_threshold: 0.0187
       monitor.proposed.kin_threshold: 0.0005
       monitor.proposed.kin_spike: 0.0005
       monitor.proposed.sigma1_threshold: 145.0
     q=0.95:
-      monitor.cf_threshold: 1.9e-09
+      monitor.cf_threshold: 1.89e-09
       monitor.rho_threshold: 0.219
       monitor.bias_threshold: 0.0223
       monitor.kin_threshold: 0.0005
@@ -484,22 +484,22 @@ bench:
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
       monitor.dbc.sigma1_threshold: 173.0
-      monitor.proposed.cf_threshold: 1.54e-09
-      monitor.proposed.rho_threshold: 0.286
-      monitor.proposed.bias_threshold: 0.0219
+      monitor.proposed.cf_threshold: 1.44e-09
+      monitor.proposed.rho_threshold: 0.285
+      monitor.proposed.bias_threshold: 0.0213
       monitor.proposed.kin_threshold: 0.0005
       monitor.proposed.kin_spike: 0.0005
       monitor.proposed.sigma1_threshold: 149.0
     q=0.99:
       monitor.cf_threshold: 2.14e-09
-      monitor.rho_threshold: 0.304
-      monitor.bias_threshold: 0.0266
+      monitor.rho_threshold: 0.313
+      monitor.bias_threshold: 0.0293
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 179.0
-      monitor.bsmcdo.cf_threshold: 2.3e-09
+      monitor.bsmcdo.cf_threshold: 2.26e-09
       monitor.bsmcdo.rho_threshold: 0.234
-      monitor.bsmcdo.bias_threshold: 0.0282
+      monitor.bsmcdo.bias_threshold: 0.0308
       monitor.bsmcdo.kin_threshold: 0.0005
       monitor.bsmcdo.kin_spike: 0.0005
       monitor.bsmcdo.sigma1_threshold: 141.0
@@ -509,22 +509,22 @@ bench:
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
       monitor.dbc.sigma1_threshold: 185.0
-      monitor.proposed.cf_threshold: 1.79e-09
-      monitor.proposed.rho_threshold: 0.315
-      monitor.proposed.bias_threshold: 0.0263
+      monitor.proposed.cf_threshold: 1.69e-09
+      monitor.proposed.rho_threshold: 0.322
+      monitor.proposed.bias_threshold: 0.026
       monitor.proposed.kin_threshold: 0.0005
       monitor.proposed.kin_spike: 0.0005
       monitor.proposed.sigma1_threshold: 153.0
     q=0.995:
-      monitor.cf_threshold: 2.25e-09
-      monitor.rho_threshold: 0.31
-      monitor.bias_threshold: 0.0289
+      monitor.cf_threshold: 2.23e-09
+      monitor.rho_threshold: 0.321
+      monitor.bias_threshold: 0.0305
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 184.0
-      monitor.bsmcdo.cf_threshold: 2.35e-09
+      monitor.bsmcdo.cf_threshold: 2.28e-09
       monitor.bsmcdo.rho_threshold: 0.242
-      monitor.bsmcdo.bias_threshold: 0.0297
+      monitor.bsmcdo.bias_threshold: 0.031
       monitor.bsmcdo.kin_threshold: 0.0005
       monitor.bsmcdo.kin_spike: 0.0005
       monitor.bsmcdo.sigma1_threshold: 145.0
@@ -534,20 +534,20 @@ bench:
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
       monitor.dbc.sigma1_threshold: 185.0
-      monitor.proposed.cf_threshold: 1.8e-09
-      monitor.proposed.rho_threshold: 0.32
+      monitor.proposed.cf_threshold: 1.72e-09
+      monitor.proposed.rho_threshold: 0.323
       monitor.proposed.bias_threshold: 0.0271
       monitor.proposed.kin_threshold: 0.0005
       monitor.proposed.kin_spike: 0.0005
       monitor.proposed.sigma1_threshold: 153.0
     q=1:
-      monitor.cf_threshold: 2.39e-09
-      monitor.rho_threshold: 0.325
+      monitor.cf_threshold: 2.31e-09
+      monitor.rho_threshold: 0.324
       monitor.bias_threshold: 0.0312
       monitor.kin_threshold: 0.0005
       monitor.kin_spike: 0.0005
       monitor.sigma1_threshold: 186.0
-      monitor.bsmcdo.cf_threshold: 2.39e-09
+      monitor.bsmcdo.cf_threshold: 2.31e-09
       monitor.bsmcdo.rho_threshold: 0.251
       monitor.bsmcdo.bias_threshold: 0.0312
       monitor.bsmcdo.kin_threshold: 0.0005
@@ -559,9 +559,9 @@ bench:
       monitor.dbc.kin_threshold: 0.0005
       monitor.dbc.kin_spike: 0.0005
       monitor.dbc.sigma1_threshold: 186.0
-      monitor.proposed.cf_threshold: 1.82e-09
-      monitor.proposed.rho_threshold: 0.325
-      monitor.proposed.bias_threshold: 0.028
+      monitor.proposed.cf_threshold: 1.75e-09
+      monitor.proposed.rho_threshold: 0.324
+      monitor.proposed.bias_threshold: 0.0281
       monitor.proposed.kin_threshold: 0.0005
       monitor.proposed.kin_spike: 0.0005
       monitor.proposed.sigma1_threshold: 154.0

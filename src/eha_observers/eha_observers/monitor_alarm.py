@@ -9,8 +9,10 @@ its low-pass, or one step of the raw residual beyond ``monitor.kin_spike``). A f
 first) makes its bit pending and freezes the baselines; ``monitor.isolate_window`` later the
 alarm names the flow hypothesis with the largest explained sum of squares among those whose
 estimate is still beyond its own threshold (the confirmation; none: the pending state is
-dropped). ``@jitable``: the node, the Python engine and the jitted engine run this one
-implementation (eha_observers.monitor).
+dropped), or valve LOE where valve bias won but the commanded-flow LOE hypothesis explains
+``monitor.cmd_ratio`` times more (a saturated valve that hardly moves the piston).
+``@jitable``: the node, the Python engine and the jitted engine run this one implementation
+(eha_observers.monitor).
 """
 
 import numpy as np
@@ -26,7 +28,7 @@ assert all(FAULT_TYPES[n].code == 1 << i for i, n in enumerate(CHECKS))
 THRESHOLD_ROWS = ('monitor.t_start', 'monitor.persist', 'monitor.cf_threshold',
                   'monitor.rho_threshold', 'monitor.bias_threshold', 'monitor.kin_threshold',
                   'monitor.kin_spike', 'monitor.kin_persist', 'monitor.sigma1_threshold',
-                  'monitor.isolate_window', 'monitor.learn_time')
+                  'monitor.isolate_window', 'monitor.learn_time', 'monitor.cmd_ratio')
 #: the alarm state (alarm_step): latched code, isolated check (-1: none), alarm time
 #: and the flow checks' pending bits and the time they became pending (-1: none)
 AL_CODE, AL_FIRST, AL_T, AL_PEND, AL_PEND_T = range(5)
@@ -61,8 +63,11 @@ def alarm_step(cnt: IntArray, al: FloatArray, t: float, res: FloatArray, kin_raw
     trips. A flow check (leakage, valve LOE, valve bias: collinear in closed loop, so any of
     them may trip first) makes its bit pending; ``monitor.isolate_window`` after the first
     pending bit the alarm is raised with the bit of the flow hypothesis with the largest
-    explained sum of squares (res[5:8]) at that step (a sensor check that tripped meanwhile
-    is the isolated type; the other flow checks, still beyond, follow)."""
+    explained sum of squares (res[5:8]) at that step among those still beyond their
+    thresholds, or valve LOE where valve bias won but the commanded-flow hypothesis (res[8]:
+    its 1 - rho beyond the LOE threshold) explains monitor.cmd_ratio times more (res[9]); a
+    sensor check that tripped meanwhile is the isolated type; the other flow checks, still
+    beyond, follow."""
     if t < thr[0]:
         return
     for i in range(5):
@@ -111,6 +116,14 @@ def alarm_step(cnt: IntArray, al: FloatArray, t: float, res: FloatArray, kin_raw
         for i in range(3):
             if res[i] > thr[2 + i] and res[5 + i] > score:
                 best, score = i, res[5 + i]
+        # the saturated valve: valve bias won, but the commanded-flow LOE hypothesis
+        # (res[8:10]: -Q_nom changes sign with u, psi does not) has its 1 - rho beyond the
+        # LOE threshold and explains monitor.cmd_ratio times the bias' sum of squares (it
+        # echoes the controller's compensation of any flow fault, so it must win by that
+        # much); not against a leak: with the piston stopped the valve's flow is the leak's,
+        # and -Q_nom fits a large leak up to 1.5 x better than phi (ideal, proposed)
+        if best == 2 and thr[11] > 0.0 and res[8] > thr[3] and res[9] > thr[11] * score:
+            best = 1
         al[AL_PEND] = 0.0
         al[AL_PEND_T] = -1.0
         if best < 0:

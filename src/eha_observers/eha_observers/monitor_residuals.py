@@ -1,7 +1,8 @@
 """The fault monitor's residuals (docs/faults.md section 3), one step at a time: the flow
-residual against its healthy baseline and the three flow hypotheses, the kinematic residual,
-the force-balance residual against its baseline. ``@jitable``: the node, the Python engine
-and the jitted engine run this one implementation (eha_observers.monitor).
+residual against its healthy baseline and the flow hypotheses (three, and the saturated
+valve's commanded-flow LOE), the kinematic residual, the force-balance residual against its
+baseline. ``@jitable``: the node, the Python engine and the jitted engine run this one
+implementation (eha_observers.monitor).
 
 - **flow** (the matched DO): sigma2 = (4 A beta_e / Vc) (q_Le - Cf sqrt|P_L| sign P_L)
   (eq. 5-7, ``eha_plant.dynamics.sigma2``), and a valve fault adds the flow the nominal
@@ -16,7 +17,19 @@ and the jitted engine run this one implementation (eha_observers.monitor).
   single-fault hypotheses* (generalised likelihood ratio): each regressor's own
   one-parameter EW least-squares fit of e (window ``monitor.window``), theta_i = S_fe / S_ff,
   gives cf_hat = theta_phi, rho_hat = 1 / (1 + theta_m), bias_hat = theta_psi; the
-  explained sum of squares S_fe^2 / S_ff names the flow fault (eha_observers.monitor_alarm);
+  explained sum of squares S_fe^2 / S_ff names the flow fault (eha_observers.monitor_alarm).
+  *The saturated valve* (issue 20): a valve that delivers rho times the commanded flow
+  Q_nom(u) = ks u sqrt(max(Ps - sign(u) P_L, 0)) (eq. 2, u_k-2 and P_L,k-1 as psi's, low-passed
+  like v) leaves the deficit q = (1 - rho) (-Q_nom) also when it saturates and the piston
+  hardly moves (a dead valve, 1 - rho = 0.99: m = -A v has nothing to fit, and a leak or a
+  bias was named). A fourth one-parameter fit of e on -Q_nom (same window) gives 1 - rho and
+  its explained sum of squares; it does not replace m: Q_nom(u) carries the controller's
+  compensation of *any* flow fault (in closed loop Q_nom ~ A v - q), so it explains a leak's
+  or a bias' innovation too (realistic held-out runs: up to 1.23 x the true hypothesis'
+  sum of squares), and alarm_step names valve LOE by it only where valve bias won and it
+  explains ``monitor.cmd_ratio`` times the bias' (-Q_nom changes sign with u, psi does
+  not; against a leak it cannot arbitrate: with the piston stopped the valve's flow is the
+  leak's);
 - **kinematic** (position sensor): with a measured velocity (``monitor.v_cutoff`` = 0)
   r = (z_k - z_k-1) / Ts - (v_k + v_k-1) / 2 [m/s]; with the velocity differenced from the
   encoder and low-passed at ``monitor.v_cutoff`` Hz (realism.v_from_z) r = v_k - v_hat_k,
@@ -41,14 +54,17 @@ from eha_plant.jit import jitable, njit
 #: estimates; KIN, KINF: raw and low-passed kinematic residual; Z, V, F, U: y_k-1, u_k-2;
 #: HAS: a previous sample; PF, VF: low-passed F and v; VHAT: the velocity model; S1R: the
 #: force-balance residual; SEE, SFF0-2, SFE0-2: the hypotheses' running sums; ESS0-2: their
-#: explained sums of squares; ZM: the force baseline's mean position
+#: explained sums of squares; ZM: the force baseline's mean position; QF: the low-passed
+#: commanded flow Q_nom(u) (eq. 2); SFFQ, SFEQ, ESSQ, THQ: the commanded-flow LOE
+#: hypothesis' running sums, explained sum of squares and estimate 1 - rho
 (ST_CF, ST_RHO, ST_BIAS, ST_KIN, ST_KINF, ST_Z, ST_V, ST_F, ST_U, ST_HAS, ST_PF, ST_VF,
  ST_VHAT, ST_S1R, ST_SEE, ST_SFF, _s1, _s2, ST_SFE, _s4, _s5, ST_ESS, _s7, _s8,
- ST_ZM) = range(25)
-ST_SIZE = 25
+ ST_ZM, ST_QF, ST_SFFQ, ST_SFEQ, ST_ESSQ, ST_THQ) = range(30)
+ST_SIZE = 30
 #: check_values: the five checks (CHECKS order), then the three flow hypotheses' explained
-#: sums of squares (alarm_step's isolation)
-RES_SIZE = 8
+#: sums of squares (alarm_step's isolation), then the commanded-flow LOE hypothesis'
+#: estimate 1 - rho and its explained sum of squares (the saturated valve's tie-break)
+RES_SIZE = 10
 #: [m/s] velocity scale of the force baseline's friction regressor tanh(v / FRICTION_V)
 FRICTION_V = 1e-3
 #: ridge of the baselines' scaled normal equations: the flow regressors are well excited
@@ -155,6 +171,18 @@ def residual_step(st: FloatArray, R: FloatArray, r: FloatArray, z: float, v: flo
         f2 = ks * math.sqrt(max(Ps - sign(u2) * p_l, 0.0))
         e = _baseline(R[0], r[0], f0, f1, f2, sigma2_hat / K, lam_b, learn, REG_FLOW)
         st[ST_SEE] = lam * st[ST_SEE] + e * e
+        # the commanded flow Q_nom(u_k-2) at P_L,k-1 (eq. 2) [m^3/s], low-passed like v: a
+        # valve that delivers rho Q_nom leaves the deficit q = (1 - rho) (-Q_nom), also when
+        # it saturates and the piston hardly moves (m = -A v has nothing to fit then)
+        p_r = st[ST_F] / A
+        q_nom = ks * u2 * math.sqrt(max(Ps - sign(u2) * p_r, 0.0))
+        st[ST_QF] = flow_a * st[ST_QF] + (1.0 - flow_a) * q_nom
+        fq = -st[ST_QF]
+        st[ST_SFFQ] = lam * st[ST_SFFQ] + fq * fq
+        st[ST_SFEQ] = lam * st[ST_SFEQ] + fq * e
+        sffq = st[ST_SFFQ]
+        st[ST_ESSQ] = st[ST_SFEQ] * st[ST_SFEQ] / sffq if sffq > 0.0 else 0.0
+        st[ST_THQ] = st[ST_SFEQ] / sffq if sffq > 0.0 else 0.0
         fs = (f0, f1, f2)
         for i in range(3):
             fi = fs[i]
@@ -197,7 +225,9 @@ def check_values(st: FloatArray, out: FloatArray) -> None:
     """The five checks' residuals in CHECKS order, each compared with ``> threshold``:
     cf_hat [m^3/(s Pa^0.5)], 1 - rho_hat, |bias_hat| [V], |low-passed kinematic residual|
     [m/s], |sigma1_hat - its baseline| [N]; then the flow hypotheses' explained sums of
-    squares, 0 for an estimate of the wrong sign (a negative leak, rho_hat > 1)."""
+    squares, 0 for an estimate of the wrong sign (a negative leak, rho_hat > 1); then the
+    commanded-flow LOE hypothesis' 1 - rho and its explained sum of squares (0 for
+    1 - rho <= 0)."""
     out[0] = st[ST_CF]
     out[1] = 1.0 - st[ST_RHO]
     out[2] = abs(st[ST_BIAS])
@@ -206,3 +236,5 @@ def check_values(st: FloatArray, out: FloatArray) -> None:
     out[5] = st[ST_ESS] if st[ST_CF] > 0.0 else 0.0
     out[6] = st[ST_ESS + 1] if st[ST_RHO] < 1.0 else 0.0
     out[7] = st[ST_ESS + 2]
+    out[8] = st[ST_THQ]
+    out[9] = st[ST_ESSQ] if st[ST_THQ] > 0.0 else 0.0

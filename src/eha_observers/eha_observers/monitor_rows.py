@@ -42,6 +42,12 @@ MONITOR_ROWS = (
     ParamSpec('monitor.isolate_window', 2.0, 'Time [s] from the first flow check that trips '
               '(leakage, valve LOE, valve bias) to the alarm, which names the flow hypothesis '
               'with the largest explained sum of squares then.', min=0.0, max=100.0),
+    ParamSpec('monitor.cmd_ratio', 1.25, 'Where the flow decision would name valve bias, it '
+              'names valve LOE when the commanded-flow LOE hypothesis (regressor -Q_nom(u), '
+              'eq. 2: a saturated valve that hardly moves the piston) has its 1 - rho beyond '
+              'monitor.rho_threshold and explains this many times the bias hypothesis\' sum '
+              'of squares (0: off).',
+              min=0.0, max=100.0),
     ParamSpec('monitor.reset', False, 'Toggle to clear a latched alarm.'),
     ParamSpec('monitor.baseline_window', 20.0, 'Time constant [s] of the healthy baselines '
               '(flow, force balance) the residuals are taken against; they stop learning '
