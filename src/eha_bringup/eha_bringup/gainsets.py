@@ -25,7 +25,14 @@ from typing import Any
 import yaml
 from eha_controller.gains import ControllerGains
 
-from eha_bringup.system import DEFAULT_GAINS, FALLBACK_GAINS, Sections, config_dir, gains_sections
+from eha_bringup.system import (
+    DEFAULT_GAINS,
+    FALLBACK_GAINS,
+    Sections,
+    config_dir,
+    gains_sections,
+    read_yaml,
+)
 
 #: a gain set's name (``tuned``), a gain file's path, or None (the printed set)
 NameOrPath = str | Path | None
@@ -75,7 +82,7 @@ def read(name_or_path: NameOrPath) -> dict[str, Any]:
     p = path_of(name_or_path)
     if not p.is_file():
         raise ValueError(f'gain file {p} not found')
-    data = yaml.safe_load(p.read_text()) or {}
+    data = read_yaml(p) or {}
     if not isinstance(data, dict):
         raise ValueError(f'gain file {p}: expected a mapping')
     fields = {f.name for f in dataclasses.fields(ControllerGains)}
