@@ -325,8 +325,12 @@ def test_lockstep_processes_run_as_scheduled_down_to_their_dds_threads(make_syst
 
 def test_realtime_watchdog_zeroes_the_valve_and_bad_input_is_dropped(make_system, probe,
                                                                      spin_until):
+    # the OS's default scheduling: at SCHED_FIFO the seven processes take ~95 % of both
+    # cores (docs/performance.md section 4), and this test's probe, at normal priority,
+    # then needed more than 20 s to discover the command's readers on a loaded machine
+    # (a fresh-clone CI with a CPU hog); nothing checked here depends on the priorities
     sysm = make_system('proposed', 'vfs', 'case1', mode='realtime', duration=30.0,
-                       layout='processes')
+                       layout='processes', sched='normal')
     plant = sysm.procs['plant']
     node = probe(sysm.domain_id)
     pub = node.create_publisher(JointState, node_io.COMMAND, qos.CONTROL_QOS)
