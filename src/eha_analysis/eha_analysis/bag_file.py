@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-import yaml
+from eha_common import yaml_doc
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 _OP_HEADER, _OP_FOOTER, _OP_CHUNK, _OP_DATA_END = 0x01, 0x02, 0x06, 0x0F
@@ -85,8 +85,8 @@ class BagFile:
                 [self.mcap.parent / 'params.yaml']:
             if cand.is_file():
                 try:
-                    data = yaml.safe_load(cand.read_text())
-                except yaml.YAMLError:
+                    data = yaml_doc.read(cand)
+                except yaml_doc.Error:
                     return {}
                 return data if isinstance(data, dict) else {}
         return {}
@@ -145,11 +145,11 @@ def open_bag(path: str | os.PathLike[str]) -> BagFile:
         mcaps = sorted(path.glob('*.mcap'))
         if meta.is_file():
             try:
-                doc = yaml.safe_load(meta.read_text())
+                doc = yaml_doc.read(meta)
                 metadata = doc['rosbag2_bagfile_information']
                 files = [path / Path(f).name for f in metadata['relative_file_paths']]
                 storage = metadata.get('storage_identifier')
-            except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError) as exc:
+            except (yaml_doc.Error, KeyError, TypeError, UnicodeDecodeError) as exc:
                 raise BagError(f'{meta}: not a rosbag2 metadata file ({exc})') from None
             if storage != 'mcap':
                 raise BagError(f'{path}: foreign bag (storage {storage!r}, expected mcap)')

@@ -31,8 +31,8 @@ from eha_bringup.system import (
     Sections,
     config_dir,
     gains_sections,
-    read_yaml,
 )
+from eha_common import yaml_doc
 
 #: a gain set's name (``tuned``), a gain file's path, or None (the printed set)
 NameOrPath = str | Path | None
@@ -82,7 +82,7 @@ def read(name_or_path: NameOrPath) -> dict[str, Any]:
     p = path_of(name_or_path)
     if not p.is_file():
         raise ValueError(f'gain file {p} not found')
-    data = read_yaml(p) or {}
+    data = yaml_doc.read(p) or {}
     if not isinstance(data, dict):
         raise ValueError(f'gain file {p}: expected a mapping')
     fields = {f.name for f in dataclasses.fields(ControllerGains)}

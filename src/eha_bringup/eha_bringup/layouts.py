@@ -18,7 +18,7 @@ import yaml
 
 from eha_bringup import netns, system
 from eha_bringup.bagdir import default_bag_name
-from eha_common import blocks, registry
+from eha_common import blocks, registry, yaml_doc
 
 #: the layouts with one process per node: ``processes`` and its processes split over two
 #: hosts (``two-hosts``, ``eha run`` only: two network namespaces, eha_bringup.netns)
@@ -76,8 +76,7 @@ def node_actions_data(controller: str, trajectory: str, case: str, mode: str, la
     files = [os.path.join(cfg, f) for f in system.COMMON_FILES]
     files.append(os.path.join(cfg, system.scenario_file(trajectory, case)))
     if duration is None:
-        with open(files[-1]) as f:
-            duration = yaml.safe_load(f)['plant']['ros__parameters']['duration']
+        duration = yaml_doc.read(files[-1])['plant']['ros__parameters']['duration']
     if record and not bag_path:
         bag_path = os.path.join('bags', default_bag_name(controller, trajectory, case, mode))
     info = {'controller': controller, 'trajectory': trajectory, 'case': case, 'mode': mode,

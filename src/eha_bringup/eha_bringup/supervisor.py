@@ -31,7 +31,7 @@ from eha_bringup.child import (
     stop_processes,
 )
 from eha_bringup.domain import DomainLease, dds_shm_files, remove_stale_shm
-from eha_common import blocks
+from eha_common import blocks, yaml_doc
 from eha_common import topics as node_io
 
 #: called with a process's name and each line it writes (newline included)
@@ -104,7 +104,9 @@ class System:
         for f in self.param_files:
             if not f.is_file():
                 raise FileNotFoundError(f'parameter file {f} not found (run ./eha to build)')
-        scenario = yaml.safe_load(self.param_files[-1].read_text())
+        #: {file name: its YAML document}, each file read once (run_info, params.yaml)
+        self.documents: dict[str, Any] = {f.name: yaml_doc.read(f) for f in self.param_files}
+        scenario = self.documents[self.param_files[-1].name]
         self.duration = float(duration) if duration is not None else \
             float(scenario['plant']['ros__parameters']['duration'])
         self.ts = float(scenario['/**']['ros__parameters']['control_period'])
@@ -121,7 +123,9 @@ class System:
                                         plant_overrides=self._plant_overrides,
                                         spool_dir=self.spool_dir)
         over_file = self.log_dir / 'overrides.yaml'
-        over_file.write_text(yaml.safe_dump(system.to_yaml(sections)))
+        over_text = yaml.safe_dump(system.to_yaml(sections))
+        over_file.write_text(over_text)
+        self.documents[over_file.name] = yaml_doc.parse(over_text)
         self.param_files.append(over_file)
         self._domain_arg = domain_id
         self._on_status = on_status
@@ -136,8 +140,7 @@ class System:
 
     def run_info(self) -> dict[str, str]:
         """What ran, as strings (the bag's custom_data; params.yaml keeps the files)."""
-        files = {f.name: yaml.safe_load(f.read_text()) for f in self.param_files
-                 if f.name != 'overrides.yaml'}
+        files = {name: doc for name, doc in self.documents.items() if name != 'overrides.yaml'}
         return {'controller': self.controller, 'trajectory': self.trajectory,
                 'case': self.case, 'mode': self.mode, 'layout': self.layout,
                 'duration': repr(self.duration), 'software_version': software_version(),
@@ -299,7 +302,7 @@ class System:
                     'case': self.case, 'mode': self.mode, 'layout': self.layout,
                     'duration': self.duration, 'domain_id': self.domain_id,
                     'overrides': self.overrides,
-                    'parameter_files': {f.name: yaml.safe_load(f.read_text())
+                    'parameter_files': {f.name: self.documents[f.name]
                                         for f in self.param_files},
                 }, sort_keys=False))
                 f.flush()

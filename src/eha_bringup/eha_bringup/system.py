@@ -34,7 +34,7 @@ from eha_plant.disturbance import LumpedDisturbance
 from eha_plant.parameters import PlantParameters
 
 from eha_bringup.scenarios import CASES, TRAJECTORIES, Scenario, get_scenario
-from eha_common import blocks
+from eha_common import blocks, yaml_doc
 
 #: parameter files every node gets, in order (later files override earlier ones)
 COMMON_FILES = ('plant.yaml', 'gains.yaml')
@@ -264,16 +264,6 @@ def profile_sections(profile: str = 'ideal', seed: int = 0, random_mismatch: boo
 MONITOR_FILE = 'monitor.yaml'
 
 
-#: libyaml's safe loader where PyYAML was built with it (the same documents, parsed 5-10x
-#: faster: monitor.yaml 39 -> 4.5 ms, on every command's start), else PyYAML's own
-_SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-
-
-def read_yaml(path: Path) -> Any:
-    """The YAML document of the file ``path``, loaded safely (plain data only)."""
-    return yaml.load(path.read_text(), Loader=_SAFE_LOADER)
-
-
 def monitor_file() -> Path:
     return config_dir() / MONITOR_FILE
 
@@ -284,7 +274,7 @@ def monitor_calibration(profile: str, path: str | Path | None = None) -> dict[st
     path = Path(path) if path else monitor_file()
     if not path.is_file():
         return None
-    data = read_yaml(path) or {}
+    data = yaml_doc.read(path) or {}
     return data.get(profile)
 
 

@@ -43,7 +43,7 @@ from eha_bringup.commands.options import load_gains
 from eha_bringup.engine import prepare
 from eha_bringup.jit_engine import unsupported
 from eha_bringup.scenarios import get_scenario
-from eha_common import registry
+from eha_common import registry, yaml_doc
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -87,7 +87,7 @@ def _source_config() -> Path:
 def write_calibration(profile: str, record: Mapping[str, Any],
                       path: str | Path | None = None) -> Path:
     path = Path(path) if path else _source_config() / 'monitor.yaml'
-    data = yaml.safe_load(path.read_text()) if path.is_file() else {}
+    data = yaml_doc.read(path) if path.is_file() else {}
     data = data or {}
     data[profile] = record
     path.write_text('# The fault monitor\'s thresholds per profile, from fault-free '

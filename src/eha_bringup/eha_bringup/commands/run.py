@@ -14,7 +14,6 @@ import sys
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-import yaml
 from eha_analysis.bag import BagError
 from eha_controller.gains import split_assignment
 
@@ -32,7 +31,7 @@ from eha_bringup.commands.options import (
 )
 from eha_bringup.netns import LAYOUT
 from eha_bringup.scheduling import CHOICES
-from eha_common import blocks, registry
+from eha_common import blocks, registry, yaml_doc
 
 
 def add_system_arguments(p: argparse.ArgumentParser, two_hosts: bool = False) -> None:
@@ -110,7 +109,7 @@ def parse_value(text: str) -> Any:
             return convert(text)
         except ValueError:
             pass
-    return yaml.safe_load(text)
+    return yaml_doc.parse(text)
 
 
 def _coerce(spec: Any, value: Any) -> Any:
@@ -145,7 +144,7 @@ def parse_overrides(pairs: Iterable[str]) -> dict[str, Any]:
             raise UsageError(f'{name} is set by the scenario or another option, not by --set')
         try:
             value = parse_value(text)
-        except yaml.YAMLError:
+        except yaml_doc.Error:
             raise UsageError(f'cannot parse the value of {name}: {text!r}') from None
         value = _coerce(spec, value)
         reason = spec.check(value)
