@@ -53,14 +53,15 @@ from eha_plant.jit import jitable, njit
 #: the residual state (residual_step): index of each value. CF, RHO, BIAS: the hypotheses'
 #: estimates; KIN, KINF: raw and low-passed kinematic residual; Z, V, F, U: y_k-1, u_k-2;
 #: HAS: a previous sample; PF, VF: low-passed F and v; VHAT: the velocity model; S1R: the
-#: force-balance residual; SEE, SFF0-2, SFE0-2: the hypotheses' running sums; ESS0-2: their
-#: explained sums of squares; ZM: the force baseline's mean position; QF: the low-passed
-#: commanded flow Q_nom(u) (eq. 2); SFFQ, SFEQ, ESSQ, THQ: the commanded-flow LOE
-#: hypothesis' running sums, explained sum of squares and estimate 1 - rho
+#: force-balance residual; SEE, SFF0-3, SFE0-3: the hypotheses' running sums; ESS0-3: their
+#: explained sums of squares (0-2: phi, m, psi; 3: the commanded-flow LOE hypothesis, -Q_nom);
+#: ZM: the force baseline's mean position; QF: the low-passed commanded flow Q_nom(u) (eq. 2)
 (ST_CF, ST_RHO, ST_BIAS, ST_KIN, ST_KINF, ST_Z, ST_V, ST_F, ST_U, ST_HAS, ST_PF, ST_VF,
- ST_VHAT, ST_S1R, ST_SEE, ST_SFF, _s1, _s2, ST_SFE, _s4, _s5, ST_ESS, _s7, _s8,
- ST_ZM, ST_QF, ST_SFFQ, ST_SFEQ, ST_ESSQ, ST_THQ) = range(30)
-ST_SIZE = 30
+ ST_VHAT, ST_S1R, ST_SEE, ST_SFF, _s1, _s2, _s3, ST_SFE, _s5, _s6, _s7, ST_ESS, _s9, _s10,
+ _s11, ST_ZM, ST_QF) = range(29)
+ST_SIZE = 29
+#: the commanded-flow LOE hypothesis' index among the hypotheses (ST_SFF + HYP_Q, ...)
+HYP_Q = 3
 #: check_values: the five checks (CHECKS order), then the three flow hypotheses' explained
 #: sums of squares (alarm_step's isolation), then the commanded-flow LOE hypothesis'
 #: estimate 1 - rho and its explained sum of squares (the saturated valve's tie-break)
@@ -177,14 +178,8 @@ def residual_step(st: FloatArray, R: FloatArray, r: FloatArray, z: float, v: flo
         p_r = st[ST_F] / A
         q_nom = ks * u2 * math.sqrt(max(Ps - sign(u2) * p_r, 0.0))
         st[ST_QF] = flow_a * st[ST_QF] + (1.0 - flow_a) * q_nom
-        fq = -st[ST_QF]
-        st[ST_SFFQ] = lam * st[ST_SFFQ] + fq * fq
-        st[ST_SFEQ] = lam * st[ST_SFEQ] + fq * e
-        sffq = st[ST_SFFQ]
-        st[ST_ESSQ] = st[ST_SFEQ] * st[ST_SFEQ] / sffq if sffq > 0.0 else 0.0
-        st[ST_THQ] = st[ST_SFEQ] / sffq if sffq > 0.0 else 0.0
-        fs = (f0, f1, f2)
-        for i in range(3):
+        fs = (f0, f1, f2, -st[ST_QF])
+        for i in range(4):
             fi = fs[i]
             st[ST_SFF + i] = lam * st[ST_SFF + i] + fi * fi
             st[ST_SFE + i] = lam * st[ST_SFE + i] + fi * e
@@ -236,5 +231,7 @@ def check_values(st: FloatArray, out: FloatArray) -> None:
     out[5] = st[ST_ESS] if st[ST_CF] > 0.0 else 0.0
     out[6] = st[ST_ESS + 1] if st[ST_RHO] < 1.0 else 0.0
     out[7] = st[ST_ESS + 2]
-    out[8] = st[ST_THQ]
-    out[9] = st[ST_ESSQ] if st[ST_THQ] > 0.0 else 0.0
+    sffq = st[ST_SFF + HYP_Q]
+    thq = st[ST_SFE + HYP_Q] / sffq if sffq > 0.0 else 0.0
+    out[8] = thq
+    out[9] = st[ST_ESS + HYP_Q] if thq > 0.0 else 0.0
