@@ -180,11 +180,13 @@ def test_case2_is_detected_and_isolated_as_leakage(controller, trajectory, profi
 
 
 @pytest.mark.parametrize('trajectory', registry.HELD_OUT_TRAJECTORIES)
-@pytest.mark.parametrize('profile', ['realistic', 'bench'])
+@pytest.mark.parametrize('profile', ['ideal', 'realistic', 'bench'])
 def test_no_alarm_on_held_out_trajectories(profile, trajectory):
     """Fault-free runs on multisine and scurve (held-out seeds, each calibrated controller)
     raise no alarm (realistic and bench calibrate on all four trajectories since DBC's force
-    residual there crossed thresholds set on vfs and ramp alone: docs/faults.md)."""
+    residual there crossed thresholds set on vfs and ramp alone; ideal calibrates on vfs and
+    ramp only, and BSMCDO's scurve tripped its force check at 6.4 s while the friction
+    regressor read the raw, chattering velocity: docs/faults.md)."""
     for i, ctl in enumerate(detection.CAL_CONTROLLERS):
         gains = gainsets.load(system.DEFAULT_GAINS[profile], ctl)
         d, _v, _o = detection.run_case(ctl, trajectory, 'case1', 1.0, profile,

@@ -37,8 +37,14 @@ implementation (eha_observers.monitor).
   healthy. The check reads its low-pass (``monitor.kin_tau``) and r itself (a step);
 - **force balance** (the mismatched DO, pressure sensor): sigma1_hat [N] minus its healthy
   baseline, an EW least-squares fit (``monitor.baseline_window``, frozen as above) on
-  (1, z - z_mean, tanh(v / FRICTION_V)): a load, a spring and seal friction are learnt, a
-  biased F = A P_L (absorbed by the DO into sigma1_hat) is a step.
+  (1, z - z_mean, tanh(v_f / FRICTION_V)), v_f the velocity low-passed as the flow
+  regressors' (``monitor.flow_tau``): a load, a spring and seal friction are learnt, a
+  biased F = A P_L (absorbed by the DO into sigma1_hat) is a step. With the raw v the
+  friction regressor followed a sliding-mode controller's chatter at a hold (BSMCDO's
+  tuned gains on the ideal scurve: v +-30 mm/s at 30-250 Hz, the error within +-30 um),
+  a +-1 square wave, and fitted the DO's response to it (its feedthrough kappa1 m v), not
+  the friction: +4.2 N where the scenario's friction is -5 N tanh(v / 2 mm/s), an offset
+  of 18-21 N on the next steady move (docs/faults.md section 3).
 """
 
 import math
@@ -66,7 +72,8 @@ HYP_Q = 3
 #: sums of squares (alarm_step's isolation), then the commanded-flow LOE hypothesis'
 #: estimate 1 - rho and its explained sum of squares (the saturated valve's tie-break)
 RES_SIZE = 10
-#: [m/s] velocity scale of the force baseline's friction regressor tanh(v / FRICTION_V)
+#: [m/s] velocity scale of the force baseline's friction regressor tanh(v_f / FRICTION_V)
+#: (v_f: the low-passed velocity, ST_VF)
 FRICTION_V = 1e-3
 #: ridge of the baselines' scaled normal equations: the flow regressors are well excited
 #: (light); the force regressors (1, z - z_mean, tanh v) are nearly collinear while the
@@ -193,8 +200,10 @@ def residual_step(st: FloatArray, R: FloatArray, r: FloatArray, z: float, v: flo
         st[ST_BIAS] = th2
         if learn:
             st[ST_ZM] = lam_b * st[ST_ZM] + (1.0 - lam_b) * st[ST_Z]
+        # friction at the low-passed velocity (as the flow regressors'): a chatter of v
+        # around a hold is no motion the DO's estimate of the friction follows
         st[ST_S1R] = _baseline(R[1], r[1], 1.0, st[ST_Z] - st[ST_ZM],
-                               math.tanh(st[ST_V] / FRICTION_V), sigma1_hat, lam_b, learn,
+                               math.tanh(st[ST_VF] / FRICTION_V), sigma1_hat, lam_b, learn,
                                REG_FORCE)
         if v_a > 0.0:
             st[ST_VHAT] = v_a * st[ST_VHAT] + (1.0 - v_a) * ((z - st[ST_Z]) / ts)
