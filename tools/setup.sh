@@ -58,8 +58,8 @@ fi
 # setup.cfg, config or launch file changes.
 build_inputs() {
   (cd "$ROOT" && find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' | LC_ALL=C sort
-   cd "$ROOT" && find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg \
-     -o -path '*/config/*' -o -path '*/launch/*' -o -path '*/resource/*' \) | LC_ALL=C sort | xargs cat)
+   cd "$ROOT" && find src -type f ! -path '*/__pycache__/*' \( -name package.xml -o -name setup.py \
+     -o -name setup.cfg -o -path '*/config/*' -o -path '*/launch/*' -o -path '*/resource/*' \) | LC_ALL=C sort | xargs cat)
 }
 build_hash=$(build_inputs | sha256sum | cut -c1-32)
 if [ "$FORCE" = 1 ] || [ ! -f "$ROOT/install/setup.bash" ] || [ "$(cat "$ROOT/install/.eha-build" 2>/dev/null)" != "$build_hash" ]; then
@@ -73,4 +73,28 @@ if [ "$FORCE" = 1 ] || [ ! -f "$ROOT/install/setup.bash" ] || [ "$(cat "$ROOT/in
       { cat "$ROOT/log/colcon-build.txt" >&2; exit 1; }
   )
   echo "$build_hash" > "$ROOT/install/.eha-build"
+fi
+
+# 4. Byte-compiled sources (issue 21): the packages run from src/ in place, and a shell with
+# PYTHONDONTWRITEBYTECODE=1 never writes their .pyc, so every start compiled ~60 modules
+# from source (0.07 s of CPU). compileall writes them regardless of that variable, for the
+# sources changed since the last pass (all of them the first time). The .pyc are
+# checked-hash: Python compares them with a hash of the source at each import and compiles
+# the source instead when it changed, so a stale .pyc never runs (whatever the time stamps).
+pyc_stamp="$ROOT/install/.eha-pyc"
+if [ "$FORCE" = 1 ] || [ ! -f "$pyc_stamp" ]; then
+  newer=()
+else
+  newer=(-newer "$pyc_stamp")
+fi
+# the packages' modules (src/<package>/<package>/...), not setup.py or the launch files (the
+# build's inputs: no __pycache__ beside those)
+changed=$(cd "$ROOT" && find src -mindepth 3 -name '*.py' ! -path 'src/*/launch/*' \
+  ! -path '*/__pycache__/*' ${newer[@]+"${newer[@]}"})
+if [ -n "$changed" ]; then
+  touch "$pyc_stamp"          # before compiling: a file edited meanwhile is newer than it
+  # shellcheck disable=SC2086  # one path a line, none with blanks (src/<package>/...)
+  (cd "$ROOT" && IFS=$'\n' && "$VENV/bin/python" -m compileall -q \
+     --invalidation-mode checked-hash $changed >/dev/null) ||
+    log "byte-compiling the sources failed (they still run, compiled at each start)"
 fi
