@@ -18,6 +18,8 @@ SRC = Path(__file__).resolve().parents[2] / 'src'
 OPTIONAL_HEAVY = frozenset({
     'matplotlib',                   # figures
     'dask', 'distributed',          # eha_bringup.batch's cluster scheduler
+    'multiprocessing', 'tqdm',      # eha_bringup.batch's pool and progress bar (0.02 s of
+                                    # the start of a command that maps no batch; issue 21)
     'optuna',                       # eha tune --search optuna
     'numba',                        # the jitted laws and engine (eha_plant.jit: EHA_NO_JIT)
     'rosbags', 'mcap', 'mcap_ros2',  # the bag readers other than the own stream reader
@@ -36,7 +38,7 @@ KNOWN_CYCLES: set = set()
 # engine is no heavier than the cores, which load numba already). A ceiling that may only go
 # down.
 MAX_LOCAL_PROJECT_IMPORTS = 3
-# Function-level imports of anything else (the standard library, rclpy, numpy, tqdm...): not
+# Function-level imports of anything else (the standard library, rclpy, numpy...): not
 # allowed; the ones still there, a ceiling that may only go down.
 MAX_LOCAL_OTHER_IMPORTS = 0
 

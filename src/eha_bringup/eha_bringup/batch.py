@@ -14,13 +14,14 @@ import argparse
 import contextlib
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from multiprocessing import Pool
-from multiprocessing.pool import Pool as PoolType
-from typing import Any, Protocol, TypeVar
-
-from tqdm import tqdm
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 from eha_bringup.commands import UsageError
+
+# multiprocessing and tqdm are imported where they are used: a command that maps no batch (a
+# single eha sim) does not load them (0.01-0.03 s of its start)
+if TYPE_CHECKING:
+    from multiprocessing.pool import Pool as PoolType
 
 Job = TypeVar('Job')
 Result = TypeVar('Result')
@@ -51,10 +52,11 @@ class _Session:
         self._cluster: Any = None
         self._pool: PoolType | None = None
 
-    def pool(self) -> PoolType:
+    def pool(self) -> 'PoolType':
         """The session's process pool (pool scheduler, workers > 1; started on first use and
         kept for every later map, so each worker loads the jitted engine once)."""
         if self._pool is None:
+            from multiprocessing import Pool  # local: see the imports
             self._pool = Pool(self.workers)
         return self._pool
 
@@ -144,6 +146,7 @@ def progress_bar(total: int, desc: str = 'runs',
         enabled = sys.stderr.isatty()
     if not enabled or total < 2:
         return contextlib.nullcontext(_NoBar())
+    from tqdm import tqdm  # local: see the imports
     bar: contextlib.AbstractContextManager[Bar] = tqdm(
         total=total, desc=desc, unit='run', file=sys.stderr, leave=False, dynamic_ncols=True)
     return bar
@@ -183,11 +186,12 @@ def map_runs(fn: Callable[[Job], Result], jobs: Iterable[Job], workers: int = 2,
             chunksize += bool(extra)
         if s is not None:
             return _imap(s.pool(), fn, jobs, chunksize, bar)
+        from multiprocessing import Pool  # local: see the imports
         with Pool(min(workers, len(jobs))) as pool:
             return _imap(pool, fn, jobs, chunksize, bar)
 
 
-def _imap(pool: PoolType, fn: Callable[[Job], Result], jobs: list[Job], chunksize: int,
+def _imap(pool: 'PoolType', fn: Callable[[Job], Result], jobs: list[Job], chunksize: int,
           bar: Bar) -> list[Result]:
     out: list[Result] = []
     for r in pool.imap(fn, jobs, chunksize=chunksize):

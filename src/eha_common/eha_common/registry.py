@@ -9,10 +9,11 @@ group ``eha.controllers`` (see docs/architecture.md section 5, "Extending"); the
 loads a :class:`ControllerEntry` (or a dict of its fields).
 """
 
+import functools
 import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoints, entry_points
 from typing import Any, cast
 
 ENTRY_POINT_GROUP = 'eha.controllers'
@@ -79,9 +80,24 @@ DEFAULT_CONTROLLER = 'proposed'
 _controllers: dict[str, ControllerEntry] | None = None
 
 
+@functools.cache
+def _installed() -> Any:
+    """Every installed entry point (importlib.metadata.entry_points(): SelectableGroups on
+    Python 3.11, EntryPoints from 3.12; both select() alike)."""
+    return entry_points()
+
+
+def installed_entry_points(**params: str) -> EntryPoints:
+    """The installed entry points that match ``params`` (``group=...``, ``name=...``), from
+    the process's one scan: a scan reads every distribution's metadata (200 of them in the
+    venv: 0.01-0.03 s), and the controllers' plug-ins here and numba's extensions
+    (eha_plant.jit) share it."""
+    return cast(EntryPoints, _installed().select(**params))
+
+
 def _entry_points() -> list[ControllerEntry]:
     out = []
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
+    for ep in installed_entry_points(group=ENTRY_POINT_GROUP):
         obj = ep.load()
         if callable(obj) and not isinstance(obj, ControllerEntry):
             obj = obj()

@@ -33,6 +33,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, TypeVar, cast, overload
 
+from eha_common.registry import installed_entry_points
+
 #: the packages whose functions the kernels compile (their sources name the cache)
 CORE_PACKAGES = ('eha_plant', 'eha_controller', 'eha_observers', 'eha_bringup')
 #: caches kept (0.4-0.7 MB each): enough for several checkouts of the project on one machine,
@@ -44,7 +46,7 @@ _ROS_IMPORT = re.compile(rb'^\s*(?:import|from)\s+rclpy\b', re.MULTILINE)
 def _in_hash(path: Path, data: bytes) -> bool:
     """Whether a source file is part of the numerical core (see the module docstring)."""
     return not (path.name == 'cli.py' or path.parent.name == 'commands'
-                or _ROS_IMPORT.search(data))
+                or (b'rclpy' in data and _ROS_IMPORT.search(data)))
 
 
 _JIT_USE = re.compile(rb'\b(?:njit|jitable)\b')
@@ -82,7 +84,8 @@ def _core_sources() -> dict[str, bytes]:
                         parts = f.relative_to(root).with_suffix('').parts
                         found['.'.join((pkg, *parts)).removesuffix('.__init__')] = data
                 break
-    todo = [m for m, data in found.items() if _JIT_USE.search(data)]
+    todo = [m for m, data in found.items()        # (the substring test: the regex's speed)
+            if (b'njit' in data or b'jitable' in data) and _JIT_USE.search(data)]
     core = set(todo)
     while todo:
         m = todo.pop()
@@ -207,6 +210,25 @@ def _load_cached_without_refresh() -> None:
     cache.load_overload = load_overload  # type: ignore[method-assign]  # numba's, replaced
 
 
+def _extensions_from_shared_scan() -> None:
+    """numba's extensions (entry points ``numba_extensions``) looked up in the process's one
+    scan of the installed entry points (eha_common.registry.installed_entry_points, which the
+    controllers' plug-ins read too) instead of a scan of numba's own at its first call of a
+    jitted function (0.01-0.03 s); with an extension installed numba loads them as before."""
+    from numba.core import entrypoints  # local: optional (numba)
+    if not hasattr(entrypoints, '_already_initialized'):
+        return
+    numba_init_all = entrypoints.init_all
+
+    def init_all() -> None:
+        if not entrypoints._already_initialized:
+            if not installed_entry_points(group='numba_extensions', name='init'):
+                entrypoints._already_initialized = True    # none to load
+        numba_init_all()
+
+    entrypoints.init_all = init_all
+
+
 #: the cache directory named by the numerical core's sources (the kernels', and data derived
 #: from those sources only, e.g. jit_engine.reference); None without JIT, with
 #: NUMBA_CACHE_DIR set (not named by the sources) or when it cannot be written
@@ -219,6 +241,7 @@ else:
     try:
         numba = _import_numba()
         _load_cached_without_refresh()
+        _extensions_from_shared_scan()
         from numba import njit  # type: ignore[assignment]  # numba: the same call forms
         from numba.extending import register_jitable as jitable
         JIT = True
