@@ -142,19 +142,18 @@ _TUPLES: dict[type, type] = {}
 
 def kernel_value(x: Any) -> Any:
     """A parameter or state value as the kernel receives it: a dataclass as a named tuple of
-    its fields but the str ones (a string in a signature costs each start numba's unicode
-    support, 0.02 s; a step reads a choice as a number), a float-typed field as a float (one
-    compiled type), a float as a float, an array contiguous; the rest as it is."""
+    its fields (a float-typed field as a float: one compiled type), a float as a float, an
+    array contiguous; the rest as it is."""
     if is_dataclass(x) and not isinstance(x, type):
         cls = type(x)
-        keep = [f for f in fields(cls) if f.type not in (str, 'str')]
         if cls not in _TUPLES:
             name = f'{cls.__name__}Tuple'
-            tup = namedtuple(name, [f.name for f in keep])   # type: ignore[misc]
+            tup = namedtuple(name, [f.name for f in fields(cls)])   # type: ignore[misc]
             tup.__module__ = __name__
-            globals()[name] = _TUPLES[cls] = tup   # by reference: numba's cache pickles types
+            globals()[name] = tup         # found by reference: numba's cache pickles types
+            _TUPLES[cls] = tup
         return _TUPLES[cls](*(float(getattr(x, f.name)) if f.type in (float, 'float')
-                              else getattr(x, f.name) for f in keep))
+                              else getattr(x, f.name) for f in fields(cls)))
     if isinstance(x, np.ndarray):
         return np.ascontiguousarray(x)
     if isinstance(x, float):
@@ -395,6 +394,7 @@ def kernel(steps: dict[str, JitStep], plant: PlantSteps | None = None) -> Kernel
     else:
         module = ModuleType(module_name)
         exec(compile(text, f'<{module_name}>', 'exec'), module.__dict__)   # noqa: S102
-    out = _KERNELS[key] = Kernel(module._kernel, recorded, names, text)
+    out = Kernel(module._kernel, recorded, names, text)
+    _KERNELS[key] = out
     return out
 

@@ -141,40 +141,36 @@ class ActorCriticInner:
                                    or wc.shape != self.centres.shape):
             raise ValueError(f'force loop: {wa.size} actor and {wc.size} critic weights '
                              f'for {self.centres.size} RBF nodes')
-        u, e3, self.wa, self.wc = actor_critic_law(g, AC_LAW_CODES[g.ac_law], self.params,
-                                                   self.Ts, z, v, F, d, alpha2, alpha2_dot,
-                                                   wa, wc, self.centres)
+        u, e3, self.wa, self.wc = actor_critic_law(g, self.params, self.Ts, z, v, F, d,
+                                                   alpha2, alpha2_dot, wa, wc, self.centres)
         return InnerOutput(u, e3, wa_norm, wc_norm)
 
     def jit_law(self) -> JitStep:
-        """eq. (31)-(34) as the jitted closed loop calls it (the weights: its state; the
-        ac_law as its code: the kernel receives no strings, kernel_source.kernel_value)."""
-        return JitStep(actor_critic_law, ('gains', 'law', 'params', 'Ts', 'z', 'v', 'F',
-                                          'sigma2_hat', 'alpha2', 'alpha2_dot', 'wa', 'wc',
-                                          'centres'),
+        """eq. (31)-(34) as the jitted closed loop calls it (the weights: its state)."""
+        return JitStep(actor_critic_law, ('gains', 'params', 'Ts', 'z', 'v', 'F', 'sigma2_hat',
+                                          'alpha2', 'alpha2_dot', 'wa', 'wc', 'centres'),
                        ('u', 'e3', 'wa', 'wc'),
-                       params={'gains': self.gains, 'law': AC_LAW_CODES[self.gains.ac_law],
-                               'params': self.params, 'Ts': self.Ts,
+                       params={'gains': self.gains, 'params': self.params, 'Ts': self.Ts,
                                'centres': np.ascontiguousarray(self.centres, dtype=float)},
                        state={'wa': np.array(self.wa, dtype=float),
                               'wc': np.array(self.wc, dtype=float)})
 
 
 @jitable
-def actor_critic_law(g: ControllerGains, law: int, p: PlantParameters, Ts: float, z: float,
-                     v: float, F: float, d: float, alpha2: float, alpha2_dot: float,
+def actor_critic_law(g: ControllerGains, p: PlantParameters, Ts: float, z: float, v: float,
+                     F: float, d: float, alpha2: float, alpha2_dot: float,
                      wa: npt.NDArray[np.float64], wc: npt.NDArray[np.float64],
                      centres: npt.NDArray[np.float64]
                     ) -> tuple[float, float, npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(u [V], e3 [N], wa_next, wc_next): eq. (33) with the weights w_k and one Euler step
-    of eq. (32), (34); d = sigma2_hat_{k-1} [N/s]; law = AC_LAW_CODES[g.ac_law]."""
+    of eq. (32), (34); d = sigma2_hat_{k-1} [N/s]."""
     e3 = F - alpha2
     w = -g.k3 * e3 - f3(v, F, p) - d
     if g.alpha2_feedforward:
         w += alpha2_dot
     if g.use_actor_critic:
         nn, wa, wc = _network(wa, wc, centres, z / g.z_scale, v / g.v_scale, e3 / g.e3_scale,
-                              g.width * g.width, Ts, g.beta_a, g.beta_c, law,
+                              g.width * g.width, Ts, g.beta_a, g.beta_c, ac_law_code(g.ac_law),
                               g.beta_e3, e3)
         w -= nn
     return saturate(w / input_gain(F, w, p), g.u_max), e3, wa, wc
