@@ -97,5 +97,11 @@ export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 export FASTDDS_BUILTIN_TRANSPORTS=${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export MPLBACKEND=${MPLBACKEND:-Agg}
+# numpy's OpenBLAS starts a worker thread per core that spins for 2^28 cycles (~0.1 s of CPU
+# on another core) waiting for work before it sleeps: in every Python process, at import of
+# numpy (issue 21: 0.05-0.1 s of CPU of each eha sim, and of each node's start; the project
+# does no BLAS work large enough to use them). 4 (the least, 2^4 cycles): they sleep at once.
+# The number of threads is unchanged, and so is every result.
+export OPENBLAS_THREAD_TIMEOUT=${OPENBLAS_THREAD_TIMEOUT:-4}
 export EHA_ROOT
 unset -f _eha_prepend
