@@ -24,6 +24,7 @@ compile (12-25 s of CPU on a loaded 2-core machine).
 
 import hashlib
 import os
+import pickle
 import re
 import shutil
 import sys
@@ -203,11 +204,59 @@ def _load_cached_without_refresh() -> None:
         return
 
     def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
-        nrt.rtsys.initialize(target_context)
+        _initialize_nrt(target_context)
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
 
     cache.load_overload = load_overload  # type: ignore[method-assign]  # numba's, replaced
+
+
+def _initialize_nrt(ctx: Any) -> None:
+    """numba's runtime initialised (``nrt.rtsys.initialize``) with its library (the atomic
+    reference counts, a few functions) loaded as object code from the cache directory
+    (2.5 ms) instead of compiled by LLVM at every start (20 ms; issue 21), through numba's
+    own serialisation of a cached function's library. The file is named by numba's version
+    and the code generator's target (triple, CPU, features), as numba's cache index keys a
+    function; a file that does not load is compiled and written again. Without the cache
+    directory, with NRT statistics on or with a numba without these hooks, numba's own
+    initialisation runs."""
+    import numba.core.runtime._nrt_python as helpers  # local: optional (numba)
+    from numba.core import config  # local: optional (numba)
+    from numba.core.compiler_lock import global_compiler_lock  # local: optional (numba)
+    from numba.core.runtime import nrt, nrtdynmod  # local: optional (numba)
+    rtsys = nrt.rtsys
+    if getattr(rtsys, '_init', True):
+        return
+    with global_compiler_lock:
+        codegen = ctx.codegen()
+        if (SOURCE_CACHE is None or getattr(config, 'NRT_STATS', True) or rtsys._init
+                or not hasattr(nrtdynmod, 'create_nrt_module')
+                or not hasattr(helpers, 'c_helpers')):
+            rtsys.initialize(ctx)
+            return
+        for py_name, address in helpers.c_helpers.items():     # as numba's initialize
+            nrt.ll.add_symbol(py_name if py_name.startswith('_') else f'NRT_{py_name}', address)
+        key = hashlib.blake2b(repr((sys.modules['numba'].__version__,
+                                    codegen.magic_tuple())).encode(), digest_size=8)
+        path = Path(SOURCE_CACHE) / f'nrt-{key.hexdigest()}.pickle'
+        library = None
+        try:
+            library = codegen.unserialize_library(pickle.loads(path.read_bytes()))
+        except Exception:       # absent, or not one numba loads: compiled again below
+            library = None
+        if library is None:
+            ir_module, library = nrtdynmod.create_nrt_module(ctx)
+            library.enable_object_caching()
+            library.add_ir_module(ir_module)
+            library.finalize()
+            tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
+            try:
+                tmp.write_bytes(pickle.dumps(library.serialize_using_object_code()))
+                os.replace(tmp, path)           # whole or absent for a concurrent reader
+            except OSError:
+                pass
+        rtsys._library = library
+        rtsys._init = True
 
 
 def _extensions_from_shared_scan() -> None:
