@@ -5,7 +5,9 @@ Thin dispatcher: each subcommand lives in its own module under
 """
 
 import argparse
+import atexit
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
@@ -67,5 +69,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def exit_without_teardown(code: int) -> NoReturn:
+    """Exit with ``code`` as ``sys.exit`` would, but without the interpreter's teardown, which
+    frees every module's objects one by one: 0.06-0.08 s once numba is loaded (issue 21).
+    The exit handlers run first (logging, multiprocessing, coverage, weakref finalizers) and
+    the standard streams are flushed; what is skipped is only the freeing. For a command
+    that declares ``TEARDOWN = False`` (it writes its files closed, ``eha sim``)."""
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):      # closed or broken (a pipe): as at teardown
+                pass
+        os._exit(code)
+
+
+def _teardown(argv: Sequence[str]) -> bool:
+    """Whether the command of ``argv`` wants the interpreter's teardown (the default)."""
+    entry = COMMANDS.get(argv[0]) if argv else None
+    module = sys.modules.get(entry[0]) if entry else None
+    return bool(getattr(module, 'TEARDOWN', True))
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    _code = main()
+    if not _teardown(sys.argv[1:]):
+        exit_without_teardown(_code)
+    sys.exit(_code)

@@ -31,6 +31,9 @@ from eha_bringup.scenarios import get_scenario
 from eha_bringup.twin import detection, onset, run_with_twin
 from eha_common import registry
 
+#: no interpreter teardown at exit (cli.exit_without_teardown: 0.06-0.08 s of each run): the
+#: command writes nothing but its output (the caches it fills are written closed)
+TEARDOWN = False
 #: the gains of a run: a set of gains, or controller -> gains (:class:`GainsOf`)
 Gains = ControllerGains | Callable[[str], ControllerGains]
 #: one run of :func:`_run_one`: (controller, trajectory, case, gains, duration[, sections[,
