@@ -41,11 +41,14 @@ if [ ! -x "$VENV/bin/python" ]; then
   }
 fi
 
-hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -c1-32; }
+# (the checks below fork as little as they can: each fork is 1-3 ms of every ./eha command)
+hash_of() { local h; h=$(cat "$@" 2>/dev/null | sha256sum); echo "${h:0:32}"; }
+# the content of a file, or nothing when it is absent
+read_file() { if [ -f "$1" ]; then echo "$(<"$1")"; fi; }
 
 # 2. Pinned dependencies.
 deps_hash=$(hash_of "$ROOT/requirements.lock")
-if [ "$FORCE" = 1 ] || [ "$(cat "$VENV/.eha-deps" 2>/dev/null)" != "$deps_hash" ]; then
+if [ "$FORCE" = 1 ] || [ "$(read_file "$VENV/.eha-deps")" != "$deps_hash" ]; then
   log "installing pinned dependencies (requirements.lock)"
   pipq() { "$VENV/bin/python" -m pip install -q --disable-pip-version-check "$@" 2>&1 |
            { grep -v "^WARNING: Location .* is ignored" || true; }; return "${PIPESTATUS[0]}"; }
@@ -61,8 +64,9 @@ build_inputs() {
    cd "$ROOT" && find src -type f ! -path '*/__pycache__/*' \( -name package.xml -o -name setup.py \
      -o -name setup.cfg -o -path '*/config/*' -o -path '*/launch/*' -o -path '*/resource/*' \) | LC_ALL=C sort | xargs cat)
 }
-build_hash=$(build_inputs | sha256sum | cut -c1-32)
-if [ "$FORCE" = 1 ] || [ ! -f "$ROOT/install/setup.bash" ] || [ "$(cat "$ROOT/install/.eha-build" 2>/dev/null)" != "$build_hash" ]; then
+build_hash=$(build_inputs | sha256sum)
+build_hash=${build_hash:0:32}
+if [ "$FORCE" = 1 ] || [ ! -f "$ROOT/install/setup.bash" ] || [ "$(read_file "$ROOT/install/.eha-build")" != "$build_hash" ]; then
   log "colcon build"
   mkdir -p "$ROOT/log"
   (

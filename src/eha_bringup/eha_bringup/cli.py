@@ -87,7 +87,10 @@ def exit_without_teardown(code: int) -> NoReturn:
 
 
 def _teardown(argv: Sequence[str]) -> bool:
-    """Whether the command of ``argv`` wants the interpreter's teardown (the default)."""
+    """Whether the command of ``argv`` wants the interpreter's teardown (the default), or a
+    profiler or tracer runs (``python -m cProfile -m eha_bringup.cli``: it writes after)."""
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        return True
     entry = COMMANDS.get(argv[0]) if argv else None
     module = sys.modules.get(entry[0]) if entry else None
     return bool(getattr(module, 'TEARDOWN', True))
