@@ -6,6 +6,7 @@ Thin dispatcher: each subcommand lives in its own module under
 
 import argparse
 import atexit
+import gc
 import importlib
 import os
 import sys
@@ -47,9 +48,29 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _build_parser_without_gc(only: str | None) -> argparse.ArgumentParser:
+    """:func:`build_parser` with the cyclic garbage collector paused while it imports the
+    command's modules (numpy, numba, the cores: 0.3 s), then the objects they made frozen
+    (``gc.freeze``: never traversed again) and the collector back on. Issue 21: its
+    collections while hundreds of thousands of module objects are created took 0.05-0.1 s of
+    each ``eha sim`` and found no garbage; afterwards it collects what the command makes."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return build_parser(only=only)
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """The tool on ``argv`` (default: the process's command line, which also pauses the
+    garbage collector while the command's modules load, :func:`_build_parser_without_gc`)."""
+    own = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser(only=argv[0] if argv else None)
+    only = argv[0] if argv else None
+    parser = _build_parser_without_gc(only) if own else build_parser(only=only)
     args = parser.parse_args(argv)
     try:
         check_references()      # a wrong 'module:attr' of the block table fails here
