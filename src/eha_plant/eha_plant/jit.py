@@ -225,11 +225,12 @@ def _initialize_nrt(ctx: Any) -> None:
     from numba.core.compiler_lock import global_compiler_lock  # local: optional (numba)
     from numba.core.runtime import nrt, nrtdynmod  # local: optional (numba)
     rtsys = nrt.rtsys
-    if getattr(rtsys, '_init', True):
+    if getattr(rtsys, '_init', False) is True:
         return
     with global_compiler_lock:
         codegen = ctx.codegen()
-        if (SOURCE_CACHE is None or getattr(config, 'NRT_STATS', True) or rtsys._init
+        if (SOURCE_CACHE is None or getattr(config, 'NRT_STATS', True)
+                or getattr(rtsys, '_init', True) is not False
                 or not hasattr(nrtdynmod, 'create_nrt_module')
                 or not hasattr(helpers, 'c_helpers')):
             rtsys.initialize(ctx)
