@@ -5,7 +5,10 @@ Thin dispatcher: each subcommand lives in its own module under
 """
 
 import argparse
+import atexit
+import gc
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
@@ -45,9 +48,29 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _build_parser_without_gc(only: str | None) -> argparse.ArgumentParser:
+    """:func:`build_parser` with the cyclic garbage collector paused while it imports the
+    command's modules (numpy, numba, the cores: 0.3 s), then the objects they made frozen
+    (``gc.freeze``: never traversed again) and the collector back on. Issue 21: its
+    collections while hundreds of thousands of module objects are created took 0.05-0.1 s of
+    each ``eha sim`` and found no garbage; afterwards it collects what the command makes."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return build_parser(only=only)
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """The tool on ``argv`` (default: the process's command line, which also pauses the
+    garbage collector while the command's modules load, :func:`_build_parser_without_gc`)."""
+    own = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser(only=argv[0] if argv else None)
+    only = argv[0] if argv else None
+    parser = _build_parser_without_gc(only) if own else build_parser(only=only)
     args = parser.parse_args(argv)
     try:
         check_references()      # a wrong 'module:attr' of the block table fails here
@@ -67,5 +90,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def exit_without_teardown(code: int) -> NoReturn:
+    """Exit with ``code`` as ``sys.exit`` would, but without the interpreter's teardown, which
+    frees every module's objects one by one: 0.06-0.08 s once numba is loaded (issue 21).
+    The exit handlers run first (logging, multiprocessing, coverage, weakref finalizers) and
+    the standard streams are flushed; what is skipped is only the freeing. For a command
+    that declares ``TEARDOWN = False`` (it writes its files closed, ``eha sim``)."""
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):      # closed or broken (a pipe): as at teardown
+                pass
+        os._exit(code)
+
+
+def _teardown(argv: Sequence[str]) -> bool:
+    """Whether the command of ``argv`` wants the interpreter's teardown (the default), or a
+    profiler or tracer runs (``python -m cProfile -m eha_bringup.cli``: it writes after)."""
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        return True
+    entry = COMMANDS.get(argv[0]) if argv else None
+    module = sys.modules.get(entry[0]) if entry else None
+    return bool(getattr(module, 'TEARDOWN', True))
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    _code = main()
+    if not _teardown(sys.argv[1:]):
+        exit_without_teardown(_code)
+    sys.exit(_code)
