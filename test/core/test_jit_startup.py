@@ -34,19 +34,20 @@ print('metrics', first.metrics()['full'])
 '''
 
 
-@pytest.mark.skipif(not jit.JIT, reason='numba off (EHA_NO_JIT=1)')
-def test_a_cached_kernel_loads_without_the_context_refresh_and_compiles_after():
+def _run_script() -> dict[str, str]:
+    """SCRIPT's printed values in a fresh interpreter (without coverage measurement)."""
     env = {k: v for k, v in os.environ.items()
            if k not in ('COVERAGE_PROCESS_START', 'COVERAGE_PROCESS_CONFIG')}
+    out = subprocess.run([sys.executable, '-c', SCRIPT], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return dict(line.split(' ', 1) for line in out.stdout.splitlines())
 
-    def once():
-        out = subprocess.run([sys.executable, '-c', SCRIPT], env=env, capture_output=True,
-                             text=True, timeout=300)
-        assert out.returncode == 0, out.stderr
-        return dict(line.split(' ', 1) for line in out.stdout.splitlines())
 
-    once()                          # fills the cache if this source state has none yet
-    second = once()
+@pytest.mark.skipif(not jit.JIT, reason='numba off (EHA_NO_JIT=1)')
+def test_a_cached_kernel_loads_without_the_context_refresh_and_compiles_after():
+    _run_script()                          # fills the cache if this source state has none yet
+    second = _run_script()
     assert second['hits'] == '1', second
     # numba's refresh would have imported its linear-algebra lowering, among every registry
     assert second['registries'] == 'False', second
@@ -58,23 +59,14 @@ def test_the_runtime_library_loads_from_the_cache_and_a_bad_file_is_compiled_aga
     """numba's runtime library (eha_plant.jit._initialize_nrt): written beside the kernels at
     a cached load, read at the next, and a file that does not load is compiled again and
     rewritten; the runs' results do not change."""
-    env = {k: v for k, v in os.environ.items()
-           if k not in ('COVERAGE_PROCESS_START', 'COVERAGE_PROCESS_CONFIG')}
-
-    def once():
-        out = subprocess.run([sys.executable, '-c', SCRIPT], env=env, capture_output=True,
-                             text=True, timeout=300)
-        assert out.returncode == 0, out.stderr
-        return dict(line.split(' ', 1) for line in out.stdout.splitlines())
-
-    reference = once()              # fills the kernel cache if needed
-    first = once()
+    reference = _run_script()              # fills the kernel cache if needed
+    first = _run_script()
     files = sorted(Path(jit.SOURCE_CACHE).glob('nrt-*.pickle'))
     assert files, 'no runtime library in the cache directory'
     for f in files:
         f.write_bytes(b'not a pickle')
-    again = once()
+    again = _run_script()
     assert reference['metrics'] == first['metrics'] == again['metrics']
     assert again['hits'] == '1'
     assert all(f.stat().st_size > 1000 for f in files), 'the bad file was not rewritten'
-    assert once()['metrics'] == reference['metrics']
+    assert _run_script()['metrics'] == reference['metrics']
