@@ -156,6 +156,14 @@ _baseline = compiled(_baseline)
 
 
 @inlined
+def theta(st: FloatArray, i: int) -> float:
+    """Flow hypothesis i's one-parameter EW least-squares estimate S_fe / S_ff (0 before
+    its regressor has been non-zero): cf_hat, theta_m, bias_hat, 1 - rho of -Q_nom."""
+    sff = st[ST_SFF + i]
+    return st[ST_SFE + i] / sff if sff > 0.0 else 0.0
+
+
+@inlined
 def residual_step(st: FloatArray, R: FloatArray, r: FloatArray, z: float, v: float, F: float,
                   sigma1_hat: float, sigma2_hat: float, u_prev: float, freeze: bool,
                   K: float, A: float, Ps: float, ks: float, lam: float, ts: float,
@@ -192,10 +200,9 @@ def residual_step(st: FloatArray, R: FloatArray, r: FloatArray, z: float, v: flo
             st[ST_SFE + i] = lam * st[ST_SFE + i] + fi * e
             sff = st[ST_SFF + i]
             st[ST_ESS + i] = st[ST_SFE + i] * st[ST_SFE + i] / sff if sff > 0.0 else 0.0
-        th0 = st[ST_SFE] / st[ST_SFF] if st[ST_SFF] > 0.0 else 0.0
-        th1 = st[ST_SFE + 1] / st[ST_SFF + 1] if st[ST_SFF + 1] > 0.0 else 0.0
-        th2 = st[ST_SFE + 2] / st[ST_SFF + 2] if st[ST_SFF + 2] > 0.0 else 0.0
-        st[ST_CF] = th0
+        th1 = theta(st, 1)
+        th2 = theta(st, 2)
+        st[ST_CF] = theta(st, 0)
         st[ST_RHO] = 1.0 / (1.0 + th1) if th1 > -0.5 else 2.0
         st[ST_BIAS] = th2
         if learn:
@@ -240,7 +247,6 @@ def check_values(st: FloatArray, out: FloatArray) -> None:
     out[5] = st[ST_ESS] if st[ST_CF] > 0.0 else 0.0
     out[6] = st[ST_ESS + 1] if st[ST_RHO] < 1.0 else 0.0
     out[7] = st[ST_ESS + 2]
-    sffq = st[ST_SFF + HYP_Q]
-    thq = st[ST_SFE + HYP_Q] / sffq if sffq > 0.0 else 0.0
+    thq = theta(st, HYP_Q)
     out[8] = thq
     out[9] = st[ST_ESS + HYP_Q] if thq > 0.0 else 0.0
