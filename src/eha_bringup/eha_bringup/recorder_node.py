@@ -43,9 +43,9 @@ from eha_analysis.bag_writer import BagWriter
 from eha_common.guard import ChainGuard
 from eha_common.hot_loop import take
 from eha_common.intra import Writer
+from eha_common.node_params import NamedUndeclared, declare
 from eha_common.node_process import run
 from eha_common.params import COMMON_PARAMS, ParameterError, ParamSpec
-from eha_common.ros_params import NamedUndeclared, declare
 from eha_common.spool import INDEX as SPOOL_INDEX
 from eha_common.spool import SpoolMerge
 from eha_common.status import RECORDING_STOPPED, report

@@ -1,7 +1,7 @@
 """Parameter rows (name, default, description, range or choices): pure data, no ROS.
 
 The block table (:mod:`eha_common.blocks`) lists which block owns which rows; the ROS shell
-(:mod:`eha_common.ros_params`) declares them with descriptors; the CLI checks values against
+(:mod:`eha_common.node_params`) declares them with descriptors; the CLI checks values against
 the same rows before it starts anything.
 """
 

@@ -26,8 +26,8 @@ from eha_common import topics as T
 from eha_common.guard import ChainGuard
 from eha_common.hot_loop import drain, take
 from eha_common.intra import subscribe
+from eha_common.node_params import NamedUndeclared, declare, validator
 from eha_common.node_process import close_spool, open_writers, run
-from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.step_sync import StepSync
 
 #: real time: the depth of the readers of a block off the critical path (1 s at 1 kHz)

@@ -36,9 +36,9 @@ from typing import Any, cast
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eha_common.guard import ChainGuard
 from eha_common.intra import subscribe
+from eha_common.node_params import NamedUndeclared, declare, validator
 from eha_common.node_process import close_spool, open_writers, run
 from eha_common.registry import FAULT_TYPES
-from eha_common.ros_params import NamedUndeclared, declare, validator
 from eha_common.sampled_node import RateLimitedLog
 from eha_common.spool import clock_message
 from eha_common.status import COMPLETE, PROGRESS, report
@@ -51,7 +51,7 @@ from std_srvs.srv import SetBool
 from eha_common import blocks, qos
 from eha_common import topics as T
 from eha_plant.block import check
-from eha_plant.start_barrier import StartBarrier
+from eha_plant.plant_node_barrier import StartBarrier
 
 BLOCK = blocks.PLANT
 
